@@ -1,0 +1,178 @@
+// The model in f32. Twin of src/model/{geometry,q,distribution,brdf}.rs: same function names,
+// same order. Needs shared/complex.wgsl before it.
+
+const PI: f32 = 3.14159265358979;
+const LN_2: f32 = 0.693147180559945;
+const LN_PI: f32 = 1.1447298858494;
+// Largest finite f32; anything beyond it (inf) or unordered (NaN) counts as not finite.
+const F32_MAX: f32 = 3.40282347e38;
+
+fn neg_inf() -> f32 {
+    return bitcast<f32>(0xff800000u);
+}
+
+fn pos_inf() -> f32 {
+    return bitcast<f32>(0x7f800000u);
+}
+
+// ln that gives -inf for 0 (WGSL leaves log(0) undefined); Rust: f64::ln.
+fn safe_ln(x: f32) -> f32 {
+    return select(log(x), neg_inf(), x <= 0.0);
+}
+
+// Rust: PointTerms (src/model/geometry.rs) plus what the search needs per point.
+// Keep in sync with GpuPoint in src/gpu/layout.rs.
+struct GpuPoint {
+    cos_ti: f32,
+    sin_ti: f32,
+    cos_ts: f32,
+    sin_ts: f32,
+    cos_ps: f32,
+    sin_ps: f32,
+    tan2_th: f32,
+    ln_1p_tan2: f32,
+    ln_cos_sum2: f32,
+    cos_td: f32,
+    ln_g_sigma: f32,
+    ln_x: f32,
+    ln_diffuse_scale: f32,
+    channel: u32,
+    _pad0: u32,
+    _pad1: u32,
+}
+
+// ---- q.rs ----
+
+// Rust: eps_minus_one
+fn eps_minus_one(n_minus_1: f32, kappa: f32) -> vec2<f32> {
+    let n = 1.0 + n_minus_1;
+    return vec2<f32>(n_minus_1 * (n + 1.0) - kappa * kappa, 2.0 * n * kappa);
+}
+
+// Rust: root_a
+fn root_a(em1: vec2<f32>, cos_t: f32) -> vec2<f32> {
+    return c_sqrt(c_add_re(em1, cos_t * cos_t));
+}
+
+// Rust: q_all. Returns (ss, sp, ps, pp).
+fn q_all(em1: vec2<f32>, pt: GpuPoint) -> vec4<f32> {
+    let eps = c_add_re(em1, 1.0);
+    let a_i = root_a(em1, pt.cos_ti);
+    let a_s = root_a(em1, pt.cos_ts);
+    let ds_i = c_add_re(a_i, pt.cos_ti);
+    let ds_s = c_add_re(a_s, pt.cos_ts);
+    let dp_i = c_add(c_scale(eps, pt.cos_ti), a_i);
+    let dp_s = c_add(c_scale(eps, pt.cos_ts), a_s);
+    let e2 = c_abs2(em1);
+    let q_ss = e2 * pt.cos_ps * pt.cos_ps / (c_abs2(ds_i) * c_abs2(ds_s));
+    let sin2_ps = pt.sin_ps * pt.sin_ps;
+    let q_sp = e2 * c_abs2(a_s) * sin2_ps / (c_abs2(ds_i) * c_abs2(dp_s));
+    let q_ps = e2 * c_abs2(a_i) * sin2_ps / (c_abs2(dp_i) * c_abs2(ds_s));
+    let x_pp = c_add(c_scale(c_mul(a_i, a_s), pt.cos_ps), c_scale(eps, -pt.sin_ti * pt.sin_ts));
+    let q_pp = e2 * c_abs2(x_pp) / (c_abs2(dp_i) * c_abs2(dp_s));
+    return vec4<f32>(q_ss, q_sp, q_ps, q_pp);
+}
+
+// Rust: q_channel. Channel codes: 0 ss, 1 sp, 2 ps, 3 pp, 4 unpolarized (Channel::code).
+fn q_channel(channel: u32, em1: vec2<f32>, pt: GpuPoint) -> f32 {
+    let q = q_all(em1, pt);
+    switch channel {
+        case 0u: { return q.x; }
+        case 1u: { return q.y; }
+        case 2u: { return q.z; }
+        case 3u: { return q.w; }
+        default: { return q.x + q.y + q.z + q.w; }
+    }
+}
+
+// Rust: fresnel. Returns (R_s, R_p).
+fn fresnel(em1: vec2<f32>, cos_t: f32) -> vec2<f32> {
+    let eps = c_add_re(em1, 1.0);
+    let a = root_a(em1, cos_t);
+    let ds = c_abs2(c_add_re(a, cos_t));
+    let dp = c_abs2(c_add(c_scale(eps, cos_t), a));
+    let e2 = c_abs2(em1);
+    let xp = c_add_re(c_scale(c_add_re(em1, 2.0), cos_t * cos_t), -1.0);
+    return vec2<f32>(e2 / (ds * ds), e2 * c_abs2(xp) / (dp * dp));
+}
+
+// Rust: fresnel_channel
+fn fresnel_channel(channel: u32, em1: vec2<f32>, cos_t: f32) -> f32 {
+    let r = fresnel(em1, cos_t);
+    switch channel {
+        case 0u: { return r.x; }
+        case 3u: { return r.y; }
+        case 4u: { return 0.5 * (r.x + r.y); }
+        default: { return 0.0; }
+    }
+}
+
+// ---- distribution.rs ----
+
+// Rust: ln_d_consts. Returns (ln(q-1) - ln(2 pi s^2), 1 / (2 s^2)).
+fn ln_d_consts(s: f32, q: f32) -> vec2<f32> {
+    let two_s2 = 2.0 * s * s;
+    return vec2<f32>(log(q - 1.0) - log(PI * two_s2), 1.0 / two_s2);
+}
+
+// Rust: ln_d_point
+fn ln_d_point(c: vec2<f32>, q: f32, tan2_th: f32, ln_1p_tan2: f32) -> f32 {
+    return c.x + 2.0 * ln_1p_tan2 - q * log(1.0 + tan2_th * c.y);
+}
+
+// Rust: ln_d
+fn ln_d(s: f32, q: f32, tan2_th: f32) -> f32 {
+    return ln_d_point(ln_d_consts(s, q), q, tan2_th, log(1.0 + tan2_th));
+}
+
+// ---- brdf.rs ----
+
+// Rust: ln_spec_scale. model: 0 rr, 1 classic; convention: 0 thesis, 1 mueller.
+fn ln_spec_scale(model: u32, convention: u32, channel: u32) -> f32 {
+    if model == 1u {
+        return 0.0;
+    }
+    if convention == 1u && channel != 4u {
+        return 0.0;
+    }
+    return -LN_2;
+}
+
+// Rust: ln_diffuse_scale (the search receives it per point, formed on the CPU).
+fn ln_diffuse_scale(convention: u32, channel: u32) -> f32 {
+    return select(0.0, -LN_2, convention == 1u && channel != 4u);
+}
+
+// Rust: ln_index_term
+fn ln_index_term(model: u32, convention: u32, channel: u32, em1: vec2<f32>, pt: GpuPoint) -> f32 {
+    if model == 0u {
+        return safe_ln(q_channel(channel, em1, pt)) + ln_spec_scale(model, convention, channel)
+            - pt.ln_cos_sum2;
+    }
+    return safe_ln(fresnel_channel(channel, em1, pt.cos_td)) + pt.ln_g_sigma;
+}
+
+// Rust: log_sum_exp. exp's argument is kept above -88 so no inf reaches it.
+fn log_sum_exp(a: f32, b: f32) -> f32 {
+    let m = max(a, b);
+    if m == neg_inf() {
+        return m;
+    }
+    return m + log(1.0 + exp(-min(abs(a - b), 88.0)));
+}
+
+// Rust: ln_f_parts
+fn ln_f_parts(ln_rho_s: f32, ln_d: f32, ln_index: f32, ln_diffuse: f32) -> f32 {
+    return log_sum_exp(ln_rho_s + ln_d + ln_index, ln_diffuse);
+}
+
+// Rust: ln_diffuse_level
+fn ln_diffuse_level(rho_d: f32) -> f32 {
+    return safe_ln(rho_d) - LN_PI;
+}
+
+// Rust: abs_log_error. Not finite (inf or NaN) -> +inf.
+fn abs_log_error(ln_f: f32, ln_x: f32) -> f32 {
+    let e = abs(ln_f - ln_x);
+    return select(pos_inf(), e, e <= F32_MAX);
+}

@@ -1,0 +1,88 @@
+//! The command-line interface (clap). Each subcommand lives in its own file; `main` turns errors
+//! into one readable message and an exit code: 2 for bad input, 1 for anything else.
+
+mod args;
+mod eval;
+mod scenes;
+mod synth;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+pub use args::{SceneArgs, parse_angle_list};
+
+/// An error in what the user gave (arguments, files): exit code 2.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct InputError(pub String);
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "rrfit",
+    version,
+    about = "Fits polarimetric microfacet BRDF models with the Rayleigh-Rice polarization factor",
+    long_about = None
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// List the materials, wavelengths, channels and incident angles in a data file (validates it)
+    Scenes(scenes::ScenesArgs),
+    /// Evaluate Q_ab, D and f of the model at the geometries of a CSV file
+    Eval(eval::EvalArgs),
+    /// Write a synthetic data set from the model with seeded log-normal noise
+    Synth(synth::SynthArgs),
+}
+
+pub fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            let code = if e.use_stderr() { 2 } else { 0 };
+            let _ = e.print();
+            return ExitCode::from(code);
+        }
+    };
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("rrfit: error: {}", format_chain(&e));
+            ExitCode::from(exit_code(&e))
+        }
+    }
+}
+
+pub fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Scenes(a) => scenes::run(a),
+        Command::Eval(a) => eval::run(a),
+        Command::Synth(a) => synth::run(a),
+    }
+}
+
+fn format_chain(e: &anyhow::Error) -> String {
+    let mut s = e.to_string();
+    for cause in e.chain().skip(1) {
+        let c = cause.to_string();
+        if !s.contains(&c) {
+            s.push_str(": ");
+            s.push_str(&c);
+        }
+    }
+    s
+}
+
+/// 2 when the root of the error is the user's input, 1 otherwise.
+fn exit_code(e: &anyhow::Error) -> u8 {
+    let input = e.chain().any(|c| {
+        c.is::<InputError>()
+            || c.is::<crate::data::DataError>()
+            || c.is::<crate::model::params::ParamError>()
+    });
+    if input { 2 } else { 1 }
+}

@@ -1,0 +1,350 @@
+//! Choosing a fit scene (one material, one wavelength, one or more channels, some incident
+//! angles) from a data set.
+
+use super::{
+    DataError, Dataset, Row, distinct_sorted, fmt_num, join_nums, same_angle, same_wavelength,
+};
+use crate::model::{Channel, Geometry};
+
+/// What to take from a data set. An option may be left out when the file holds only one value
+/// of it (after the earlier filters); `theta_i_deg: None` means every incident angle.
+#[derive(Clone, Debug, Default)]
+pub struct SceneSelector {
+    pub material: Option<String>,
+    pub wavelength_um: Option<f64>,
+    /// Empty = "the only one in the file"; several = a joint scene holding all their points.
+    pub channels: Vec<Channel>,
+    pub theta_i_deg: Option<Vec<f64>>,
+    /// Drop the backscatter side (theta_s_deg <= 0).
+    pub truncate_backscatter: bool,
+}
+
+/// One measurement of a scene.
+#[derive(Clone, Debug)]
+pub struct Point {
+    pub theta_i_deg: f64,
+    pub theta_s_deg: f64,
+    pub phi_s_deg: f64,
+    pub brdf: f64,
+    pub channel: Channel,
+    /// 1-based line number in the file.
+    pub line: u64,
+}
+
+impl Point {
+    /// The geometry in radians.
+    pub fn geometry(&self) -> Geometry {
+        Geometry::from_degrees(self.theta_i_deg, self.theta_s_deg, self.phi_s_deg)
+    }
+
+    fn from_row(r: &Row) -> Self {
+        Point {
+            theta_i_deg: r.theta_i_deg,
+            theta_s_deg: r.theta_s_deg,
+            phi_s_deg: r.phi_s_deg,
+            brdf: r.brdf,
+            channel: r.channel,
+            line: r.line,
+        }
+    }
+}
+
+/// The points to fit: one material at one wavelength, in file order.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    pub source: String,
+    pub material: String,
+    pub wavelength_um: f64,
+    pub channels: Vec<Channel>,
+    /// Distinct incident angles of the points, ascending.
+    pub theta_i_deg: Vec<f64>,
+    pub truncate_backscatter: bool,
+    /// File order.
+    pub points: Vec<Point>,
+}
+
+impl Scene {
+    /// The subset at one incident angle (within 1e-6 deg); `theta_i_deg` becomes `[that]`.
+    pub fn at_incidence(&self, theta_i_deg: f64) -> Scene {
+        let angle = self
+            .theta_i_deg
+            .iter()
+            .copied()
+            .find(|&t| same_angle(t, theta_i_deg))
+            .unwrap_or(theta_i_deg);
+        Scene {
+            theta_i_deg: vec![angle],
+            points: self
+                .points
+                .iter()
+                .filter(|p| same_angle(p.theta_i_deg, theta_i_deg))
+                .cloned()
+                .collect(),
+            ..self.clone_meta()
+        }
+    }
+
+    /// The points of one channel, or `None` when the scene holds none of it.
+    pub fn channel_subset(&self, channel: Channel) -> Option<Scene> {
+        if !self.channels.contains(&channel) {
+            return None;
+        }
+        let points: Vec<Point> = self
+            .points
+            .iter()
+            .filter(|p| p.channel == channel)
+            .cloned()
+            .collect();
+        if points.is_empty() {
+            return None;
+        }
+        Some(Scene {
+            channels: vec![channel],
+            theta_i_deg: incident_angles(&points),
+            points,
+            ..self.clone_meta()
+        })
+    }
+
+    /// e.g. `NIST PTFE 0.532 um pp theta_i 0.001,15,30` (channels joined by `+`; a truncated
+    /// scene ends in `theta_s>0`).
+    pub fn label(&self) -> String {
+        let channels = self
+            .channels
+            .iter()
+            .map(|c| c.name())
+            .collect::<Vec<_>>()
+            .join("+");
+        let angles = self
+            .theta_i_deg
+            .iter()
+            .map(|&t| fmt_num(t))
+            .collect::<Vec<_>>()
+            .join(",");
+        let mut s = format!(
+            "{} {} um {} theta_i {}",
+            self.material,
+            fmt_num(self.wavelength_um),
+            channels,
+            angles
+        );
+        if self.truncate_backscatter {
+            s.push_str(" theta_s>0");
+        }
+        s
+    }
+
+    /// The distinct channels actually present among the points, in `self.channels` order.
+    pub fn present_channels(&self) -> Vec<Channel> {
+        self.channels
+            .iter()
+            .copied()
+            .filter(|c| self.points.iter().any(|p| p.channel == *c))
+            .collect()
+    }
+
+    fn clone_meta(&self) -> Scene {
+        Scene {
+            source: self.source.clone(),
+            material: self.material.clone(),
+            wavelength_um: self.wavelength_um,
+            channels: self.channels.clone(),
+            theta_i_deg: self.theta_i_deg.clone(),
+            truncate_backscatter: self.truncate_backscatter,
+            points: Vec::new(),
+        }
+    }
+}
+
+fn incident_angles(points: &[Point]) -> Vec<f64> {
+    distinct_sorted(points.iter().map(|p| p.theta_i_deg), same_angle)
+}
+
+fn quoted_list(items: &[String]) -> String {
+    items
+        .iter()
+        .map(|m| format!("'{m}'"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn channel_list(chs: &[Channel]) -> String {
+    chs.iter().map(|c| c.name()).collect::<Vec<_>>().join(", ")
+}
+
+fn plural(n: usize, one: &str, many: &str) -> String {
+    format!("{n} {}", if n == 1 { one } else { many })
+}
+
+impl Dataset {
+    /// Picks a scene; see [`SceneSelector`]. Errors are [`DataError::Selection`] and list the
+    /// available choices.
+    pub fn select(&self, sel: &SceneSelector) -> Result<Scene, DataError> {
+        let err = |message: String| DataError::Selection {
+            file: self.source.clone(),
+            message,
+        };
+        if self.rows.is_empty() {
+            return Err(err(
+                "the data set holds no rows; load a file with at least one measurement".into(),
+            ));
+        }
+        let all_materials = self.materials();
+        let several_materials = all_materials.len() > 1;
+
+        // Material.
+        let material = match &sel.material {
+            Some(m) => {
+                let m = m.trim();
+                match all_materials.iter().find(|x| x.as_str() == m) {
+                    Some(x) => x.clone(),
+                    None => {
+                        return Err(err(format!(
+                            "no rows for material '{m}'; the file holds {} ({}): choose one \
+                             with --material",
+                            plural(all_materials.len(), "material", "materials"),
+                            quoted_list(&all_materials)
+                        )));
+                    }
+                }
+            }
+            None => match all_materials.as_slice() {
+                [only] => only.clone(),
+                _ => {
+                    return Err(err(format!(
+                        "the file holds {} ({}): choose one with --material",
+                        plural(all_materials.len(), "material", "materials"),
+                        quoted_list(&all_materials)
+                    )));
+                }
+            },
+        };
+        let rows: Vec<&Row> = self
+            .rows
+            .iter()
+            .filter(|r| r.material == material)
+            .collect();
+        let for_material = if several_materials {
+            format!(" for material '{material}'")
+        } else {
+            String::new()
+        };
+
+        // Wavelength.
+        let wavelengths = distinct_sorted(rows.iter().map(|r| r.wavelength_um), same_wavelength);
+        let wavelength_um = match sel.wavelength_um {
+            Some(w) => match wavelengths.iter().copied().find(|&x| same_wavelength(x, w)) {
+                Some(x) => x,
+                None => {
+                    return Err(err(format!(
+                        "no rows at wavelength {} um{for_material}; the file holds {} ({} um): \
+                         choose one with --wavelength",
+                        fmt_num(w),
+                        plural(wavelengths.len(), "wavelength", "wavelengths"),
+                        join_nums(&wavelengths)
+                    )));
+                }
+            },
+            None => match wavelengths.as_slice() {
+                [only] => *only,
+                _ => {
+                    return Err(err(format!(
+                        "the file holds {} ({} um){for_material}: choose one with --wavelength",
+                        plural(wavelengths.len(), "wavelength", "wavelengths"),
+                        join_nums(&wavelengths)
+                    )));
+                }
+            },
+        };
+        let rows: Vec<&Row> = rows
+            .into_iter()
+            .filter(|r| same_wavelength(r.wavelength_um, wavelength_um))
+            .collect();
+        let at = format!("{for_material} at {} um", fmt_num(wavelength_um));
+
+        // Channels.
+        let mut available: Vec<Channel> = rows.iter().map(|r| r.channel).collect();
+        available.sort();
+        available.dedup();
+        let channels: Vec<Channel> = if sel.channels.is_empty() {
+            match available.as_slice() {
+                [only] => vec![*only],
+                _ => {
+                    return Err(err(format!(
+                        "the file holds {} ({}){at}: choose one or more with --polarization",
+                        plural(available.len(), "polarization", "polarizations"),
+                        channel_list(&available)
+                    )));
+                }
+            }
+        } else {
+            let mut chosen: Vec<Channel> = Vec::new();
+            for &c in &sel.channels {
+                if !available.contains(&c) {
+                    return Err(err(format!(
+                        "no rows with polarization {c}{at}; the file holds {} ({}): choose from \
+                         these with --polarization",
+                        plural(available.len(), "polarization", "polarizations"),
+                        channel_list(&available)
+                    )));
+                }
+                if !chosen.contains(&c) {
+                    chosen.push(c);
+                }
+            }
+            chosen
+        };
+        let rows: Vec<&Row> = rows
+            .into_iter()
+            .filter(|r| channels.contains(&r.channel))
+            .collect();
+
+        // Incident angles.
+        let angles = distinct_sorted(rows.iter().map(|r| r.theta_i_deg), same_angle);
+        let rows: Vec<&Row> = match &sel.theta_i_deg {
+            Some(wanted) if !wanted.is_empty() => {
+                for &t in wanted {
+                    if !angles.iter().any(|&a| same_angle(a, t)) {
+                        return Err(err(format!(
+                            "no rows at incident angle theta_i = {} deg ({}{at}); the file holds \
+                             theta_i = {} deg: choose from these",
+                            fmt_num(t),
+                            channel_list(&channels),
+                            join_nums(&angles)
+                        )));
+                    }
+                }
+                rows.into_iter()
+                    .filter(|r| wanted.iter().any(|&t| same_angle(r.theta_i_deg, t)))
+                    .collect()
+            }
+            _ => rows,
+        };
+
+        // Backscatter truncation.
+        let before = rows.len();
+        let points: Vec<Point> = rows
+            .into_iter()
+            .filter(|r| !sel.truncate_backscatter || r.theta_s_deg > 0.0)
+            .map(Point::from_row)
+            .collect();
+        if points.is_empty() {
+            return Err(err(format!(
+                "the selection ({}{at}) holds no points: dropping the backscatter side \
+                 (theta_s_deg <= 0) removed all {before}; select without truncation or choose \
+                 other incident angles",
+                channel_list(&channels)
+            )));
+        }
+
+        Ok(Scene {
+            source: self.source.clone(),
+            material,
+            wavelength_um,
+            channels,
+            theta_i_deg: incident_angles(&points),
+            truncate_backscatter: sel.truncate_backscatter,
+            points,
+        })
+    }
+}

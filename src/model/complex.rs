@@ -1,0 +1,57 @@
+//! Complex arithmetic written out by hand, so that the WGSL twin (`shaders/shared/complex.wgsl`,
+//! `vec2<f32>`) can follow it operation for operation.
+
+/// A complex number `re + i im`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct C64 {
+    pub re: f64,
+    pub im: f64,
+}
+
+impl C64 {
+    pub const fn new(re: f64, im: f64) -> Self {
+        Self { re, im }
+    }
+}
+
+/// WGSL: `c_add`.
+pub fn c_add(a: C64, b: C64) -> C64 {
+    C64::new(a.re + b.re, a.im + b.im)
+}
+
+/// WGSL: `c_add_re`.
+pub fn c_add_re(a: C64, b: f64) -> C64 {
+    C64::new(a.re + b, a.im)
+}
+
+/// WGSL: `c_scale`.
+pub fn c_scale(a: C64, k: f64) -> C64 {
+    C64::new(a.re * k, a.im * k)
+}
+
+/// WGSL: `c_mul`.
+pub fn c_mul(a: C64, b: C64) -> C64 {
+    C64::new(a.re * b.re - a.im * b.im, a.re * b.im + a.im * b.re)
+}
+
+/// |a|^2. WGSL: `c_abs2`.
+pub fn c_abs2(a: C64) -> f64 {
+    a.re * a.re + a.im * a.im
+}
+
+/// Principal square root without cancellation: the larger of the two parts is formed from
+/// (|z| + |re|)/2 and the other one from im / (2 * larger). WGSL: `c_sqrt`.
+pub fn c_sqrt(z: C64) -> C64 {
+    let r = c_abs2(z).sqrt();
+    if r == 0.0 {
+        return C64::new(0.0, 0.0);
+    }
+    let t = ((r + z.re.abs()) * 0.5).sqrt();
+    if z.re >= 0.0 {
+        C64::new(t, z.im / (2.0 * t))
+    } else {
+        // Principal branch: the imaginary part takes the sign of z.im (+ for a zero im).
+        let sign = if z.im < 0.0 { -1.0 } else { 1.0 };
+        C64::new(z.im.abs() / (2.0 * t), sign * t)
+    }
+}

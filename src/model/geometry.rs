@@ -1,0 +1,88 @@
+//! Measurement geometry and the per-point quantities that do not depend on the parameters.
+//!
+//! Conventions (MODEL.md): angles in radians; in-plane rows carry a signed theta_s (> 0 on the
+//! specular side) and phi_s = 0; w_i = (-sin ti, 0, cos ti), w_s = (sin ts cos ps, sin ts sin ps,
+//! cos ts). The same formulas hold for a signed theta_s at any azimuth.
+
+/// One incident/scattered direction pair, radians.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Geometry {
+    pub theta_i: f64,
+    pub theta_s: f64,
+    pub phi_s: f64,
+}
+
+impl Geometry {
+    pub fn new(theta_i: f64, theta_s: f64, phi_s: f64) -> Self {
+        Self {
+            theta_i,
+            theta_s,
+            phi_s,
+        }
+    }
+
+    pub fn from_degrees(theta_i_deg: f64, theta_s_deg: f64, phi_s_deg: f64) -> Self {
+        Self::new(
+            theta_i_deg.to_radians(),
+            theta_s_deg.to_radians(),
+            phi_s_deg.to_radians(),
+        )
+    }
+}
+
+/// Everything about one point that does not depend on the parameters, formed once in f64.
+/// The GPU receives the same fields as f32 (`gpu::layout::GpuPoint`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PointTerms {
+    pub cos_ti: f64,
+    pub sin_ti: f64,
+    pub cos_ts: f64,
+    pub sin_ts: f64,
+    pub cos_ps: f64,
+    pub sin_ps: f64,
+    /// tan^2 th of the half vector, from its components (no tan of an angle near 90 degrees).
+    pub tan2_th: f64,
+    /// ln(1 + tan^2 th) = -2 ln cos th.
+    pub ln_1p_tan2: f64,
+    /// 2 ln(cos ti + cos ts): the (cos ti + cos ts)^-2 factor of Eq. 27, in log form.
+    pub ln_cos_sum2: f64,
+    /// cos td, the local incidence angle on the facet (|w_i + w_s| / 2).
+    pub cos_td: f64,
+    /// ln(G sigma) of the classic model: Blinn's G and sigma = 1 / (4 cos ti cos ts).
+    pub ln_g_sigma: f64,
+}
+
+impl PointTerms {
+    pub fn new(g: Geometry) -> Self {
+        let (sin_ti, cos_ti) = g.theta_i.sin_cos();
+        let (sin_ts, cos_ts) = g.theta_s.sin_cos();
+        let (sin_ps, cos_ps) = g.phi_s.sin_cos();
+        // w_i + w_s, with w_i = (-sin ti, 0, cos ti) and w_s = (sin ts cos ps, sin ts sin ps, cos ts).
+        let hx = sin_ts * cos_ps - sin_ti;
+        let hy = sin_ts * sin_ps;
+        let hz = cos_ti + cos_ts;
+        let hxy2 = hx * hx + hy * hy;
+        let h2 = hxy2 + hz * hz;
+        let tan2_th = hxy2 / (hz * hz);
+        let cos_td = 0.5 * h2.sqrt();
+        // cos th = hz / |h|, so 2 cos th / cos td = 4 hz / |h|^2.
+        let two_cos_th_over_cos_td = 4.0 * hz / h2;
+        let g_blinn = 1.0_f64
+            .min(two_cos_th_over_cos_td * cos_ts)
+            .min(two_cos_th_over_cos_td * cos_ti);
+        let sigma = 1.0 / (4.0 * cos_ti * cos_ts);
+        Self {
+            cos_ti,
+            sin_ti,
+            cos_ts,
+            sin_ts,
+            cos_ps,
+            sin_ps,
+            tan2_th,
+            ln_1p_tan2: tan2_th.ln_1p(),
+            ln_cos_sum2: 2.0 * hz.ln(),
+            cos_td,
+            ln_g_sigma: (g_blinn * sigma).ln(),
+        }
+    }
+}

@@ -1,0 +1,30 @@
+//! The log error delta (thesis Eq. 29) over the points of a scene.
+
+use super::brdf::{ModelSpec, abs_log_error, ln_f};
+use super::channel::Channel;
+use super::geometry::PointTerms;
+use super::params::Params;
+
+/// One data point ready for evaluation: its geometry terms, channel and ln of the measurement.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EvalPoint {
+    pub terms: PointTerms,
+    pub channel: Channel,
+    pub ln_x: f64,
+}
+
+/// delta = (1/N) sum |ln x_k - ln f_k|; +inf when the model is not finite and positive at
+/// some point, or when there are no points.
+pub fn log_error(spec: ModelSpec, p: &Params, points: &[EvalPoint]) -> f64 {
+    if points.is_empty() {
+        return f64::INFINITY;
+    }
+    let mut sum = 0.0;
+    for pt in points {
+        sum += abs_log_error(ln_f(spec, p, pt.channel, &pt.terms), pt.ln_x);
+        if sum == f64::INFINITY {
+            return sum;
+        }
+    }
+    sum / points.len() as f64
+}

@@ -1,0 +1,224 @@
+//! The six model parameters, their bounds (thesis Table 2) and fixed/free flags.
+
+use std::fmt;
+use std::str::FromStr;
+
+/// Names in the order used everywhere (arrays, shaders, reports).
+pub const PARAM_NAMES: [&str; 6] = ["rho_d", "rho_s", "s", "q", "n", "kappa"];
+
+/// Index of each parameter in `Params::to_array`.
+pub const RHO_D: usize = 0;
+pub const RHO_S: usize = 1;
+pub const S: usize = 2;
+pub const Q: usize = 3;
+pub const N: usize = 4;
+pub const KAPPA: usize = 5;
+
+/// s = 0 is singular (MODEL.md): the default lower bound of s is this small positive floor.
+pub const S_FLOOR: f64 = 1e-6;
+
+/// One parameter set of Eq. 27.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Params {
+    pub rho_d: f64,
+    pub rho_s: f64,
+    pub s: f64,
+    pub q: f64,
+    pub n: f64,
+    pub kappa: f64,
+}
+
+impl Params {
+    pub fn to_array(&self) -> [f64; 6] {
+        [self.rho_d, self.rho_s, self.s, self.q, self.n, self.kappa]
+    }
+
+    pub fn from_array(a: [f64; 6]) -> Self {
+        Self {
+            rho_d: a[RHO_D],
+            rho_s: a[RHO_S],
+            s: a[S],
+            q: a[Q],
+            n: a[N],
+            kappa: a[KAPPA],
+        }
+    }
+}
+
+impl fmt::Display for Params {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let a = self.to_array();
+        for (i, (name, v)) in PARAM_NAMES.iter().zip(a).enumerate() {
+            if i > 0 {
+                f.write_str(",")?;
+            }
+            write!(f, "{name}={v}")?;
+        }
+        Ok(())
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ParamError {
+    #[error(
+        "'{0}' is not name=value (expected e.g. rho_d=0.05,rho_s=1,s=0.2,q=2,n=1.5,kappa=0.01)"
+    )]
+    Syntax(String),
+    #[error("unknown parameter '{0}' (expected one of rho_d, rho_s, s, q, n, kappa)")]
+    Unknown(String),
+    #[error("parameter {name}: '{text}' is not a finite number")]
+    NotANumber { name: String, text: String },
+    #[error("parameter {0} is given twice")]
+    Duplicate(String),
+    #[error("parameter {0} is missing (all six are needed: rho_d, rho_s, s, q, n, kappa)")]
+    Missing(String),
+    #[error("parameter {name} = {value} is outside [{lo}, {hi}]")]
+    OutOfBounds {
+        name: String,
+        value: f64,
+        lo: f64,
+        hi: f64,
+    },
+    #[error("bounds of {name}: lower {lo} must be below upper {hi}, both finite")]
+    BadBounds { name: String, lo: f64, hi: f64 },
+}
+
+/// Parses `name=value` pairs separated by commas into (index, value), in input order.
+pub fn parse_assignments(text: &str) -> Result<Vec<(usize, f64)>, ParamError> {
+    let mut out: Vec<(usize, f64)> = Vec::new();
+    for part in text.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+        let (name, value) = part
+            .split_once('=')
+            .ok_or_else(|| ParamError::Syntax(part.to_string()))?;
+        let name = name.trim();
+        let index = param_index(name).ok_or_else(|| ParamError::Unknown(name.to_string()))?;
+        let value: f64 = value
+            .trim()
+            .parse()
+            .ok()
+            .filter(|v: &f64| v.is_finite())
+            .ok_or_else(|| ParamError::NotANumber {
+                name: name.to_string(),
+                text: value.trim().to_string(),
+            })?;
+        if out.iter().any(|(i, _)| *i == index) {
+            return Err(ParamError::Duplicate(name.to_string()));
+        }
+        out.push((index, value));
+    }
+    Ok(out)
+}
+
+pub fn param_index(name: &str) -> Option<usize> {
+    PARAM_NAMES.iter().position(|n| *n == name)
+}
+
+impl FromStr for Params {
+    type Err = ParamError;
+    fn from_str(text: &str) -> Result<Self, Self::Err> {
+        let given = parse_assignments(text)?;
+        let mut a = [f64::NAN; 6];
+        for (i, v) in given {
+            a[i] = v;
+        }
+        if let Some(i) = a.iter().position(|v| v.is_nan()) {
+            return Err(ParamError::Missing(PARAM_NAMES[i].to_string()));
+        }
+        Ok(Params::from_array(a))
+    }
+}
+
+/// Bounds and fixed values: the space a search and a fit move in.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ParamSpace {
+    pub lo: [f64; 6],
+    pub hi: [f64; 6],
+    /// `Some(v)`: the parameter is fixed at v and is not a search dimension.
+    pub fixed: [Option<f64>; 6],
+}
+
+impl Default for ParamSpace {
+    /// The thesis bounds (Table 2), with s bounded below by `S_FLOOR`.
+    fn default() -> Self {
+        Self {
+            lo: [0.0, 0.0, S_FLOOR, 1.5, 1.0, 0.0],
+            hi: [1.0, 1000.0, 10.0, 10.0, 100.0, 100.0],
+            fixed: [None; 6],
+        }
+    }
+}
+
+impl ParamSpace {
+    /// Applies `name=lo:hi` bound settings, e.g. "n=1:3,kappa=0:1".
+    pub fn with_bounds(mut self, text: &str) -> Result<Self, ParamError> {
+        for part in text.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+            let (name, range) = part
+                .split_once('=')
+                .ok_or_else(|| ParamError::Syntax(part.to_string()))?;
+            let name = name.trim();
+            let i = param_index(name).ok_or_else(|| ParamError::Unknown(name.to_string()))?;
+            let (lo, hi) = range
+                .split_once(':')
+                .ok_or_else(|| ParamError::Syntax(part.to_string()))?;
+            let parse = |t: &str| {
+                t.trim()
+                    .parse::<f64>()
+                    .ok()
+                    .filter(|v| v.is_finite())
+                    .ok_or_else(|| ParamError::NotANumber {
+                        name: name.to_string(),
+                        text: t.trim().to_string(),
+                    })
+            };
+            let (lo, hi) = (parse(lo)?, parse(hi)?);
+            let min_lo = if i == S { 0.0 } else { f64::NEG_INFINITY };
+            if lo >= hi || (i == S && lo <= min_lo) || (i == Q && lo <= 1.0) || lo < 0.0 {
+                return Err(ParamError::BadBounds {
+                    name: name.to_string(),
+                    lo,
+                    hi,
+                });
+            }
+            self.lo[i] = lo;
+            self.hi[i] = hi;
+        }
+        Ok(self)
+    }
+
+    /// Fixes parameters from `name=value` pairs; each value must lie within its bounds.
+    pub fn with_fixed(mut self, text: &str) -> Result<Self, ParamError> {
+        for (i, v) in parse_assignments(text)? {
+            self.check(i, v)?;
+            self.fixed[i] = Some(v);
+        }
+        Ok(self)
+    }
+
+    pub fn check(&self, i: usize, v: f64) -> Result<(), ParamError> {
+        if v < self.lo[i] || v > self.hi[i] {
+            return Err(ParamError::OutOfBounds {
+                name: PARAM_NAMES[i].to_string(),
+                value: v,
+                lo: self.lo[i],
+                hi: self.hi[i],
+            });
+        }
+        Ok(())
+    }
+
+    /// Indices of the free parameters, in `PARAM_NAMES` order.
+    pub fn free(&self) -> Vec<usize> {
+        (0..6).filter(|&i| self.fixed[i].is_none()).collect()
+    }
+
+    pub fn clamp(&self, p: Params) -> Params {
+        let mut a = p.to_array();
+        for (i, v) in a.iter_mut().enumerate() {
+            *v = match self.fixed[i] {
+                Some(f) => f,
+                None => v.clamp(self.lo[i], self.hi[i]),
+            };
+        }
+        Params::from_array(a)
+    }
+}

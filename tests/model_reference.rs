@@ -1,0 +1,348 @@
+//! The f64 reference model against independent references: SCATMECH vectors, Fresnel limits,
+//! normalization of D, and finiteness on an extreme grid.
+
+use nalgebra::Complex;
+use rrfit::model::brdf::{ModelKind, ModelSpec, ln_f};
+use rrfit::model::distribution::ln_d;
+use rrfit::model::q::{eps_minus_one, fresnel, q_all};
+use rrfit::model::{Channel, Convention, Geometry, Params, PointTerms};
+use serde::Deserialize;
+
+/// SCATMECH and rrfit compute the same closed forms in f64: only rounding separates them.
+const SCATMECH_REL_TOL: f64 = 1e-12;
+/// The simple quadrature below is accurate to ~1e-9; the spec asks for 1e-6.
+const NORMALIZATION_TOL: f64 = 1e-6;
+/// Two f64 implementations of the Fresnel formulas (textbook vs cancellation-free). The
+/// textbook form loses digits in proportion to 1 / |eps - 1| (its own cancellation), so the
+/// tolerance grows by that factor for n~ near 1.
+const FRESNEL_REL_TOL: f64 = 1e-12;
+
+#[derive(Deserialize)]
+struct Vectors {
+    vectors: Vec<Vector>,
+}
+
+#[derive(Deserialize)]
+#[allow(non_snake_case)]
+struct Vector {
+    n: f64,
+    kappa: f64,
+    theta_i_deg: f64,
+    theta_s_deg: f64,
+    phi_s_deg: f64,
+    in_plane: bool,
+    Q_ss: f64,
+    Q_pp: f64,
+    Q_sp: f64,
+    Q_ps: f64,
+    Q_M00: f64,
+}
+
+fn load_vectors() -> Vec<Vector> {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/q_vectors.json"
+    ))
+    .expect("tests/data/q_vectors.json");
+    serde_json::from_str::<Vectors>(&text)
+        .expect("q_vectors.json parses")
+        .vectors
+}
+
+fn rel_err(got: f64, want: f64) -> f64 {
+    if want == 0.0 {
+        got.abs()
+    } else {
+        ((got - want) / want).abs()
+    }
+}
+
+#[test]
+fn scatmech_vectors_agree_to_1e12() {
+    let vectors = load_vectors();
+    assert_eq!(vectors.len(), 184);
+    for v in &vectors {
+        let pt = PointTerms::new(Geometry::from_degrees(
+            v.theta_i_deg,
+            v.theta_s_deg,
+            v.phi_s_deg,
+        ));
+        let q = q_all(eps_minus_one(v.n - 1.0, v.kappa), &pt);
+        let m00 = 0.5 * (q[0] + q[1] + q[2] + q[3]);
+        for (name, got, want) in [
+            ("ss", q[0], v.Q_ss),
+            ("sp", q[1], v.Q_sp),
+            ("ps", q[2], v.Q_ps),
+            ("pp", q[3], v.Q_pp),
+            ("M00", m00, v.Q_M00),
+        ] {
+            // Values that SCATMECH gives as rounding noise next to zero (out-of-plane
+            // azimuths of 180 deg) are compared in absolute terms against the channel scale.
+            let scale = v.Q_ss.abs().max(v.Q_pp.abs());
+            let err = if want.abs() < 1e-14 * scale {
+                (got - want).abs() / scale
+            } else {
+                rel_err(got, want)
+            };
+            assert!(
+                err <= SCATMECH_REL_TOL,
+                "Q_{name} n={} k={} ti={} ts={} ps={}: got {got:e}, want {want:e}, rel err {err:e}",
+                v.n,
+                v.kappa,
+                v.theta_i_deg,
+                v.theta_s_deg,
+                v.phi_s_deg
+            );
+        }
+    }
+}
+
+#[test]
+fn cross_polarized_factors_vanish_in_plane() {
+    for v in load_vectors().iter().filter(|v| v.in_plane) {
+        let pt = PointTerms::new(Geometry::from_degrees(
+            v.theta_i_deg,
+            v.theta_s_deg,
+            v.phi_s_deg,
+        ));
+        let q = q_all(eps_minus_one(v.n - 1.0, v.kappa), &pt);
+        assert_eq!(q[1], 0.0);
+        assert_eq!(q[2], 0.0);
+    }
+}
+
+/// Textbook Fresnel reflectances with num-complex, written independently of `rrfit::model`.
+fn textbook_fresnel(n: f64, kappa: f64, theta: f64) -> (f64, f64) {
+    let eps = Complex::new(n, kappa).powi(2);
+    let (s, c) = theta.sin_cos();
+    let a = (eps - s * s).sqrt();
+    let rs = (c - a) / (c + a);
+    let rp = (eps * c - a) / (eps * c + a);
+    (rs.norm_sqr(), rp.norm_sqr())
+}
+
+#[test]
+fn specular_direction_gives_fresnel_reflectances() {
+    for &(n, kappa) in &[
+        (1.5, 0.0),
+        (1.5, 0.1),
+        (1.0001, 0.0),
+        (2.5, 5.0),
+        (10.0, 10.0),
+        (99.96, 100.0),
+    ] {
+        for &ti in &[0.0, 10.0, 30.0, 45.0, 60.0, 75.0, 85.0, 89.0] {
+            let pt = PointTerms::new(Geometry::from_degrees(ti, ti, 0.0));
+            let em1 = eps_minus_one(n - 1.0, kappa);
+            let q = q_all(em1, &pt);
+            let tol = FRESNEL_REL_TOL / (em1.re.hypot(em1.im)).min(1.0);
+            let (rs, rp) = textbook_fresnel(n, kappa, f64::to_radians(ti));
+            assert!(
+                rel_err(q[0], rs) < tol,
+                "Q_ss vs R_s n={n} k={kappa} ti={ti}"
+            );
+            assert!(
+                rel_err(q[3], rp) < tol,
+                "Q_pp vs R_p n={n} k={kappa} ti={ti}"
+            );
+            let r = fresnel(em1, pt.cos_td);
+            assert!(
+                rel_err(r[0], rs) < tol,
+                "fresnel R_s n={n} k={kappa} ti={ti}"
+            );
+            assert!(
+                rel_err(r[1], rp) < tol,
+                "fresnel R_p n={n} k={kappa} ti={ti}"
+            );
+        }
+    }
+}
+
+#[test]
+fn half_angle_in_plane_is_half_the_difference() {
+    for &(ti, ts) in &[
+        (20.0, -85.0),
+        (60.0, 60.0),
+        (75.0, 10.0),
+        (0.0, -30.0),
+        (89.9, -89.9),
+    ] {
+        let pt = PointTerms::new(Geometry::from_degrees(ti, ts, 0.0));
+        let th = f64::to_radians((ts - ti) / 2.0);
+        let td = f64::to_radians((ts + ti) / 2.0);
+        assert!(rel_err(pt.tan2_th, th.tan().powi(2)) < 1e-10 || th.tan().abs() < 1e-12);
+        assert!(rel_err(pt.cos_td, td.cos()) < 1e-12);
+    }
+}
+
+/// Integral of D cos th over the hemisphere of h, with t = tan th:
+/// dw = sin th dth dphi, cos th sin th dth = t / (1 + t^2)^2 dt, and ln D is evaluated by the
+/// model from tan^2 th. Substituting t = a e^u (a = s sqrt2) spreads the peak evenly.
+fn hemisphere_integral(s: f64, q: f64) -> f64 {
+    let a = s * std::f64::consts::SQRT_2;
+    let (u0, u1, steps) = (-40.0_f64, 60.0_f64, 200_000usize);
+    let h = (u1 - u0) / steps as f64;
+    let mut sum = 0.0;
+    for k in 0..=steps {
+        let u = u0 + k as f64 * h;
+        let t = a * u.exp();
+        let jac = t; // dt/du
+        let g = ln_d(s, q, t * t).exp() * t / (1.0 + t * t).powi(2) * jac;
+        let w = if k == 0 || k == steps {
+            1.0
+        } else if k % 2 == 1 {
+            4.0
+        } else {
+            2.0
+        };
+        sum += w * g;
+    }
+    2.0 * std::f64::consts::PI * sum * h / 3.0
+}
+
+#[test]
+fn hyper_cauchy_is_normalized() {
+    for &s in &[0.001, 0.1, 1.0, 5.0] {
+        for &q in &[1.5, 2.0, 10.0] {
+            let integral = hemisphere_integral(s, q);
+            // The tail beyond u1 is (a / t_max)^(2q-2) = e^-60 at q = 1.5: negligible.
+            assert!(
+                (integral - 1.0).abs() < NORMALIZATION_TOL,
+                "s={s} q={q}: integral {integral}"
+            );
+        }
+    }
+}
+
+#[test]
+fn ln_d_matches_product_form_where_that_is_safe() {
+    for &(s, q, th) in &[
+        (0.2, 2.0, 0.3),
+        (1.0, 1.5, 1.2),
+        (0.05, 4.0, 0.01),
+        (5.0, 10.0, 1.5),
+    ] {
+        let a: f64 = s * std::f64::consts::SQRT_2;
+        let t2 = f64::tan(th).powi(2);
+        let d = (q - 1.0) * a.powf(2.0 * q - 2.0)
+            / (std::f64::consts::PI * th.cos().powi(4) * (a * a + t2).powf(q));
+        assert!(
+            rel_err(ln_d(s, q, t2).exp(), d) < 1e-12,
+            "s={s} q={q} th={th}"
+        );
+    }
+}
+
+fn log_space(lo: f64, hi: f64, n: usize) -> Vec<f64> {
+    (0..n)
+        .map(|k| (lo.ln() + (hi / lo).ln() * k as f64 / (n - 1) as f64).exp())
+        .collect()
+}
+
+/// The extreme grid of the foundation issue, shared with the GPU tests.
+pub fn extreme_grid() -> (Vec<Params>, Vec<Geometry>) {
+    let mut params = Vec::new();
+    for &s in &log_space(1e-6, 10.0, 5) {
+        for &q in &[1.5, 3.0, 10.0] {
+            for &n in &[1.0, 1.0 + 1e-6, 1.5, 10.0, 100.0] {
+                for &kappa in &[0.0, 1e-6, 1.0, 100.0] {
+                    for &rho_d in &[0.0, 0.1] {
+                        params.push(Params {
+                            rho_d,
+                            rho_s: 1.0,
+                            s,
+                            q,
+                            n,
+                            kappa,
+                        });
+                    }
+                }
+            }
+        }
+    }
+    let mut geoms = Vec::new();
+    for &ti in &[0.0, 30.0, 60.0, 85.0, 89.9] {
+        for &ts in &[-89.9, -60.0, -ti, 0.0, ti, 45.0, 89.9] {
+            geoms.push(Geometry::from_degrees(ti, ts, 0.0));
+        }
+        geoms.push(Geometry::from_degrees(ti, 45.0, 90.0));
+        geoms.push(Geometry::from_degrees(ti, 89.9, 179.0));
+    }
+    (params, geoms)
+}
+
+#[test]
+fn ln_f_is_finite_on_the_extreme_grid() {
+    let (params, geoms) = extreme_grid();
+    let terms: Vec<PointTerms> = geoms.iter().map(|g| PointTerms::new(*g)).collect();
+    let mut checked = 0;
+    for kind in [ModelKind::Rr, ModelKind::Classic] {
+        for convention in [Convention::Thesis, Convention::Mueller] {
+            let spec = ModelSpec { kind, convention };
+            for p in &params {
+                for pt in &terms {
+                    for ch in Channel::ALL {
+                        let v = ln_f(spec, p, ch, pt);
+                        assert!(!v.is_nan(), "NaN: {p} {ch} {pt:?}");
+                        // With a diffuse term ln f is always finite. Without one it is -inf
+                        // only where the specular term is exactly zero: n~ = 1, an exact
+                        // in-plane zero of a cross-polarized Q, or a classic-model F of 0.
+                        if p.rho_d > 0.0 {
+                            assert!(v.is_finite(), "{spec:?} {p} {ch} {pt:?}: {v}");
+                        } else if v == f64::NEG_INFINITY {
+                            let zero_index = p.n == 1.0 && p.kappa == 0.0;
+                            let cross = matches!(ch, Channel::Sp | Channel::Ps);
+                            assert!(zero_index || cross, "{spec:?} {p} {ch} {pt:?}");
+                        } else {
+                            assert!(v.is_finite(), "{spec:?} {p} {ch} {pt:?}: {v}");
+                        }
+                        checked += 1;
+                    }
+                }
+            }
+        }
+    }
+    assert!(checked > 100_000);
+}
+
+#[test]
+fn conventions_scale_channels_as_model_md_says() {
+    let p = Params {
+        rho_d: 0.2,
+        rho_s: 3.0,
+        s: 0.3,
+        q: 2.5,
+        n: 1.6,
+        kappa: 0.05,
+    };
+    let pt = PointTerms::new(Geometry::from_degrees(40.0, 20.0, 0.0));
+    let q = q_all(eps_minus_one(p.n - 1.0, p.kappa), &pt);
+    let d = ln_d(p.s, p.q, pt.tan2_th).exp();
+    let geo = 1.0 / (pt.cos_ti + pt.cos_ts).powi(2);
+    let pi = std::f64::consts::PI;
+    let f = |conv, ch| {
+        ln_f(
+            ModelSpec {
+                kind: ModelKind::Rr,
+                convention: conv,
+            },
+            &p,
+            ch,
+            &pt,
+        )
+        .exp()
+    };
+    let thesis_ss = p.rho_s * d * q[0] / 2.0 * geo + p.rho_d / pi;
+    let mueller_ss = p.rho_s * d * q[0] * geo + p.rho_d / (2.0 * pi);
+    let unp = p.rho_s * d * (q[0] + q[1] + q[2] + q[3]) / 2.0 * geo + p.rho_d / pi;
+    assert!(rel_err(f(Convention::Thesis, Channel::Ss), thesis_ss) < 1e-13);
+    assert!(rel_err(f(Convention::Mueller, Channel::Ss), mueller_ss) < 1e-13);
+    assert!(rel_err(f(Convention::Thesis, Channel::Unpolarized), unp) < 1e-13);
+    assert!(rel_err(f(Convention::Mueller, Channel::Unpolarized), unp) < 1e-13);
+    // Mueller consistency: unpolarized = (ss + sp + ps + pp) / 2 of the polarized channels.
+    let sum: f64 = [Channel::Ss, Channel::Sp, Channel::Ps, Channel::Pp]
+        .iter()
+        .map(|&c| f(Convention::Mueller, c))
+        .sum();
+    assert!(rel_err(sum / 2.0, unp) < 1e-13);
+}
