@@ -6,6 +6,8 @@
 
 pub mod cli;
 pub mod data;
+pub mod gpu;
 pub mod io;
 pub mod model;
+pub mod search;
 pub mod synth;

@@ -8,6 +8,9 @@ use rrfit::model::q::{eps_minus_one, fresnel, q_all};
 use rrfit::model::{Channel, Convention, Geometry, Params, PointTerms};
 use serde::Deserialize;
 
+mod common;
+use common::extreme_grid;
+
 /// SCATMECH and rrfit compute the same closed forms in f64: only rounding separates them.
 const SCATMECH_REL_TOL: f64 = 1e-12;
 /// The simple quadrature below is accurate to ~1e-9; the spec asks for 1e-6.
@@ -231,44 +234,6 @@ fn ln_d_matches_product_form_where_that_is_safe() {
             "s={s} q={q} th={th}"
         );
     }
-}
-
-fn log_space(lo: f64, hi: f64, n: usize) -> Vec<f64> {
-    (0..n)
-        .map(|k| (lo.ln() + (hi / lo).ln() * k as f64 / (n - 1) as f64).exp())
-        .collect()
-}
-
-/// The extreme grid of the foundation issue, shared with the GPU tests.
-pub fn extreme_grid() -> (Vec<Params>, Vec<Geometry>) {
-    let mut params = Vec::new();
-    for &s in &log_space(1e-6, 10.0, 5) {
-        for &q in &[1.5, 3.0, 10.0] {
-            for &n in &[1.0, 1.0 + 1e-6, 1.5, 10.0, 100.0] {
-                for &kappa in &[0.0, 1e-6, 1.0, 100.0] {
-                    for &rho_d in &[0.0, 0.1] {
-                        params.push(Params {
-                            rho_d,
-                            rho_s: 1.0,
-                            s,
-                            q,
-                            n,
-                            kappa,
-                        });
-                    }
-                }
-            }
-        }
-    }
-    let mut geoms = Vec::new();
-    for &ti in &[0.0, 30.0, 60.0, 85.0, 89.9] {
-        for &ts in &[-89.9, -60.0, -ti, 0.0, ti, 45.0, 89.9] {
-            geoms.push(Geometry::from_degrees(ti, ts, 0.0));
-        }
-        geoms.push(Geometry::from_degrees(ti, 45.0, 90.0));
-        geoms.push(Geometry::from_degrees(ti, 89.9, 179.0));
-    }
-    (params, geoms)
 }
 
 #[test]

@@ -26,6 +26,18 @@ fn c_abs2(a: vec2<f32>) -> f32 {
     return a.x * a.x + a.y * a.y;
 }
 
+// Rust: c_ln_abs2. ln |a|^2 without forming |a|^2; -inf for 0.
+fn c_ln_abs2(a: vec2<f32>) -> f32 {
+    let x = abs(a.x);
+    let y = abs(a.y);
+    let m = max(x, y);
+    if m == 0.0 {
+        return bitcast<f32>(0xff800000u);
+    }
+    let r = min(x, y) / m;
+    return 2.0 * log(m) + log(1.0 + r * r);
+}
+
 // Rust: c_sqrt. Principal root without cancellation.
 fn c_sqrt(z: vec2<f32>) -> vec2<f32> {
     let r = sqrt(c_abs2(z));

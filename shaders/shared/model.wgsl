@@ -54,57 +54,70 @@ fn root_a(em1: vec2<f32>, cos_t: f32) -> vec2<f32> {
     return c_sqrt(c_add_re(em1, cos_t * cos_t));
 }
 
-// Rust: q_all. Returns (ss, sp, ps, pp).
-fn q_all(em1: vec2<f32>, pt: GpuPoint) -> vec4<f32> {
+// Rust: ln_q_all. Returns ln of (ss, sp, ps, pp).
+fn ln_q_all(em1: vec2<f32>, pt: GpuPoint) -> vec4<f32> {
     let eps = c_add_re(em1, 1.0);
     let a_i = root_a(em1, pt.cos_ti);
     let a_s = root_a(em1, pt.cos_ts);
-    let ds_i = c_add_re(a_i, pt.cos_ti);
-    let ds_s = c_add_re(a_s, pt.cos_ts);
-    let dp_i = c_add(c_scale(eps, pt.cos_ti), a_i);
-    let dp_s = c_add(c_scale(eps, pt.cos_ts), a_s);
-    let e2 = c_abs2(em1);
-    let q_ss = e2 * pt.cos_ps * pt.cos_ps / (c_abs2(ds_i) * c_abs2(ds_s));
-    let sin2_ps = pt.sin_ps * pt.sin_ps;
-    let q_sp = e2 * c_abs2(a_s) * sin2_ps / (c_abs2(ds_i) * c_abs2(dp_s));
-    let q_ps = e2 * c_abs2(a_i) * sin2_ps / (c_abs2(dp_i) * c_abs2(ds_s));
+    let ln_ds_i = c_ln_abs2(c_add_re(a_i, pt.cos_ti));
+    let ln_ds_s = c_ln_abs2(c_add_re(a_s, pt.cos_ts));
+    let ln_dp_i = c_ln_abs2(c_add(c_scale(eps, pt.cos_ti), a_i));
+    let ln_dp_s = c_ln_abs2(c_add(c_scale(eps, pt.cos_ts), a_s));
+    let ln_e2 = c_ln_abs2(em1);
+    let ln_cos2_ps = 2.0 * safe_ln(abs(pt.cos_ps));
+    let ln_sin2_ps = 2.0 * safe_ln(abs(pt.sin_ps));
     let x_pp = c_add(c_scale(c_mul(a_i, a_s), pt.cos_ps), c_scale(eps, -pt.sin_ti * pt.sin_ts));
-    let q_pp = e2 * c_abs2(x_pp) / (c_abs2(dp_i) * c_abs2(dp_s));
-    return vec4<f32>(q_ss, q_sp, q_ps, q_pp);
+    return vec4<f32>(
+        ln_e2 + ln_cos2_ps - ln_ds_i - ln_ds_s,
+        ln_e2 + c_ln_abs2(a_s) + ln_sin2_ps - ln_ds_i - ln_dp_s,
+        ln_e2 + c_ln_abs2(a_i) + ln_sin2_ps - ln_dp_i - ln_ds_s,
+        ln_e2 + c_ln_abs2(x_pp) - ln_dp_i - ln_dp_s,
+    );
 }
 
-// Rust: q_channel. Channel codes: 0 ss, 1 sp, 2 ps, 3 pp, 4 unpolarized (Channel::code).
-fn q_channel(channel: u32, em1: vec2<f32>, pt: GpuPoint) -> f32 {
-    let q = q_all(em1, pt);
+// (Rust's q_all is exp of ln_q_all, for `rrfit eval`; the shaders need only logarithms.)
+
+// Rust: ln_q_channel. Channel codes: 0 ss, 1 sp, 2 ps, 3 pp, 4 unpolarized (Channel::code).
+fn ln_q_channel(channel: u32, em1: vec2<f32>, pt: GpuPoint) -> f32 {
+    let q = ln_q_all(em1, pt);
     switch channel {
         case 0u: { return q.x; }
         case 1u: { return q.y; }
         case 2u: { return q.z; }
         case 3u: { return q.w; }
-        default: { return q.x + q.y + q.z + q.w; }
+        default: { return log_sum_exp(log_sum_exp(q.x, q.y), log_sum_exp(q.z, q.w)); }
     }
 }
 
-// Rust: fresnel. Returns (R_s, R_p).
-fn fresnel(em1: vec2<f32>, cos_t: f32) -> vec2<f32> {
+// Rust: ln_fresnel. Returns ln of (R_s, R_p).
+fn ln_fresnel(em1: vec2<f32>, cos_t: f32) -> vec2<f32> {
     let eps = c_add_re(em1, 1.0);
     let a = root_a(em1, cos_t);
-    let ds = c_abs2(c_add_re(a, cos_t));
-    let dp = c_abs2(c_add(c_scale(eps, cos_t), a));
-    let e2 = c_abs2(em1);
+    let ln_ds = c_ln_abs2(c_add_re(a, cos_t));
+    let ln_dp = c_ln_abs2(c_add(c_scale(eps, cos_t), a));
+    let ln_e2 = c_ln_abs2(em1);
     let xp = c_add_re(c_scale(c_add_re(em1, 2.0), cos_t * cos_t), -1.0);
-    return vec2<f32>(e2 / (ds * ds), e2 * c_abs2(xp) / (dp * dp));
+    return vec2<f32>(ln_e2 - 2.0 * ln_ds, ln_e2 + c_ln_abs2(xp) - 2.0 * ln_dp);
 }
 
-// Rust: fresnel_channel
-fn fresnel_channel(channel: u32, em1: vec2<f32>, cos_t: f32) -> f32 {
-    let r = fresnel(em1, cos_t);
+// Rust: ln_fresnel_channel
+fn ln_fresnel_channel(channel: u32, em1: vec2<f32>, cos_t: f32) -> f32 {
+    let r = ln_fresnel(em1, cos_t);
     switch channel {
         case 0u: { return r.x; }
         case 3u: { return r.y; }
-        case 4u: { return 0.5 * (r.x + r.y); }
-        default: { return 0.0; }
+        case 4u: { return log_sum_exp(r.x, r.y) - LN_2; }
+        default: { return neg_inf(); }
     }
+}
+
+// Rust: log_sum_exp. exp's argument is kept above -88 so no inf reaches it.
+fn log_sum_exp(a: f32, b: f32) -> f32 {
+    let m = max(a, b);
+    if m == neg_inf() {
+        return m;
+    }
+    return m + log(1.0 + exp(-min(abs(a - b), 88.0)));
 }
 
 // ---- distribution.rs ----
@@ -146,19 +159,10 @@ fn ln_diffuse_scale(convention: u32, channel: u32) -> f32 {
 // Rust: ln_index_term
 fn ln_index_term(model: u32, convention: u32, channel: u32, em1: vec2<f32>, pt: GpuPoint) -> f32 {
     if model == 0u {
-        return safe_ln(q_channel(channel, em1, pt)) + ln_spec_scale(model, convention, channel)
+        return ln_q_channel(channel, em1, pt) + ln_spec_scale(model, convention, channel)
             - pt.ln_cos_sum2;
     }
-    return safe_ln(fresnel_channel(channel, em1, pt.cos_td)) + pt.ln_g_sigma;
-}
-
-// Rust: log_sum_exp. exp's argument is kept above -88 so no inf reaches it.
-fn log_sum_exp(a: f32, b: f32) -> f32 {
-    let m = max(a, b);
-    if m == neg_inf() {
-        return m;
-    }
-    return m + log(1.0 + exp(-min(abs(a - b), 88.0)));
+    return ln_fresnel_channel(channel, em1, pt.cos_td) + pt.ln_g_sigma;
 }
 
 // Rust: ln_f_parts

@@ -4,7 +4,7 @@
 use super::{
     DataError, Dataset, Row, distinct_sorted, fmt_num, join_nums, same_angle, same_wavelength,
 };
-use crate::model::{Channel, Geometry};
+use crate::model::{Channel, EvalPoint, Geometry, PointTerms};
 
 /// What to take from a data set. An option may be left out when the file holds only one value
 /// of it (after the earlier filters); `theta_i_deg: None` means every incident angle.
@@ -64,6 +64,18 @@ pub struct Scene {
 }
 
 impl Scene {
+    /// The points ready for evaluation: geometry terms formed once in f64, ln of the data.
+    pub fn eval_points(&self) -> Vec<EvalPoint> {
+        self.points
+            .iter()
+            .map(|p| EvalPoint {
+                terms: PointTerms::new(p.geometry()),
+                channel: p.channel,
+                ln_x: p.brdf.ln(),
+            })
+            .collect()
+    }
+
     /// The subset at one incident angle (within 1e-6 deg); `theta_i_deg` becomes `[that]`.
     pub fn at_incidence(&self, theta_i_deg: f64) -> Scene {
         let angle = self

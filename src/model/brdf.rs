@@ -17,7 +17,8 @@ use super::complex::C64;
 use super::distribution::{ln_d_consts, ln_d_point};
 use super::geometry::PointTerms;
 use super::params::Params;
-use super::q::{eps_minus_one, fresnel_channel, q_channel};
+pub use super::q::log_sum_exp;
+use super::q::{eps_minus_one, ln_fresnel_channel, ln_q_channel};
 
 /// Which model is fitted.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -93,20 +94,11 @@ pub fn ln_diffuse_scale(convention: Convention, channel: Channel) -> f64 {
 pub fn ln_index_term(spec: ModelSpec, channel: Channel, em1: C64, pt: &PointTerms) -> f64 {
     match spec.kind {
         ModelKind::Rr => {
-            q_channel(channel, em1, pt).ln() + ln_spec_scale(spec.kind, spec.convention, channel)
+            ln_q_channel(channel, em1, pt) + ln_spec_scale(spec.kind, spec.convention, channel)
                 - pt.ln_cos_sum2
         }
-        ModelKind::Classic => fresnel_channel(channel, em1, pt.cos_td).ln() + pt.ln_g_sigma,
+        ModelKind::Classic => ln_fresnel_channel(channel, em1, pt.cos_td) + pt.ln_g_sigma,
     }
-}
-
-/// ln(e^a + e^b) without overflow; -inf when both are -inf. WGSL: `log_sum_exp`.
-pub fn log_sum_exp(a: f64, b: f64) -> f64 {
-    let m = a.max(b);
-    if m == f64::NEG_INFINITY {
-        return m;
-    }
-    m + (-(a - b).abs()).exp().ln_1p()
 }
 
 /// ln f from its parts: ln rho_s + ln D + ln_index_term and the diffuse term

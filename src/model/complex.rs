@@ -39,6 +39,18 @@ pub fn c_abs2(a: C64) -> f64 {
     a.re * a.re + a.im * a.im
 }
 
+/// ln |a|^2, without forming |a|^2 (which can underflow or overflow in f32); -inf for 0.
+/// WGSL: `c_ln_abs2`.
+pub fn c_ln_abs2(a: C64) -> f64 {
+    let (x, y) = (a.re.abs(), a.im.abs());
+    let m = x.max(y);
+    if m == 0.0 {
+        return f64::NEG_INFINITY;
+    }
+    let r = x.min(y) / m;
+    2.0 * m.ln() + (r * r).ln_1p()
+}
+
 /// Principal square root without cancellation: the larger of the two parts is formed from
 /// (|z| + |re|)/2 and the other one from im / (2 * larger). WGSL: `c_sqrt`.
 pub fn c_sqrt(z: C64) -> C64 {

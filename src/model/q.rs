@@ -1,11 +1,14 @@
 //! Rayleigh-Rice polarization factors Q_ab and Fresnel reflectances (MODEL.md, verified against
-//! SCATMECH). WGSL twin: `shaders/shared/model.wgsl`, same names, same order.
+//! SCATMECH), formed in log space. WGSL twin: `shaders/shared/model.wgsl`, same names, same order.
 //!
 //! The index enters only through eps - 1 = (n - 1)(n + 1) - kappa^2 + 2 i n kappa, formed from
-//! n - 1 so that n~ near 1 does not cancel; eps - sin^2 t is written (eps - 1) + cos^2 t.
+//! n - 1 so that n~ near 1 does not cancel; eps - sin^2 t is written (eps - 1) + cos^2 t. Each Q
+//! is a product of squared moduli, so ln Q is a sum of their logarithms: no product of small
+//! factors can underflow (in f32, |eps - 1|^2 cos^2 ps at n~ = 1 + 1e-6 i and ps = 90 degrees
+//! is 1e-44) and none of large ones can overflow.
 
 use super::channel::Channel;
-use super::complex::{C64, c_abs2, c_add, c_add_re, c_mul, c_scale, c_sqrt};
+use super::complex::{C64, c_add, c_add_re, c_ln_abs2, c_mul, c_scale, c_sqrt};
 use super::geometry::PointTerms;
 
 /// eps - 1 for n~ = (1 + n_minus_1) + i kappa. WGSL: `eps_minus_one`.
@@ -19,62 +22,84 @@ pub fn root_a(em1: C64, cos_t: f64) -> C64 {
     c_sqrt(c_add_re(em1, cos_t * cos_t))
 }
 
-/// The four Q factors [ss, sp, ps, pp] at one point. WGSL: `q_all`.
-pub fn q_all(em1: C64, pt: &PointTerms) -> [f64; 4] {
+/// ln of the four Q factors [ss, sp, ps, pp] at one point. WGSL: `ln_q_all`.
+pub fn ln_q_all(em1: C64, pt: &PointTerms) -> [f64; 4] {
     let eps = c_add_re(em1, 1.0);
     let a_i = root_a(em1, pt.cos_ti);
     let a_s = root_a(em1, pt.cos_ts);
     // Denominator factors: s-type (cos t + A) and p-type (eps cos t + A).
-    let ds_i = c_add_re(a_i, pt.cos_ti);
-    let ds_s = c_add_re(a_s, pt.cos_ts);
-    let dp_i = c_add(c_scale(eps, pt.cos_ti), a_i);
-    let dp_s = c_add(c_scale(eps, pt.cos_ts), a_s);
-    let e2 = c_abs2(em1);
-    let q_ss = e2 * pt.cos_ps * pt.cos_ps / (c_abs2(ds_i) * c_abs2(ds_s));
-    let sin2_ps = pt.sin_ps * pt.sin_ps;
-    let q_sp = e2 * c_abs2(a_s) * sin2_ps / (c_abs2(ds_i) * c_abs2(dp_s));
-    let q_ps = e2 * c_abs2(a_i) * sin2_ps / (c_abs2(dp_i) * c_abs2(ds_s));
+    let ln_ds_i = c_ln_abs2(c_add_re(a_i, pt.cos_ti));
+    let ln_ds_s = c_ln_abs2(c_add_re(a_s, pt.cos_ts));
+    let ln_dp_i = c_ln_abs2(c_add(c_scale(eps, pt.cos_ti), a_i));
+    let ln_dp_s = c_ln_abs2(c_add(c_scale(eps, pt.cos_ts), a_s));
+    let ln_e2 = c_ln_abs2(em1);
+    let ln_cos2_ps = 2.0 * pt.cos_ps.abs().ln();
+    let ln_sin2_ps = 2.0 * pt.sin_ps.abs().ln();
     let x_pp = c_add(
         c_scale(c_mul(a_i, a_s), pt.cos_ps),
         c_scale(eps, -pt.sin_ti * pt.sin_ts),
     );
-    let q_pp = e2 * c_abs2(x_pp) / (c_abs2(dp_i) * c_abs2(dp_s));
-    [q_ss, q_sp, q_ps, q_pp]
+    [
+        ln_e2 + ln_cos2_ps - ln_ds_i - ln_ds_s,
+        ln_e2 + c_ln_abs2(a_s) + ln_sin2_ps - ln_ds_i - ln_dp_s,
+        ln_e2 + c_ln_abs2(a_i) + ln_sin2_ps - ln_dp_i - ln_ds_s,
+        ln_e2 + c_ln_abs2(x_pp) - ln_dp_i - ln_dp_s,
+    ]
 }
 
-/// Q of one channel; `Unpolarized` is the sum of the four (thesis Eq. 24). WGSL: `q_channel`.
-pub fn q_channel(channel: Channel, em1: C64, pt: &PointTerms) -> f64 {
-    let q = q_all(em1, pt);
+/// The four Q factors [ss, sp, ps, pp].
+pub fn q_all(em1: C64, pt: &PointTerms) -> [f64; 4] {
+    ln_q_all(em1, pt).map(f64::exp)
+}
+
+/// ln Q of one channel; `Unpolarized` is the sum of the four (thesis Eq. 24).
+/// WGSL: `ln_q_channel`.
+pub fn ln_q_channel(channel: Channel, em1: C64, pt: &PointTerms) -> f64 {
+    let q = ln_q_all(em1, pt);
     match channel {
         Channel::Ss => q[0],
         Channel::Sp => q[1],
         Channel::Ps => q[2],
         Channel::Pp => q[3],
-        Channel::Unpolarized => q[0] + q[1] + q[2] + q[3],
+        Channel::Unpolarized => log_sum_exp(log_sum_exp(q[0], q[1]), log_sum_exp(q[2], q[3])),
     }
 }
 
-/// Fresnel reflectances [R_s, R_p] at local incidence td, free of cancellation:
-/// r_s = -(eps-1)/(cos + A)^2, r_p = (eps-1)((eps+1) cos^2 - 1)/(eps cos + A)^2. WGSL: `fresnel`.
-pub fn fresnel(em1: C64, cos_t: f64) -> [f64; 2] {
+/// ln of the Fresnel reflectances [R_s, R_p] at local incidence t, free of cancellation:
+/// r_s = -(eps-1)/(cos + A)^2, r_p = (eps-1)((eps+1) cos^2 - 1)/(eps cos + A)^2. WGSL: `ln_fresnel`.
+pub fn ln_fresnel(em1: C64, cos_t: f64) -> [f64; 2] {
     let eps = c_add_re(em1, 1.0);
     let a = root_a(em1, cos_t);
-    let ds = c_abs2(c_add_re(a, cos_t));
-    let dp = c_abs2(c_add(c_scale(eps, cos_t), a));
-    let e2 = c_abs2(em1);
+    let ln_ds = c_ln_abs2(c_add_re(a, cos_t));
+    let ln_dp = c_ln_abs2(c_add(c_scale(eps, cos_t), a));
+    let ln_e2 = c_ln_abs2(em1);
     let xp = c_add_re(c_scale(c_add_re(em1, 2.0), cos_t * cos_t), -1.0);
-    [e2 / (ds * ds), e2 * c_abs2(xp) / (dp * dp)]
+    [ln_e2 - 2.0 * ln_ds, ln_e2 + c_ln_abs2(xp) - 2.0 * ln_dp]
 }
 
-/// The Fresnel factor of the classic model for a channel: R_s, R_p, their mean for unpolarized
-/// light, and 0 for the cross-polarized channels (specular reflection does not depolarize).
-/// WGSL: `fresnel_channel`.
-pub fn fresnel_channel(channel: Channel, em1: C64, cos_t: f64) -> f64 {
-    let r = fresnel(em1, cos_t);
+/// [R_s, R_p].
+pub fn fresnel(em1: C64, cos_t: f64) -> [f64; 2] {
+    ln_fresnel(em1, cos_t).map(f64::exp)
+}
+
+/// ln of the classic model's Fresnel factor for a channel: R_s, R_p, their mean for
+/// unpolarized light, and 0 (ln = -inf) for the cross-polarized channels (specular reflection
+/// does not depolarize). WGSL: `ln_fresnel_channel`.
+pub fn ln_fresnel_channel(channel: Channel, em1: C64, cos_t: f64) -> f64 {
+    let r = ln_fresnel(em1, cos_t);
     match channel {
         Channel::Ss => r[0],
         Channel::Pp => r[1],
-        Channel::Unpolarized => 0.5 * (r[0] + r[1]),
-        Channel::Sp | Channel::Ps => 0.0,
+        Channel::Unpolarized => log_sum_exp(r[0], r[1]) - std::f64::consts::LN_2,
+        Channel::Sp | Channel::Ps => f64::NEG_INFINITY,
     }
+}
+
+/// ln(e^a + e^b) without overflow; -inf when both are -inf. WGSL: `log_sum_exp`.
+pub fn log_sum_exp(a: f64, b: f64) -> f64 {
+    let m = a.max(b);
+    if m == f64::NEG_INFINITY {
+        return m;
+    }
+    m + (-(a - b).abs()).exp().ln_1p()
 }

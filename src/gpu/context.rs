@@ -1,0 +1,180 @@
+//! One GPU context per run: instance, adapter, device and queue, chosen the way wgpu's examples
+//! do (`WGPU_BACKEND` picks the backends, `WGPU_ADAPTER_NAME` an adapter by name, otherwise
+//! wgpu's default adapter). Errors never panic: uncaptured errors and device loss are recorded
+//! and turned into `GpuError`s by the next call that checks.
+
+use std::sync::{Arc, Mutex};
+
+/// A GPU failure, with what the user can do about it.
+#[derive(Debug, Clone, thiserror::Error)]
+pub enum GpuError {
+    #[error(
+        "no GPU adapter found{0} (install a Vulkan driver, e.g. Debian's mesa-vulkan-drivers, or use --backend cpu)"
+    )]
+    NoAdapter(String),
+    #[error("cannot open the GPU device {adapter}: {message} (try --backend cpu)")]
+    Device { adapter: String, message: String },
+    #[error(
+        "GPU validation error in {what}: {message} (this is a bug in rrfit; --backend cpu avoids it)"
+    )]
+    Validation { what: String, message: String },
+    #[error(
+        "GPU out of memory in {what} (use fewer candidates, a smaller scene, or --backend cpu)"
+    )]
+    OutOfMemory { what: String },
+    #[error("GPU device lost: {0} (try again, or use --backend cpu)")]
+    DeviceLost(String),
+    #[error("the scene is too big for this GPU: {0}")]
+    TooBig(String),
+    #[error("GPU readback failed: {0} (try --backend cpu)")]
+    Readback(String),
+}
+
+/// The device and what is known about it.
+pub struct GpuContext {
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+    pub adapter_info: wgpu::AdapterInfo,
+    pub limits: wgpu::Limits,
+    lost: Arc<Mutex<Option<String>>>,
+    uncaptured: Arc<Mutex<Vec<String>>>,
+}
+
+impl GpuContext {
+    /// Opens the adapter chosen by the environment (or wgpu's default).
+    pub fn new() -> Result<Self, GpuError> {
+        pollster::block_on(Self::new_async())
+    }
+
+    async fn new_async() -> Result<Self, GpuError> {
+        let instance =
+            wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
+        let adapter = match std::env::var("WGPU_ADAPTER_NAME") {
+            Ok(wanted) if !wanted.is_empty() => {
+                let wanted_lc = wanted.to_lowercase();
+                let adapters = instance.enumerate_adapters(wgpu::Backends::all()).await;
+                let names: Vec<String> = adapters.iter().map(|a| a.get_info().name).collect();
+                adapters
+                    .into_iter()
+                    .find(|a| a.get_info().name.to_lowercase().contains(&wanted_lc))
+                    .ok_or_else(|| {
+                        GpuError::NoAdapter(format!(
+                            " named like WGPU_ADAPTER_NAME={wanted} (available: {})",
+                            if names.is_empty() {
+                                "none".to_string()
+                            } else {
+                                names.join(", ")
+                            }
+                        ))
+                    })?
+            }
+            _ => instance
+                .request_adapter(&wgpu::RequestAdapterOptions {
+                    power_preference: wgpu::PowerPreference::from_env()
+                        .unwrap_or(wgpu::PowerPreference::HighPerformance),
+                    ..Default::default()
+                })
+                .await
+                .map_err(|e| GpuError::NoAdapter(format!(": {e}")))?,
+        };
+        let adapter_info = adapter.get_info();
+        // Ask for the adapter's own storage limits: big scenes and candidate counts need them.
+        let supported = adapter.limits();
+        let limits = wgpu::Limits {
+            max_storage_buffer_binding_size: supported.max_storage_buffer_binding_size,
+            max_buffer_size: supported.max_buffer_size,
+            max_compute_workgroups_per_dimension: supported.max_compute_workgroups_per_dimension,
+            max_storage_buffers_per_shader_stage: 8,
+            ..wgpu::Limits::downlevel_defaults()
+        };
+        let (device, queue) = adapter
+            .request_device(&wgpu::DeviceDescriptor {
+                label: Some("rrfit"),
+                required_features: wgpu::Features::empty(),
+                required_limits: limits.clone(),
+                ..Default::default()
+            })
+            .await
+            .map_err(|e| GpuError::Device {
+                adapter: adapter_info.name.clone(),
+                message: e.to_string(),
+            })?;
+        let lost = Arc::new(Mutex::new(None));
+        let lost_cb = lost.clone();
+        device.set_device_lost_callback(move |reason, message| {
+            if let Ok(mut l) = lost_cb.lock() {
+                *l = Some(format!("{reason:?}: {message}"));
+            }
+        });
+        let uncaptured = Arc::new(Mutex::new(Vec::new()));
+        let uncaptured_cb = uncaptured.clone();
+        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+            if let Ok(mut u) = uncaptured_cb.lock() {
+                u.push(e.to_string());
+            }
+        }));
+        Ok(Self {
+            device,
+            queue,
+            adapter_info,
+            limits,
+            lost,
+            uncaptured,
+        })
+    }
+
+    /// A one-line description of the adapter, e.g. "llvmpipe (LLVM 15.0.6, 256 bits) (Vulkan)".
+    pub fn adapter_name(&self) -> String {
+        format!(
+            "{} ({:?})",
+            self.adapter_info.name, self.adapter_info.backend
+        )
+    }
+
+    /// Runs `f` inside validation and out-of-memory error scopes and turns what they catch, and
+    /// any recorded device loss or uncaptured error, into a `GpuError`.
+    pub fn scoped<T>(&self, what: &str, f: impl FnOnce() -> T) -> Result<T, GpuError> {
+        let oom = self.device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+        let validation = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let value = f();
+        let validation_error = pollster::block_on(validation.pop());
+        let oom_error = pollster::block_on(oom.pop());
+        if let Some(e) = validation_error {
+            return Err(GpuError::Validation {
+                what: what.to_string(),
+                message: e.to_string(),
+            });
+        }
+        if oom_error.is_some() {
+            return Err(GpuError::OutOfMemory {
+                what: what.to_string(),
+            });
+        }
+        self.check(what)?;
+        Ok(value)
+    }
+
+    /// Reports a device loss or an uncaptured error recorded since the last check.
+    pub fn check(&self, what: &str) -> Result<(), GpuError> {
+        if let Some(reason) = self.lost.lock().ok().and_then(|l| l.clone()) {
+            return Err(GpuError::DeviceLost(reason));
+        }
+        if let Ok(mut u) = self.uncaptured.lock()
+            && let Some(first) = u.drain(..).next()
+        {
+            return Err(GpuError::Validation {
+                what: what.to_string(),
+                message: first,
+            });
+        }
+        Ok(())
+    }
+
+    /// Blocks until the queue is idle.
+    pub fn wait(&self, what: &str) -> Result<(), GpuError> {
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(|e| GpuError::DeviceLost(format!("{what}: {e}")))?;
+        self.check(what)
+    }
+}

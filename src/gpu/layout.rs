@@ -1,0 +1,111 @@
+//! Rust mirrors of the WGSL structs and the binding numbers of `shaders/search.wgsl`.
+//! Keep in sync with `shaders/shared/model.wgsl` (GpuPoint) and `shaders/search.wgsl`
+//! (Config, Best, bindings); `tests/gpu_layout.rs` checks sizes and bindings against naga.
+
+use bytemuck::{Pod, Zeroable};
+
+use crate::model::brdf::ln_diffuse_scale;
+use crate::model::{Convention, EvalPoint};
+
+pub const BINDING_CONFIG: u32 = 0;
+pub const BINDING_POINTS: u32 = 1;
+pub const BINDING_FIT: u32 = 2;
+pub const BINDING_T_INDEX: u32 = 3;
+pub const BINDING_T_SHAPE: u32 = 4;
+pub const BINDING_BEST: u32 = 5;
+pub const BINDING_DELTAS: u32 = 6;
+
+/// Workgroup size of every entry point of the search shader.
+pub const WORKGROUP_SIZE: u32 = 64;
+
+/// Override ids of `shaders/search.wgsl`.
+pub const OVERRIDE_CHANNEL: &str = "0";
+pub const OVERRIDE_MODEL: &str = "1";
+pub const OVERRIDE_CONVENTION: &str = "2";
+pub const OVERRIDE_HAS_DIFFUSE: &str = "3";
+pub const OVERRIDE_WRITE_ALL: &str = "4";
+pub const OVERRIDE_MAP_CODES: &str = "5";
+/// `CHANNEL` value that makes the shader read each point's own channel (joint fits).
+pub const CHANNEL_PER_POINT: u32 = 5;
+
+/// One point: `PointTerms` in f32 plus ln x, the diffuse channel scale and the channel code.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct GpuPoint {
+    pub cos_ti: f32,
+    pub sin_ti: f32,
+    pub cos_ts: f32,
+    pub sin_ts: f32,
+    pub cos_ps: f32,
+    pub sin_ps: f32,
+    pub tan2_th: f32,
+    pub ln_1p_tan2: f32,
+    pub ln_cos_sum2: f32,
+    pub cos_td: f32,
+    pub ln_g_sigma: f32,
+    pub ln_x: f32,
+    pub ln_diffuse_scale: f32,
+    pub channel: u32,
+    pub _pad0: u32,
+    pub _pad1: u32,
+}
+
+impl GpuPoint {
+    pub fn new(p: &EvalPoint, convention: Convention) -> Self {
+        let t = &p.terms;
+        Self {
+            cos_ti: t.cos_ti as f32,
+            sin_ti: t.sin_ti as f32,
+            cos_ts: t.cos_ts as f32,
+            sin_ts: t.sin_ts as f32,
+            cos_ps: t.cos_ps as f32,
+            sin_ps: t.sin_ps as f32,
+            tan2_th: t.tan2_th as f32,
+            ln_1p_tan2: t.ln_1p_tan2 as f32,
+            ln_cos_sum2: t.ln_cos_sum2 as f32,
+            cos_td: t.cos_td as f32,
+            ln_g_sigma: t.ln_g_sigma as f32,
+            ln_x: p.ln_x as f32,
+            ln_diffuse_scale: ln_diffuse_scale(convention, p.channel) as f32,
+            channel: p.channel.code(),
+            _pad0: 0,
+            _pad1: 0,
+        }
+    }
+}
+
+/// Per-dispatch configuration (uniform).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct GpuConfig {
+    pub n_points: u32,
+    pub base: u32,
+    pub count: u32,
+    pub seed: u32,
+    pub bits_scale: u32,
+    pub bits_shape: u32,
+    pub bits_index: u32,
+    pub wg_x: u32,
+    pub sampled: [u32; 4],
+    pub map_a: [f32; 8],
+    pub map_b: [f32; 8],
+}
+
+/// The best candidate of one workgroup.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+pub struct GpuBest {
+    pub delta: f32,
+    pub index: u32,
+}
+
+/// The storage bindings and whether the shader writes them, in binding order: bind layouts as
+/// data, shared by the layout builder and the layout test.
+pub const STORAGE_BINDINGS: [(u32, bool); 6] = [
+    (BINDING_POINTS, false),
+    (BINDING_FIT, false),
+    (BINDING_T_INDEX, true),
+    (BINDING_T_SHAPE, true),
+    (BINDING_BEST, true),
+    (BINDING_DELTAS, true),
+];

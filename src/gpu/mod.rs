@@ -1,0 +1,9 @@
+//! The GPU side: context, Rust mirrors of the WGSL structs, shader sources, the search.
+
+pub mod context;
+pub mod layout;
+pub mod search;
+pub mod shaders;
+
+pub use context::{GpuContext, GpuError};
+pub use search::GpuSearcher;

@@ -1,0 +1,179 @@
+//! The candidate search: candidates from their index (`sequence`, `plan`), evaluated on the
+//! GPU (`crate::gpu`) or by the CPU twin (`cpu`), reduced to the K best basins (`topk`).
+
+pub mod cpu;
+pub mod plan;
+pub mod sequence;
+pub mod topk;
+
+use std::time::Instant;
+
+use crate::gpu::{GpuError, GpuSearcher};
+use crate::model::brdf::ln_diffuse_scale;
+use crate::model::{Channel, EvalPoint, ModelSpec, ParamSpace, Params};
+pub use plan::SearchPlan;
+
+/// Candidates per workgroup; each workgroup reports its best.
+pub const WORKGROUP: u64 = 64;
+
+/// What is searched: the model, the points and the parameter space.
+#[derive(Clone, Debug)]
+pub struct SearchProblem {
+    pub spec: ModelSpec,
+    pub points: Vec<EvalPoint>,
+    /// `Some(c)`: every point is of channel c (the shader is specialized to it);
+    /// `None`: each point's own channel (joint fits).
+    pub channel: Option<Channel>,
+    pub space: ParamSpace,
+}
+
+impl SearchProblem {
+    /// A problem over points whose channels are all the same gets that channel.
+    pub fn new(spec: ModelSpec, points: Vec<EvalPoint>, space: ParamSpace) -> Self {
+        let channel = points
+            .first()
+            .map(|p| p.channel)
+            .filter(|c| points.iter().all(|p| p.channel == *c));
+        Self {
+            spec,
+            points,
+            channel,
+            space,
+        }
+    }
+
+    /// False when rho_d is fixed at 0: the diffuse term is left out.
+    pub fn has_diffuse(&self) -> bool {
+        self.space.fixed[crate::model::params::RHO_D] != Some(0.0)
+    }
+
+    pub fn ln_diffuse_scale(&self, p: &EvalPoint) -> f64 {
+        ln_diffuse_scale(self.spec.convention, p.channel)
+    }
+}
+
+/// The best candidate of one workgroup of 64 consecutive candidates.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GroupBest {
+    pub delta: f64,
+    pub index: u64,
+}
+
+/// A candidate of the top K.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct TopCandidate {
+    pub index: u64,
+    pub params: Params,
+    pub log_error: f64,
+}
+
+/// Where the time went, seconds.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct SearchTimes {
+    pub total: f64,
+    pub device: f64,
+    pub pipeline: f64,
+    pub dispatch: f64,
+    pub readback: f64,
+}
+
+/// The outcome of a search.
+#[derive(Clone, Debug)]
+pub struct SearchOutput {
+    pub backend: &'static str,
+    pub adapter: String,
+    pub plan: SearchPlan,
+    pub top: Vec<TopCandidate>,
+    /// Every candidate's delta, when asked for.
+    pub all: Option<Vec<f64>>,
+    pub bests: Vec<GroupBest>,
+    pub times: SearchTimes,
+    /// (seconds since the search started, best delta so far), one entry per chunk.
+    pub trace: Vec<(f64, f64)>,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct SearchOptions {
+    pub candidates: u64,
+    pub top_k: usize,
+    pub seed: u64,
+    /// Also return every candidate's delta (tests, studies of the landscape).
+    pub all: bool,
+}
+
+impl Default for SearchOptions {
+    fn default() -> Self {
+        Self {
+            candidates: 1 << 20,
+            top_k: 32,
+            seed: 1,
+            all: false,
+        }
+    }
+}
+
+/// Which evaluator runs the search.
+pub enum Backend<'a> {
+    Gpu(&'a GpuSearcher),
+    Cpu,
+}
+
+/// Runs a search on the given backend.
+pub fn run(
+    backend: &Backend<'_>,
+    problem: &SearchProblem,
+    opts: &SearchOptions,
+) -> Result<SearchOutput, GpuError> {
+    let start = Instant::now();
+    let plan = SearchPlan::new(&problem.space, opts.candidates, opts.seed);
+    let (bests, all, mut times, trace, backend_name, adapter) = match backend {
+        Backend::Gpu(g) => {
+            let out = g.run(problem, &plan, opts.all)?;
+            (
+                out.bests,
+                out.all,
+                out.times,
+                out.trace,
+                "gpu",
+                g.context().adapter_name(),
+            )
+        }
+        Backend::Cpu => {
+            let t = Instant::now();
+            let (bests, all) = cpu::run(problem, &plan, opts.all);
+            let dispatch = t.elapsed().as_secs_f64();
+            let best = bests.iter().map(|b| b.delta).fold(f64::INFINITY, f64::min);
+            let threads = rayon::current_num_threads();
+            (
+                bests,
+                all,
+                SearchTimes {
+                    dispatch,
+                    ..Default::default()
+                },
+                vec![(dispatch, best)],
+                "cpu",
+                format!("CPU, f64, {threads} threads"),
+            )
+        }
+    };
+    let top = topk::select(&plan, &bests, opts.top_k)
+        .into_iter()
+        .map(|b| TopCandidate {
+            index: b.index,
+            params: plan.candidate(b.index).params,
+            log_error: b.delta,
+        })
+        .collect();
+    times.total = start.elapsed().as_secs_f64();
+    Ok(SearchOutput {
+        backend: backend_name,
+        adapter,
+        plan,
+        top,
+        all,
+        bests,
+        times,
+        trace,
+    })
+}

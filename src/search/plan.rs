@@ -1,0 +1,215 @@
+//! How a search lays out its candidates: which parameters are dimensions, how a unit
+//! coordinate maps into the bounds, and how a candidate index splits into (index, shape,
+//! scale) samples. The GPU receives the same numbers through `gpu::layout::GpuConfig`.
+
+use crate::model::params::{KAPPA, N, Q, RHO_D, RHO_S, S};
+use crate::model::{ParamSpace, Params};
+
+use super::sequence::{GROUP_INDEX, GROUP_SCALE, GROUP_SHAPE, group_seed, unit2};
+
+/// Lower ends of the log-uniform ranges where a bound is 0 (rho_d, rho_s, kappa) or where
+/// n - 1 = 0: values below these change the model by less than the data can tell.
+pub const LOG_FLOOR: [f64; 6] = [1e-6, 1e-4, 1e-4, 1.0, 1e-4, 1e-5];
+/// A parameter is sampled log-uniformly when its range spans at least this ratio.
+pub const LOG_SPAN: f64 = 100.0;
+/// Most candidates in one search (2^30); dispatches are chunked well below it.
+pub const MAX_CANDIDATE_BITS: u32 = 30;
+
+/// Order in which the bits of the candidate count go to the parameters (round robin):
+/// the cheap scale dimensions first, the smooth index dimensions last.
+const BIT_ORDER: [usize; 6] = [RHO_S, S, RHO_D, N, Q, KAPPA];
+
+/// How one internal parameter (rho_d, rho_s, s, q, n - 1, kappa) is sampled.
+/// Keep the codes in sync with `MAP_*` in `shaders/search.wgsl`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ParamMap {
+    /// Constant: a fixed parameter, or a free one whose group has no bits.
+    Fixed(f64),
+    /// a + u b
+    Linear { a: f64, b: f64 },
+    /// exp(a + u b)
+    Log { a: f64, b: f64 },
+}
+
+impl ParamMap {
+    /// The value at unit coordinate u.
+    pub fn value(self, u: f64) -> f64 {
+        match self {
+            ParamMap::Fixed(v) => v,
+            ParamMap::Linear { a, b } => a + u * b,
+            ParamMap::Log { a, b } => (a + u * b).exp(),
+        }
+    }
+
+    /// ln of the value at u, formed without an exp/ln round trip where the map is logarithmic.
+    pub fn ln_value(self, u: f64) -> f64 {
+        match self {
+            ParamMap::Log { a, b } => a + u * b,
+            other => other.value(u).ln(),
+        }
+    }
+
+    pub fn code(self) -> u32 {
+        match self {
+            ParamMap::Fixed(_) => 0,
+            ParamMap::Linear { .. } => 1,
+            ParamMap::Log { .. } => 2,
+        }
+    }
+
+    /// (a, b) as the shader reads them; a fixed value travels in a.
+    pub fn coefficients(self) -> (f64, f64) {
+        match self {
+            ParamMap::Fixed(v) => (v, 0.0),
+            ParamMap::Linear { a, b } | ParamMap::Log { a, b } => (a, b),
+        }
+    }
+}
+
+/// The layout of one search.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SearchPlan {
+    pub space: ParamSpace,
+    pub seed: u32,
+    /// Maps of the internal parameters [rho_d, rho_s, s, q, n - 1, kappa].
+    pub maps: [ParamMap; 6],
+    /// Bits of each group's sample count: [scale, shape, index].
+    pub group_bits: [u32; 3],
+    /// Bits given to each parameter (0 for a constant).
+    pub param_bits: [u32; 6],
+}
+
+/// A candidate decoded from its index.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Candidate {
+    pub index: u64,
+    pub params: Params,
+    /// Unit coordinates of the six parameters (0.5 for constants): for basin distances.
+    pub unit: [f64; 6],
+}
+
+/// The group each parameter belongs to and its dimension in that group's 2-D sequence.
+pub fn group_of(param: usize) -> (usize, usize) {
+    match param {
+        RHO_D => (GROUP_SCALE, 0),
+        RHO_S => (GROUP_SCALE, 1),
+        S => (GROUP_SHAPE, 0),
+        Q => (GROUP_SHAPE, 1),
+        N => (GROUP_INDEX, 0),
+        _ => (GROUP_INDEX, 1),
+    }
+}
+
+impl SearchPlan {
+    /// At least `candidates` candidates (rounded up to a power of two, at most 2^30).
+    pub fn new(space: &ParamSpace, candidates: u64, seed: u64) -> Self {
+        let total_bits = candidates
+            .max(1)
+            .next_power_of_two()
+            .trailing_zeros()
+            .min(MAX_CANDIDATE_BITS);
+        let free = space.free();
+        let mut param_bits = [0u32; 6];
+        if !free.is_empty() {
+            let order: Vec<usize> = BIT_ORDER
+                .iter()
+                .copied()
+                .filter(|p| free.contains(p))
+                .collect();
+            for k in 0..total_bits as usize {
+                param_bits[order[k % order.len()]] += 1;
+            }
+        }
+        let mut group_bits = [0u32; 3];
+        for p in 0..6 {
+            group_bits[group_of(p).0] += param_bits[p];
+        }
+        let maps = std::array::from_fn(|p| param_map(space, p, param_bits[p] > 0));
+        Self {
+            space: space.clone(),
+            seed: (seed ^ (seed >> 32)) as u32,
+            maps,
+            group_bits,
+            param_bits,
+        }
+    }
+
+    pub fn candidates(&self) -> u64 {
+        1u64 << self.group_bits.iter().sum::<u32>()
+    }
+
+    pub fn group_size(&self, group: usize) -> u32 {
+        1u32 << self.group_bits[group]
+    }
+
+    /// Splits a candidate index into its [scale, shape, index] sample numbers.
+    pub fn split(&self, c: u64) -> [u32; 3] {
+        let [bs, bd, _] = self.group_bits;
+        let l = c & ((1u64 << bs) - 1);
+        let m = (c >> bs) & ((1u64 << bd) - 1);
+        let j = c >> (bs + bd);
+        [l as u32, m as u32, j as u32]
+    }
+
+    /// Unit coordinates of a group's sample: for a group with two sampled parameters, the 2-D
+    /// sequence; with one, its first dimension goes to that parameter.
+    pub fn group_units(&self, group: usize, sample: u32) -> [f64; 2] {
+        let u = unit2(sample, group_seed(self.seed, group as u32));
+        let (p0, p1) = match group {
+            GROUP_SCALE => (RHO_D, RHO_S),
+            GROUP_SHAPE => (S, Q),
+            _ => (N, KAPPA),
+        };
+        let (u0, u1) = (u[0] as f64, u[1] as f64);
+        match (self.param_bits[p0] > 0, self.param_bits[p1] > 0) {
+            (false, true) => [0.5, u0],
+            _ => [u0, u1],
+        }
+    }
+
+    /// Internal values [rho_d, rho_s, s, q, n - 1, kappa] and unit coordinates of a candidate.
+    pub fn internal(&self, c: u64) -> ([f64; 6], [f64; 6]) {
+        let samples = self.split(c);
+        let mut values = [0.0; 6];
+        let mut unit = [0.5; 6];
+        for p in 0..6 {
+            let (g, d) = group_of(p);
+            let u = self.group_units(g, samples[g])[d];
+            if self.param_bits[p] > 0 {
+                unit[p] = u;
+            }
+            values[p] = self.maps[p].value(u);
+        }
+        (values, unit)
+    }
+
+    pub fn candidate(&self, c: u64) -> Candidate {
+        let (mut v, unit) = self.internal(c);
+        v[N] += 1.0;
+        Candidate {
+            index: c,
+            params: Params::from_array(v),
+            unit,
+        }
+    }
+}
+
+/// The map of one internal parameter within the space's bounds.
+fn param_map(space: &ParamSpace, p: usize, sampled: bool) -> ParamMap {
+    // n is carried as n - 1 so that n~ near 1 keeps its digits in f32.
+    let shift = if p == N { 1.0 } else { 0.0 };
+    let (lo, hi) = (space.lo[p] - shift, space.hi[p] - shift);
+    if let Some(v) = space.fixed[p] {
+        return ParamMap::Fixed(v - shift);
+    }
+    if !sampled {
+        return ParamMap::Fixed(0.5 * (lo + hi));
+    }
+    let floor = lo.max(LOG_FLOOR[p].min(hi / LOG_SPAN));
+    if floor > 0.0 && hi / floor >= LOG_SPAN {
+        let a = floor.ln();
+        ParamMap::Log { a, b: hi.ln() - a }
+    } else {
+        ParamMap::Linear { a: lo, b: hi - lo }
+    }
+}

@@ -1,0 +1,97 @@
+//! Helpers shared by the integration tests.
+#![allow(dead_code)]
+
+use rrfit::data::{self, Scene, SceneSelector};
+use rrfit::gpu::{GpuError, GpuSearcher};
+use rrfit::model::{Channel, Geometry, Params};
+
+pub const DATA_FILES: [&str; 4] = [
+    "glossy_paint_rr_abc.csv",
+    "nist_ptfe_inplane.csv",
+    "polished_metal_rr_gauss.csv",
+    "rough_dielectric_facet_cauchy.csv",
+];
+
+pub fn data_path(name: &str) -> std::path::PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("examples/data")
+        .join(name)
+}
+
+/// Every (material, wavelength, channel) scene of every bundled data set, all incident angles.
+pub fn all_scenes() -> Vec<Scene> {
+    let mut out = Vec::new();
+    for f in DATA_FILES {
+        let ds = data::load_file(&data_path(f)).expect("bundled data loads");
+        for s in ds.summary() {
+            let sel = SceneSelector {
+                material: Some(s.material.clone()),
+                wavelength_um: Some(s.wavelength_um),
+                channels: vec![s.channel],
+                ..Default::default()
+            };
+            out.push(ds.select(&sel).expect("scene of the summary selects"));
+        }
+    }
+    out
+}
+
+/// The GPU searcher on the default adapter. Without an adapter the test is skipped (returns
+/// None), unless RRFIT_REQUIRE_GPU=1 (CI), where it fails.
+pub fn gpu() -> Option<GpuSearcher> {
+    match GpuSearcher::new() {
+        Ok(g) => {
+            eprintln!("GPU adapter: {}", g.context().adapter_name());
+            Some(g)
+        }
+        Err(e @ GpuError::NoAdapter(_)) => {
+            if std::env::var("RRFIT_REQUIRE_GPU").as_deref() == Ok("1") {
+                panic!("RRFIT_REQUIRE_GPU=1 but no GPU adapter: {e}");
+            }
+            eprintln!("skipping GPU test: {e}");
+            None
+        }
+        Err(e) => panic!("GPU initialisation failed: {e}"),
+    }
+}
+
+fn log_space(lo: f64, hi: f64, n: usize) -> Vec<f64> {
+    (0..n)
+        .map(|k| (lo.ln() + (hi / lo).ln() * k as f64 / (n - 1) as f64).exp())
+        .collect()
+}
+
+/// The extreme grid of the foundation issue: s 1e-6..10, q 1.5..10, n 1..100 (and 1 + 1e-6),
+/// kappa 0..100, rho_d = 0 and > 0, angles to 89.9 degrees, in and out of plane.
+pub fn extreme_grid() -> (Vec<Params>, Vec<Geometry>) {
+    let mut params = Vec::new();
+    for &s in &log_space(1e-6, 10.0, 5) {
+        for &q in &[1.5, 3.0, 10.0] {
+            for &n in &[1.0, 1.0 + 1e-6, 1.5, 10.0, 100.0] {
+                for &kappa in &[0.0, 1e-6, 1.0, 100.0] {
+                    for &rho_d in &[0.0, 0.1] {
+                        params.push(Params {
+                            rho_d,
+                            rho_s: 1.0,
+                            s,
+                            q,
+                            n,
+                            kappa,
+                        });
+                    }
+                }
+            }
+        }
+    }
+    let mut geoms = Vec::new();
+    for &ti in &[0.0, 30.0, 60.0, 85.0, 89.9] {
+        for &ts in &[-89.9, -60.0, -ti, 0.0, ti, 45.0, 89.9] {
+            geoms.push(Geometry::from_degrees(ti, ts, 0.0));
+        }
+        geoms.push(Geometry::from_degrees(ti, 45.0, 90.0));
+        geoms.push(Geometry::from_degrees(ti, 89.9, 179.0));
+    }
+    (params, geoms)
+}
+
+pub const POLARIZED: [Channel; 4] = [Channel::Ss, Channel::Sp, Channel::Ps, Channel::Pp];
