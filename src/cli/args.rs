@@ -97,3 +97,76 @@ pub fn parse_channels(text: &str) -> Result<Vec<Channel>, InputError> {
     }
     Ok(out)
 }
+
+/// The model, its convention and the parameter space.
+#[derive(Args, Debug, Clone, Default)]
+pub struct ModelArgs {
+    /// Model: rr (thesis Eq. 27) or classic (Blinn G, Fresnel F, sigma)
+    #[arg(long, default_value = "rr")]
+    pub model: crate::model::ModelKind,
+    /// Channel scale convention: thesis or mueller (see README)
+    #[arg(long, default_value = "thesis")]
+    pub convention: crate::model::Convention,
+    /// Bounds to change, e.g. n=1:3,kappa=0:1 (defaults: thesis Table 2, s >= 1e-6)
+    #[arg(long, value_name = "NAME=LO:HI,...")]
+    pub bounds: Option<String>,
+    /// Parameters to fix, e.g. kappa=0,rho_d=0.05
+    #[arg(long, value_name = "NAME=VALUE,...")]
+    pub fix: Option<String>,
+}
+
+impl ModelArgs {
+    pub fn spec(&self) -> crate::model::ModelSpec {
+        crate::model::ModelSpec {
+            kind: self.model,
+            convention: self.convention,
+        }
+    }
+
+    pub fn space(&self) -> Result<crate::model::ParamSpace, crate::model::params::ParamError> {
+        let mut space = crate::model::ParamSpace::default();
+        if let Some(b) = &self.bounds {
+            space = space.with_bounds(b)?;
+        }
+        if let Some(f) = &self.fix {
+            space = space.with_fixed(f)?;
+        }
+        Ok(space)
+    }
+}
+
+/// Which evaluator runs the search.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum BackendChoice {
+    /// The GPU when an adapter is found, else the CPU with a warning
+    #[default]
+    Auto,
+    Gpu,
+    Cpu,
+}
+
+impl BackendChoice {
+    /// Opens the GPU when asked for (or available, for `auto`).
+    pub fn open(self) -> Result<Option<crate::gpu::GpuSearcher>, crate::gpu::GpuError> {
+        match self {
+            BackendChoice::Cpu => Ok(None),
+            BackendChoice::Gpu => crate::gpu::GpuSearcher::new().map(Some),
+            BackendChoice::Auto => match crate::gpu::GpuSearcher::new() {
+                Ok(g) => Ok(Some(g)),
+                Err(e @ crate::gpu::GpuError::NoAdapter(_)) => {
+                    eprintln!("rrfit: warning: {e}; searching on the CPU");
+                    Ok(None)
+                }
+                Err(e) => Err(e),
+            },
+        }
+    }
+}
+
+/// The search backend for an opened (or absent) GPU.
+pub fn backend(gpu: &Option<crate::gpu::GpuSearcher>) -> crate::search::Backend<'_> {
+    match gpu {
+        Some(g) => crate::search::Backend::Gpu(g),
+        None => crate::search::Backend::Cpu,
+    }
+}

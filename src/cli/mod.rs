@@ -2,8 +2,10 @@
 //! into one readable message and an exit code: 2 for bad input, 1 for anything else.
 
 mod args;
+mod bench;
 mod eval;
 mod scenes;
+mod search;
 mod synth;
 
 use std::process::ExitCode;
@@ -37,6 +39,10 @@ pub enum Command {
     Eval(eval::EvalArgs),
     /// Write a synthetic data set from the model with seeded log-normal noise
     Synth(synth::SynthArgs),
+    /// Search many candidate parameter sets on the GPU and print the best of each basin
+    Search(search::SearchArgs),
+    /// Measure candidate-point evaluations per second of the GPU and CPU paths
+    Bench(bench::BenchArgs),
 }
 
 pub fn main() -> ExitCode {
@@ -62,6 +68,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Scenes(a) => scenes::run(a),
         Command::Eval(a) => eval::run(a),
         Command::Synth(a) => synth::run(a),
+        Command::Search(a) => search::run(a),
+        Command::Bench(a) => bench::run(a),
     }
 }
 

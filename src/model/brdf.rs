@@ -112,7 +112,7 @@ pub fn ln_diffuse_level(rho_d: f64) -> f64 {
     rho_d.ln() - PI.ln()
 }
 
-/// ln f_ab at one point: the full model in f64. WGSL: the search kernel composes the same parts.
+/// ln f_ab at one point: the full model in f64. The search kernel composes the same parts on the GPU.
 pub fn ln_f(spec: ModelSpec, p: &Params, channel: Channel, pt: &PointTerms) -> f64 {
     let em1 = eps_minus_one(p.n - 1.0, p.kappa);
     let ln_d = ln_d_point(ln_d_consts(p.s, p.q), p.q, pt.tan2_th, pt.ln_1p_tan2);

@@ -1,0 +1,105 @@
+//! `rrfit bench`: candidate-point evaluations per second of the GPU and the CPU path on the
+//! same scene and the same candidates, in one run.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use clap::Args;
+use serde_json::json;
+
+use super::args::{ModelArgs, SceneArgs};
+use crate::data;
+use crate::gpu::GpuSearcher;
+use crate::io::write_atomic;
+use crate::search::{self, Backend, SearchOptions, SearchProblem};
+
+const DEFAULT_FILE: &str = "examples/data/glossy_paint_rr_abc.csv";
+
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// Data file (default: the bundled glossy paint, channel ss, all incident angles)
+    pub file: Option<PathBuf>,
+    #[command(flatten)]
+    pub scene: SceneArgs,
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Candidates per timed run (rounded up to a power of two)
+    #[arg(long, default_value_t = 1 << 20)]
+    pub candidates: u64,
+    /// Timed repetitions of the GPU run (the best is reported)
+    #[arg(long, default_value_t = 3)]
+    pub repeat: u32,
+    /// Skip the CPU path (for very large candidate counts)
+    #[arg(long)]
+    pub gpu_only: bool,
+    /// Write the figures as JSON (atomically)
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+}
+
+pub fn run(mut a: BenchArgs) -> anyhow::Result<()> {
+    let file = a
+        .file
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(DEFAULT_FILE));
+    if a.file.is_none() && a.scene.polarization.is_none() {
+        a.scene.polarization = Some(crate::model::Channel::Ss);
+    }
+    let ds = data::load_file(&file)?;
+    let scene = ds.select(&a.scene.selector()?)?;
+    let problem = SearchProblem::new(a.model.spec(), scene.eval_points(), a.model.space()?);
+    let np = problem.points.len() as f64;
+    let opts = SearchOptions {
+        candidates: a.candidates,
+        top_k: 1,
+        seed: 1,
+        all: false,
+    };
+    let gpu = GpuSearcher::new()?;
+    // A first run builds the pipelines; the timed runs measure evaluation only.
+    let warm = search::run(&Backend::Gpu(&gpu), &problem, &opts)?;
+    let candidates = warm.plan.candidates() as f64;
+    let mut gpu_s = f64::INFINITY;
+    for _ in 0..a.repeat.max(1) {
+        let out = search::run(&Backend::Gpu(&gpu), &problem, &opts)?;
+        gpu_s = gpu_s.min(out.times.dispatch + out.times.readback);
+    }
+    let gpu_rate = candidates * np / gpu_s;
+    let adapter = gpu.context().adapter_name();
+    println!(
+        "scene {}: {} points, {} candidates",
+        scene.label(),
+        np,
+        candidates
+    );
+    println!("gpu  {adapter}: {gpu_rate:.3e} evaluations/s ({gpu_s:.3} s)");
+    let threads = rayon::current_num_threads();
+    let (cpu_rate, ratio) = if a.gpu_only {
+        (None, None)
+    } else {
+        let out = search::run(&Backend::Cpu, &problem, &opts)?;
+        let cpu_rate = candidates * np / out.times.dispatch;
+        println!(
+            "cpu  f64, {threads} threads: {cpu_rate:.3e} evaluations/s ({:.3} s)",
+            out.times.dispatch
+        );
+        if out.top.first().map(|c| c.index) != warm.top.first().map(|c| c.index) {
+            eprintln!("rrfit: warning: the GPU and CPU paths found different best candidates");
+        }
+        println!("ratio gpu/cpu: {:.1}", gpu_rate / cpu_rate);
+        (Some(cpu_rate), Some(gpu_rate / cpu_rate))
+    };
+    if let Some(path) = &a.json {
+        let doc = json!({
+            "scene": scene.label(),
+            "candidates": candidates,
+            "n_points": np,
+            "gpu": {"adapter": adapter, "evals_per_s": gpu_rate},
+            "cpu": {"threads": threads, "evals_per_s": cpu_rate},
+            "ratio": ratio,
+        });
+        write_atomic(path, serde_json::to_string_pretty(&doc)?.as_bytes())
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    Ok(())
+}

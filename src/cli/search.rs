@@ -1,0 +1,131 @@
+//! `rrfit search`: the GPU candidate search alone, with its top-K table and time split.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use clap::Args;
+use serde_json::json;
+
+use super::args::{BackendChoice, ModelArgs, SceneArgs, backend};
+use crate::data;
+use crate::io::write_atomic;
+use crate::model::PARAM_NAMES;
+use crate::search::{self, SearchOptions, SearchOutput, SearchProblem};
+
+#[derive(Args, Debug)]
+pub struct SearchArgs {
+    /// Data file
+    pub file: PathBuf,
+    #[command(flatten)]
+    pub scene: SceneArgs,
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Candidates to evaluate (rounded up to a power of two)
+    #[arg(long, default_value_t = 1 << 20)]
+    pub candidates: u64,
+    /// How many of the best candidates (one per basin) to report
+    #[arg(long, default_value_t = 32)]
+    pub top_k: usize,
+    /// Seed of the scrambled Sobol sequence
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// gpu, cpu, or auto (GPU when available)
+    #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
+    pub backend: BackendChoice,
+    /// Write the result as JSON (atomically)
+    #[arg(long)]
+    pub json: Option<PathBuf>,
+}
+
+pub fn run(a: SearchArgs) -> anyhow::Result<()> {
+    let ds = data::load_file(&a.file)?;
+    let scene = ds.select(&a.scene.selector()?)?;
+    if a.candidates == 0 || a.candidates > 1 << crate::search::plan::MAX_CANDIDATE_BITS {
+        return Err(super::InputError(format!(
+            "--candidates {} must be between 1 and 2^30",
+            a.candidates
+        ))
+        .into());
+    }
+    if a.top_k == 0 {
+        return Err(super::InputError("--top-k must be at least 1".into()).into());
+    }
+    let problem = SearchProblem::new(a.model.spec(), scene.eval_points(), a.model.space()?);
+    let gpu = a.backend.open()?;
+    let opts = SearchOptions {
+        candidates: a.candidates,
+        top_k: a.top_k,
+        seed: a.seed,
+        all: false,
+    };
+    let out = search::run(&backend(&gpu), &problem, &opts)?;
+    println!(
+        "{}: {} points, {} candidates on {}",
+        scene.label(),
+        problem.points.len(),
+        out.plan.candidates(),
+        out.adapter
+    );
+    print!("{}", top_table(&out));
+    let t = out.times;
+    println!(
+        "time: total {:.3} s (device {:.3}, pipeline {:.3}, dispatch {:.3}, readback {:.3})",
+        t.total, t.device, t.pipeline, t.dispatch, t.readback
+    );
+    if let Some(path) = &a.json {
+        let doc = search_json(&out, problem.points.len(), a.seed);
+        let text = serde_json::to_string_pretty(&doc)?;
+        write_atomic(path, text.as_bytes())
+            .with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    Ok(())
+}
+
+/// The top-K table: rank, the six parameters, the log error.
+pub fn top_table(out: &SearchOutput) -> String {
+    let mut s = format!("{:>4}", "#");
+    for name in PARAM_NAMES {
+        s.push_str(&format!(" {name:>11}"));
+    }
+    s.push_str(&format!(" {:>11}\n", "Log. Error"));
+    for (i, c) in out.top.iter().enumerate() {
+        s.push_str(&format!("{:>4}", i + 1));
+        for v in c.params.to_array() {
+            s.push_str(&format!(" {v:>11.5}"));
+        }
+        s.push_str(&format!(" {:>11.5}\n", c.log_error));
+    }
+    s
+}
+
+pub fn params_json(p: &crate::model::Params) -> serde_json::Value {
+    let mut m = serde_json::Map::new();
+    for (name, v) in PARAM_NAMES.iter().zip(p.to_array()) {
+        m.insert(name.to_string(), json!(v));
+    }
+    serde_json::Value::Object(m)
+}
+
+pub fn search_json(out: &SearchOutput, n_points: usize, seed: u64) -> serde_json::Value {
+    let top: Vec<serde_json::Value> = out
+        .top
+        .iter()
+        .map(|c| json!({"params": params_json(&c.params), "log_error": c.log_error}))
+        .collect();
+    let t = out.times;
+    json!({
+        "backend": out.backend,
+        "adapter": out.adapter,
+        "candidates": out.plan.candidates(),
+        "n_points": n_points,
+        "seed": seed,
+        "top": top,
+        "time_s": {
+            "total": t.total,
+            "device": t.device,
+            "pipeline": t.pipeline,
+            "dispatch": t.dispatch,
+            "readback": t.readback,
+        },
+    })
+}

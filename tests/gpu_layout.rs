@@ -1,0 +1,168 @@
+//! Shaders parse and validate with naga without a device, and Rust agrees with WGSL on struct
+//! sizes, field offsets, binding numbers and access.
+
+use std::mem::{offset_of, size_of};
+
+use rrfit::gpu::layout::*;
+use rrfit::gpu::shaders;
+
+fn search_module() -> naga::Module {
+    shaders::validate("search.wgsl", &shaders::search_source())
+        .expect("search.wgsl validates")
+        .0
+}
+
+#[test]
+fn every_shader_parses_and_validates() {
+    for (name, body) in shaders::PIPELINES {
+        shaders::validate(name, &shaders::compose(body)).unwrap_or_else(|e| panic!("{e}"));
+    }
+    // The shared files must be valid on their own too (in dependency order).
+    let mut acc = String::new();
+    for (name, src) in shaders::SHARED {
+        acc.push_str(src);
+        shaders::validate(name, &acc).unwrap_or_else(|e| panic!("{e}"));
+    }
+}
+
+#[test]
+fn a_broken_shader_is_reported_with_its_name() {
+    let err = shaders::validate("broken.wgsl", "fn f() -> f32 { return 1u; }").unwrap_err();
+    assert!(err.to_string().contains("broken.wgsl"), "{err}");
+}
+
+/// (name, size, member names and offsets) of a WGSL struct, from naga's layouter.
+fn wgsl_struct(module: &naga::Module, name: &str) -> (u32, Vec<(String, u32)>) {
+    let mut layouter = naga::proc::Layouter::default();
+    layouter.update(module.to_ctx()).expect("layout");
+    let (handle, ty) = module
+        .types
+        .iter()
+        .find(|(_, t)| t.name.as_deref() == Some(name))
+        .unwrap_or_else(|| panic!("struct {name} in search.wgsl"));
+    let naga::TypeInner::Struct { members, .. } = &ty.inner else {
+        panic!("{name} is not a struct");
+    };
+    let fields = members
+        .iter()
+        .map(|m| (m.name.clone().unwrap_or_default(), m.offset))
+        .collect();
+    (layouter[handle].size, fields)
+}
+
+macro_rules! rust_fields {
+    ($t:ty, $($f:ident),*) => {
+        vec![$((stringify!($f).to_string(), offset_of!($t, $f) as u32)),*]
+    };
+}
+
+#[test]
+fn gpu_point_matches_wgsl() {
+    let (size, fields) = wgsl_struct(&search_module(), "GpuPoint");
+    assert_eq!(size as usize, size_of::<GpuPoint>());
+    assert_eq!(
+        fields,
+        rust_fields!(
+            GpuPoint,
+            cos_ti,
+            sin_ti,
+            cos_ts,
+            sin_ts,
+            cos_ps,
+            sin_ps,
+            tan2_th,
+            ln_1p_tan2,
+            ln_cos_sum2,
+            cos_td,
+            ln_g_sigma,
+            ln_x,
+            ln_diffuse_scale,
+            channel,
+            _pad0,
+            _pad1
+        )
+    );
+}
+
+#[test]
+fn config_and_best_match_wgsl() {
+    let module = search_module();
+    let (size, fields) = wgsl_struct(&module, "Config");
+    assert_eq!(size as usize, size_of::<GpuConfig>());
+    assert_eq!(
+        fields,
+        rust_fields!(
+            GpuConfig, n_points, base, count, seed, bits_scale, bits_shape, bits_index, wg_x,
+            sampled, map_a, map_b
+        )
+    );
+    let (size, fields) = wgsl_struct(&module, "Best");
+    assert_eq!(size as usize, size_of::<GpuBest>());
+    assert_eq!(fields, rust_fields!(GpuBest, delta, index));
+}
+
+#[test]
+fn bindings_match_wgsl() {
+    let module = search_module();
+    let expect = [
+        ("config", BINDING_CONFIG, None),
+        ("points", BINDING_POINTS, Some(false)),
+        ("fit", BINDING_FIT, Some(false)),
+        ("t_index", BINDING_T_INDEX, Some(true)),
+        ("t_shape", BINDING_T_SHAPE, Some(true)),
+        ("best", BINDING_BEST, Some(true)),
+        ("deltas", BINDING_DELTAS, Some(true)),
+    ];
+    let mut seen = 0;
+    for (_, var) in module.global_variables.iter() {
+        let Some(binding) = &var.binding else {
+            continue;
+        };
+        let name = var.name.as_deref().unwrap_or("");
+        let (_, number, writable) = expect
+            .iter()
+            .find(|(n, _, _)| *n == name)
+            .unwrap_or_else(|| panic!("unexpected binding {name}"));
+        assert_eq!(binding.group, 0, "{name}");
+        assert_eq!(binding.binding, *number, "{name}");
+        match (var.space, writable) {
+            (naga::AddressSpace::Uniform, None) => {}
+            (naga::AddressSpace::Storage { access }, Some(w)) => {
+                assert_eq!(access.contains(naga::StorageAccess::STORE), *w, "{name}");
+                assert!(STORAGE_BINDINGS.contains(&(*number, *w)), "{name}");
+            }
+            other => panic!("{name}: unexpected address space {other:?}"),
+        }
+        seen += 1;
+    }
+    assert_eq!(seen, expect.len());
+    assert_eq!(STORAGE_BINDINGS.len() + 1, expect.len());
+}
+
+#[test]
+fn overrides_have_the_ids_rust_uses() {
+    let module = search_module();
+    let ids: Vec<(String, u16)> = module
+        .overrides
+        .iter()
+        .map(|(_, o)| {
+            (
+                o.name.clone().unwrap_or_default(),
+                o.id.expect("every override has an @id"),
+            )
+        })
+        .collect();
+    let expect = [
+        ("CHANNEL", OVERRIDE_CHANNEL),
+        ("MODEL", OVERRIDE_MODEL),
+        ("CONVENTION", OVERRIDE_CONVENTION),
+        ("HAS_DIFFUSE", OVERRIDE_HAS_DIFFUSE),
+        ("WRITE_ALL", OVERRIDE_WRITE_ALL),
+        ("MAP_CODES", OVERRIDE_MAP_CODES),
+    ];
+    assert_eq!(ids.len(), expect.len());
+    for (name, key) in expect {
+        let id = ids.iter().find(|(n, _)| n == name).map(|(_, i)| *i);
+        assert_eq!(id.map(|i| i.to_string()).as_deref(), Some(key), "{name}");
+    }
+}
