@@ -40,7 +40,7 @@ struct Best {
 
 @group(0) @binding(0) var<uniform> config: Config;
 @group(0) @binding(1) var<storage, read> points: array<GpuPoint>;
-@group(0) @binding(2) var<storage, read> fit: array<vec2<f32>>; // (ln x, ln c_d) per point
+@group(0) @binding(2) var<storage, read> fit: array<vec2<f32>>; // (ln x, ln(c_d / pi)) per point
 @group(0) @binding(3) var<storage, read_write> t_index: array<f32>;
 @group(0) @binding(4) var<storage, read_write> t_shape: array<f32>;
 @group(0) @binding(5) var<storage, read_write> best: array<Best>;
@@ -130,28 +130,42 @@ fn shape_table(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_
 var<workgroup> wg_delta: array<f32, 64>;
 var<workgroup> wg_index: array<u32, 64>;
 
+// Rust: cpu::row_delta. The mean of |ln x - ln f| over the points for one candidate whose
+// index and shape samples have table rows row_i and row_s. When the whole workgroup shares
+// the rows (bits_scale >= 6) they are uniform, every load is one scalar load, and the only
+// per-candidate work per point is one fused multiply-add and one log.
+fn row_delta(row_i: u32, row_s: u32, rho_s: f32, rho_d: f32) -> f32 {
+    let n = config.n_points;
+    var sum = 0.0;
+    for (var p = 0u; p < n; p++) {
+        let x = fit[p];
+        let a = t_shape[row_s + p] + t_index[row_i + p];
+        let b = select(neg_inf(), x.y, HAS_DIFFUSE);
+        let ln_f = ln_f_combine(ln_f_split(a, b), rho_s, rho_d);
+        sum += abs(ln_f - x.x);
+    }
+    // NaN or inf anywhere (the model was not finite and positive) fails this test.
+    return select(pos_inf(), sum / f32(n), sum <= F32_MAX);
+}
+
 @compute @workgroup_size(64)
 fn search(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
-    let c = config.base + linear_id(wid, lid);
+    let c0 = config.base + (wid.y * config.wg_x + wid.x) * WG;
+    let c = c0 + lid;
+    let bs = config.bits_scale;
+    let bd = config.bits_shape;
     var delta = pos_inf();
     if c < config.count {
-        let l = c & ((1u << config.bits_scale) - 1u);
-        let m = (c >> config.bits_scale) & ((1u << config.bits_shape) - 1u);
-        let j = c >> (config.bits_scale + config.bits_shape);
-        let u = group_units(0u, l);
-        let ln_rho_d = map_ln_value(0u, u.x) - LN_PI; // ln_diffuse_level without exp/ln
-        let ln_rho_s = map_ln_value(1u, u.y);
+        let u = group_units(0u, c & ((1u << bs) - 1u));
+        let rho_d = map_value(0u, u.x);
+        let rho_s = map_value(1u, u.y);
         let n = config.n_points;
-        let row_i = j * n;
-        let row_s = m * n;
-        var sum = 0.0;
-        for (var p = 0u; p < n; p++) {
-            let x = fit[p];
-            let ln_diffuse = select(neg_inf(), ln_rho_d + x.y, HAS_DIFFUSE);
-            let ln_f = ln_f_parts(ln_rho_s, t_shape[row_s + p], t_index[row_i + p], ln_diffuse);
-            sum += abs_log_error(ln_f, x.x);
+        if bs >= 6u {
+            // Rows from the workgroup's first candidate: uniform across the workgroup.
+            delta = row_delta((c0 >> (bs + bd)) * n, ((c0 >> bs) & ((1u << bd) - 1u)) * n, rho_s, rho_d);
+        } else {
+            delta = row_delta((c >> (bs + bd)) * n, ((c >> bs) & ((1u << bd) - 1u)) * n, rho_s, rho_d);
         }
-        delta = select(pos_inf(), sum / f32(n), sum <= F32_MAX);
         if WRITE_ALL {
             deltas[c] = delta;
         }

@@ -9,5 +9,7 @@ pub mod data;
 pub mod gpu;
 pub mod io;
 pub mod model;
+pub mod refine;
+pub mod report;
 pub mod search;
 pub mod synth;

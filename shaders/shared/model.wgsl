@@ -170,6 +170,21 @@ fn ln_f_parts(ln_rho_s: f32, ln_d: f32, ln_index: f32, ln_diffuse: f32) -> f32 {
     return log_sum_exp(ln_rho_s + ln_d + ln_index, ln_diffuse);
 }
 
+// Rust: ln_f_split. Returns (shift, w, spec_first as 0/1).
+fn ln_f_split(a: f32, b: f32) -> vec3<f32> {
+    let spec_first = a >= b;
+    let shift = select(b, a, spec_first);
+    return vec3<f32>(shift, exp(-min(abs(a - b), 88.0)), select(0.0, 1.0, spec_first));
+}
+
+// Rust: ln_f_combine
+fn ln_f_combine(split: vec3<f32>, rho_s: f32, rho_d: f32) -> f32 {
+    let spec_first = split.z != 0.0;
+    let hi = select(rho_d, rho_s, spec_first);
+    let lo = select(rho_s, rho_d, spec_first);
+    return split.x + log(fma(lo, split.y, hi));
+}
+
 // Rust: ln_diffuse_level
 fn ln_diffuse_level(rho_d: f32) -> f32 {
     return safe_ln(rho_d) - LN_PI;

@@ -3,7 +3,6 @@
 
 use std::path::PathBuf;
 
-use anyhow::Context;
 use clap::Args;
 use serde_json::json;
 
@@ -98,8 +97,7 @@ pub fn run(mut a: BenchArgs) -> anyhow::Result<()> {
             "cpu": {"threads": threads, "evals_per_s": cpu_rate},
             "ratio": ratio,
         });
-        write_atomic(path, serde_json::to_string_pretty(&doc)?.as_bytes())
-            .with_context(|| format!("cannot write {}", path.display()))?;
+        write_atomic(path, serde_json::to_string_pretty(&doc)?.as_bytes())?;
     }
     Ok(())
 }

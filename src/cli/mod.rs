@@ -91,6 +91,7 @@ fn exit_code(e: &anyhow::Error) -> u8 {
         c.is::<InputError>()
             || c.is::<crate::data::DataError>()
             || c.is::<crate::model::params::ParamError>()
+            || c.is::<crate::io::WriteError>()
     });
     if input { 2 } else { 1 }
 }

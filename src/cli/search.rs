@@ -2,7 +2,6 @@
 
 use std::path::PathBuf;
 
-use anyhow::Context;
 use clap::Args;
 use serde_json::json;
 
@@ -75,8 +74,7 @@ pub fn run(a: SearchArgs) -> anyhow::Result<()> {
     if let Some(path) = &a.json {
         let doc = search_json(&out, problem.points.len(), a.seed);
         let text = serde_json::to_string_pretty(&doc)?;
-        write_atomic(path, text.as_bytes())
-            .with_context(|| format!("cannot write {}", path.display()))?;
+        write_atomic(path, text.as_bytes())?;
     }
     Ok(())
 }

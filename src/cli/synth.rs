@@ -2,7 +2,6 @@
 
 use std::path::PathBuf;
 
-use anyhow::Context;
 use clap::Args;
 
 use super::InputError;
@@ -97,8 +96,7 @@ pub fn run(a: SynthArgs) -> anyhow::Result<()> {
         seed: a.seed,
     };
     let rows = generate(&spec).map_err(|e| InputError(e.to_string()))?;
-    write_atomic(&a.out, to_csv(&spec, &rows).as_bytes())
-        .with_context(|| format!("cannot write {}", a.out.display()))?;
+    write_atomic(&a.out, to_csv(&spec, &rows).as_bytes())?;
     eprintln!("wrote {} rows to {}", rows.len(), a.out.display());
     Ok(())
 }

@@ -204,7 +204,7 @@ impl GpuSearcher {
     }
 
     fn storage(&self, label: &str, bytes: u64, what: &str) -> Result<wgpu::Buffer, GpuError> {
-        let max = self.ctx.limits.max_storage_buffer_binding_size as u64;
+        let max = self.ctx.limits.max_storage_buffer_binding_size;
         if bytes > max {
             return Err(GpuError::TooBig(format!(
                 "{what} needs {bytes} bytes, the device allows {max} per buffer"
@@ -246,11 +246,11 @@ impl GpuSearcher {
         let fit: Vec<[f32; 2]> = problem
             .points
             .iter()
-            .map(|p| [p.ln_x as f32, problem.ln_diffuse_scale(p) as f32])
+            .map(|p| [p.ln_x as f32, problem.ln_diffuse_base(p) as f32])
             .collect();
         let n_index = plan.group_size(crate::search::sequence::GROUP_INDEX) as u64;
         let n_shape = plan.group_size(crate::search::sequence::GROUP_SHAPE) as u64;
-        let max = self.ctx.limits.max_storage_buffer_binding_size as u64;
+        let max = self.ctx.limits.max_storage_buffer_binding_size;
         if np * std::mem::size_of::<GpuPoint>() as u64 > max {
             return Err(GpuError::TooBig(format!(
                 "{np} points need {} bytes, the device allows {max} per buffer",

@@ -107,6 +107,29 @@ pub fn ln_f_parts(ln_rho_s: f64, ln_d: f64, ln_index: f64, ln_diffuse: f64) -> f
     log_sum_exp(ln_rho_s + ln_d + ln_index, ln_diffuse)
 }
 
+/// The candidate-independent half of ln f at a point, for a search whose candidates share
+/// A = ln D + ln_index_term and B = ln(c_d / pi) and differ in rho_s, rho_d:
+/// f = rho_s e^A + rho_d e^B = e^shift (hi + lo w), with (hi, lo) = (rho_s, rho_d) when
+/// `spec_first` (A >= B) and (rho_d, rho_s) otherwise, and w = e^-|A - B| <= 1, so that
+/// neither factor can overflow. Returns (shift, w, spec_first). WGSL: `ln_f_split`.
+pub fn ln_f_split(a: f64, b: f64) -> (f64, f64, bool) {
+    let spec_first = a >= b;
+    let shift = if spec_first { a } else { b };
+    (shift, (-(a - b).abs().min(88.0)).exp(), spec_first)
+}
+
+/// ln f of one candidate from the split of `ln_f_split`: one fused multiply-add and one ln.
+/// WGSL: `ln_f_combine`.
+pub fn ln_f_combine(split: (f64, f64, bool), rho_s: f64, rho_d: f64) -> f64 {
+    let (shift, w, spec_first) = split;
+    let (hi, lo) = if spec_first {
+        (rho_s, rho_d)
+    } else {
+        (rho_d, rho_s)
+    };
+    shift + lo.mul_add(w, hi).ln()
+}
+
 /// ln(rho_d / pi), the diffuse level before the channel scale. WGSL: `ln_diffuse_level`.
 pub fn ln_diffuse_level(rho_d: f64) -> f64 {
     rho_d.ln() - PI.ln()

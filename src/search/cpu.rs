@@ -3,7 +3,7 @@
 
 use rayon::prelude::*;
 
-use crate::model::brdf::{abs_log_error, ln_f_parts, ln_index_term};
+use crate::model::brdf::{ln_f_combine, ln_f_split, ln_index_term};
 use crate::model::distribution::{ln_d_consts, ln_d_point};
 use crate::model::params::{KAPPA, N, Q, RHO_D, RHO_S, S};
 use crate::model::q::eps_minus_one;
@@ -50,34 +50,52 @@ pub fn shape_table(problem: &SearchProblem, plan: &SearchPlan) -> Vec<f64> {
     table
 }
 
-/// delta of candidate c from the tables (`search`, one invocation).
-pub fn candidate_delta(
+/// The split of ln f (`ln_f_split`) at every point of one (index, shape) row: what a
+/// workgroup of the GPU shares.
+pub fn row_split(
     problem: &SearchProblem,
     plan: &SearchPlan,
     t_index: &[f64],
     t_shape: &[f64],
     c: u64,
-) -> f64 {
-    let [l, m, j] = plan.split(c);
-    let u = plan.group_units(GROUP_SCALE, l);
-    let ln_rho_d = plan.maps[RHO_D].ln_value(u[0]) - std::f64::consts::PI.ln();
-    let ln_rho_s = plan.maps[RHO_S].ln_value(u[1]);
-    let has_diffuse = problem.has_diffuse();
+) -> Vec<(f64, f64, bool)> {
+    let [_, m, j] = plan.split(c);
     let n = problem.points.len();
     let row_i = &t_index[j as usize * n..(j as usize + 1) * n];
     let row_s = &t_shape[m as usize * n..(m as usize + 1) * n];
+    let has_diffuse = problem.has_diffuse();
+    problem
+        .points
+        .iter()
+        .enumerate()
+        .map(|(p, pt)| {
+            let b = if has_diffuse {
+                problem.ln_diffuse_base(pt)
+            } else {
+                f64::NEG_INFINITY
+            };
+            ln_f_split(row_s[p] + row_i[p], b)
+        })
+        .collect()
+}
+
+/// delta of candidate c given its row's split (`row_delta` in search.wgsl).
+pub fn row_delta(
+    problem: &SearchProblem,
+    plan: &SearchPlan,
+    split: &[(f64, f64, bool)],
+    c: u64,
+) -> f64 {
+    let [l, _, _] = plan.split(c);
+    let u = plan.group_units(GROUP_SCALE, l);
+    let rho_d = plan.maps[RHO_D].value(u[0]);
+    let rho_s = plan.maps[RHO_S].value(u[1]);
     let mut sum = 0.0;
-    for (p, pt) in problem.points.iter().enumerate() {
-        let ln_diffuse = if has_diffuse {
-            ln_rho_d + problem.ln_diffuse_scale(pt)
-        } else {
-            f64::NEG_INFINITY
-        };
-        let ln_f = ln_f_parts(ln_rho_s, row_s[p], row_i[p], ln_diffuse);
-        sum += abs_log_error(ln_f, pt.ln_x);
+    for (sp, pt) in split.iter().zip(&problem.points) {
+        sum += (ln_f_combine(*sp, rho_s, rho_d) - pt.ln_x).abs();
     }
     if sum.is_finite() {
-        sum / n as f64
+        sum / problem.points.len() as f64
     } else {
         f64::INFINITY
     }
@@ -93,6 +111,7 @@ pub fn run(
     let t_shape = shape_table(problem, plan);
     let count = plan.candidates();
     let groups = count.div_ceil(WORKGROUP);
+    let row_mask = !((1u64 << plan.group_bits[0]) - 1);
     let per_group: Vec<(GroupBest, Option<Vec<f64>>)> = (0..groups)
         .into_par_iter()
         .map(|g| {
@@ -103,8 +122,15 @@ pub fn run(
                 index: first,
             };
             let mut deltas = all.then(|| Vec::with_capacity(WORKGROUP as usize));
+            let mut row = None;
+            let mut split = Vec::new();
             for c in first..last {
-                let d = candidate_delta(problem, plan, &t_index, &t_shape, c);
+                // Candidates of one (index, shape) row share the split, as on the GPU.
+                if row != Some(c & row_mask) {
+                    row = Some(c & row_mask);
+                    split = row_split(problem, plan, &t_index, &t_shape, c);
+                }
+                let d = row_delta(problem, plan, &split, c);
                 if d < best.delta {
                     best = GroupBest { delta: d, index: c };
                 }

@@ -47,8 +47,9 @@ impl SearchProblem {
         self.space.fixed[crate::model::params::RHO_D] != Some(0.0)
     }
 
-    pub fn ln_diffuse_scale(&self, p: &EvalPoint) -> f64 {
-        ln_diffuse_scale(self.spec.convention, p.channel)
+    /// ln(c_d / pi) at a point: the diffuse term is rho_d times its exponential.
+    pub fn ln_diffuse_base(&self, p: &EvalPoint) -> f64 {
+        ln_diffuse_scale(self.spec.convention, p.channel) - std::f64::consts::PI.ln()
     }
 }
 

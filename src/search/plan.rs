@@ -15,9 +15,11 @@ pub const LOG_SPAN: f64 = 100.0;
 /// Most candidates in one search (2^30); dispatches are chunked well below it.
 pub const MAX_CANDIDATE_BITS: u32 = 30;
 
-/// Order in which the bits of the candidate count go to the parameters (round robin):
-/// the cheap scale dimensions first, the smooth index dimensions last.
-const BIT_ORDER: [usize; 6] = [RHO_S, S, RHO_D, N, Q, KAPPA];
+/// Bits that go to the scale group first: with 2^6 = 64 scale samples per (index, shape) pair,
+/// a workgroup of 64 candidates shares its table rows (see `row_delta` in search.wgsl).
+pub const SCALE_FIRST_BITS: u32 = 6;
+/// Order in which the remaining bits go to the parameters (round robin).
+const BIT_ORDER: [usize; 6] = [S, N, Q, KAPPA, RHO_S, RHO_D];
 
 /// How one internal parameter (rho_d, rho_s, s, q, n - 1, kappa) is sampled.
 /// Keep the codes in sync with `MAP_*` in `shaders/search.wgsl`.
