@@ -1,0 +1,130 @@
+#!/usr/bin/env bash
+# The one test command of rrfit: bash scripts/test.sh
+#
+# 1. Makes sure a Vulkan driver is there (on Debian, Mesa's lavapipe CPU driver from
+#    mesa-vulkan-drivers), so the GPU code has an adapter even on a machine without a GPU.
+# 2. Makes sure rustfmt and clippy are installed (rustup components).
+# 3. Logs the Vulkan adapter, then runs, stopping at the first failure:
+#    cargo fmt --check, cargo clippy --all-targets -- -D warnings, cargo test (the doctests,
+#    then all targets).
+#
+# RRFIT_REQUIRE_GPU (set to 1 by CI, see .ci/run) is passed through to the tests unchanged: with
+# it, tests that need a GPU adapter fail instead of being skipped when none is found.
+set -euo pipefail
+
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+
+log() { printf '== %s\n' "$*"; }
+warn() { printf 'warning: %s\n' "$*" >&2; }
+
+# ----- Vulkan driver ------------------------------------------------------------------------
+
+# Any ICD manifest counts (lavapipe's is lvp_icd.*.json).
+have_vulkan_icd() {
+    local dir f
+    for dir in /usr/share/vulkan/icd.d /etc/vulkan/icd.d; do
+        for f in "$dir"/*.json; do
+            [ -e "$f" ] && return 0
+        done
+    done
+    return 1
+}
+
+vulkan_ok() {
+    have_vulkan_icd || return 1
+    # Where vulkaninfo exists, it has the last word: a manifest without a working driver fails.
+    if command -v vulkaninfo >/dev/null 2>&1; then
+        vulkaninfo --summary >/dev/null 2>&1 || return 1
+    fi
+    return 0
+}
+
+# XDG_RUNTIME_DIR unset makes Mesa print "error: XDG_RUNTIME_DIR is invalid or not set".
+if [ -z "${XDG_RUNTIME_DIR:-}" ]; then
+    XDG_RUNTIME_DIR="$(mktemp -d "${TMPDIR:-/tmp}/rrfit-xdg.XXXXXX")"
+    chmod 700 "$XDG_RUNTIME_DIR"
+    export XDG_RUNTIME_DIR
+    trap 'rm -rf "$XDG_RUNTIME_DIR"' EXIT
+fi
+
+install_vulkan_driver() {
+    if ! command -v apt-get >/dev/null 2>&1; then
+        warn "no Vulkan driver found and no apt-get: install a Vulkan driver (Mesa lavapipe) by hand"
+        return 1
+    fi
+    local sudo=()
+    if [ "$(id -u)" -ne 0 ]; then
+        if command -v sudo >/dev/null 2>&1; then
+            sudo=(sudo)
+        else
+            warn "no Vulkan driver found; installing mesa-vulkan-drivers needs root or sudo"
+            return 1
+        fi
+    fi
+    log "installing mesa-vulkan-drivers (Vulkan driver lavapipe)"
+    "${sudo[@]}" apt-get update &&
+        "${sudo[@]}" env DEBIAN_FRONTEND=noninteractive apt-get install -y mesa-vulkan-drivers
+}
+
+if ! vulkan_ok; then
+    if ! install_vulkan_driver; then
+        # With a driver manifest present the GPU tests themselves tell whether it works.
+        if [ "${RRFIT_REQUIRE_GPU:-}" = 1 ] && ! have_vulkan_icd; then
+            echo "error: RRFIT_REQUIRE_GPU=1 but no Vulkan driver could be installed" >&2
+            exit 1
+        fi
+        warn "could not install mesa-vulkan-drivers: GPU tests may be skipped or fail"
+    fi
+fi
+
+# ----- Rust toolchain components ------------------------------------------------------------
+
+if ! command -v cargo >/dev/null 2>&1 && [ -f "$HOME/.cargo/env" ]; then
+    # shellcheck disable=SC1091
+    . "$HOME/.cargo/env"
+fi
+if ! command -v cargo >/dev/null 2>&1; then
+    echo "error: cargo not found: install Rust with rustup (https://rustup.rs), then rerun" >&2
+    exit 1
+fi
+missing=()
+cargo fmt --version >/dev/null 2>&1 || missing+=(rustfmt)
+cargo clippy --version >/dev/null 2>&1 || missing+=(clippy)
+if [ "${#missing[@]}" -gt 0 ]; then
+    if ! command -v rustup >/dev/null 2>&1; then
+        echo "error: ${missing[*]} missing and no rustup to install them" >&2
+        exit 1
+    fi
+    log "rustup component add ${missing[*]}"
+    rustup component add "${missing[@]}"
+fi
+
+# ----- adapter log --------------------------------------------------------------------------
+
+log "Vulkan adapter"
+if command -v vulkaninfo >/dev/null 2>&1; then
+    # Only the device lines; a failure here is reported, not fatal (the tests decide).
+    vulkaninfo --summary 2>/dev/null |
+        grep -E '^\s*(GPU[0-9]+:|apiVersion|driverName|driverInfo|deviceType|deviceName)' ||
+        warn "vulkaninfo --summary failed"
+else
+    echo "(vulkaninfo not installed: skipped; apt-get install vulkan-tools to see it)"
+fi
+log "RRFIT_REQUIRE_GPU=${RRFIT_REQUIRE_GPU:-} WGPU_BACKEND=${WGPU_BACKEND:-} WGPU_ADAPTER_NAME=${WGPU_ADAPTER_NAME:-}"
+
+# ----- checks -------------------------------------------------------------------------------
+
+log "cargo fmt --check"
+cargo fmt --check
+
+log "cargo clippy --all-targets -- -D warnings"
+cargo clippy --all-targets -- -D warnings
+
+# Doctests first: their "running 0 tests" (while there are none) must not be the last word.
+log "cargo test --doc"
+cargo test --doc
+
+log "cargo test --all-targets"
+cargo test --all-targets
+
+log "all checks passed"
