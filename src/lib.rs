@@ -6,6 +6,7 @@
 
 pub mod cli;
 pub mod data;
+pub mod fit;
 pub mod gpu;
 pub mod io;
 pub mod model;

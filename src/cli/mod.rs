@@ -3,7 +3,9 @@
 
 mod args;
 mod bench;
+mod cross;
 mod eval;
+mod fit;
 mod scenes;
 mod search;
 mod synth;
@@ -41,6 +43,10 @@ pub enum Command {
     Synth(synth::SynthArgs),
     /// Search many candidate parameter sets on the GPU and print the best of each basin
     Search(search::SearchArgs),
+    /// Fit a scene: GPU search, Levenberg-Marquardt refinement, tables and report
+    Fit(fit::FitArgs),
+    /// Apply the parameters of fit reports to the data of other channels (cross terms)
+    Cross(cross::CrossArgs),
     /// Measure candidate-point evaluations per second of the GPU and CPU paths
     Bench(bench::BenchArgs),
 }
@@ -69,6 +75,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Eval(a) => eval::run(a),
         Command::Synth(a) => synth::run(a),
         Command::Search(a) => search::run(a),
+        Command::Fit(a) => fit::run(a),
+        Command::Cross(a) => cross::run(a),
         Command::Bench(a) => bench::run(a),
     }
 }
@@ -92,6 +100,10 @@ fn exit_code(e: &anyhow::Error) -> u8 {
             || c.is::<crate::data::DataError>()
             || c.is::<crate::model::params::ParamError>()
             || c.is::<crate::io::WriteError>()
+            || matches!(
+                c.downcast_ref::<crate::fit::FitError>(),
+                Some(crate::fit::FitError::NoFiniteStart { .. })
+            )
     });
     if input { 2 } else { 1 }
 }

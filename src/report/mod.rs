@@ -1,1 +1,7 @@
+//! Reports of fits: tables in the thesis' layout, the JSON report, cross terms, figures.
+
+pub mod cross;
+pub mod figures;
+pub mod json;
 pub mod plot;
+pub mod tables;

@@ -1,0 +1,316 @@
+//! scene -> search -> refine -> `FitResult`: the GPU (or CPU) candidate search, then
+//! Levenberg-Marquardt from each of the K best basins in parallel on CPU threads, then the best
+//! by delta, with standard errors, correlations, bound flags and the error-against-time trace.
+
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use crate::data::Scene;
+use crate::gpu::GpuError;
+use crate::model::{
+    Channel, Convention, EvalPoint, ModelSpec, PARAM_NAMES, ParamSpace, Params, log_error,
+};
+use crate::refine::{self, FitProblem, LmConfig, LmOutcome, StopReason};
+use crate::search::{self, Backend, SearchOptions, SearchProblem};
+
+/// Refinements whose delta lies within this factor of the best count as the same basin.
+pub const BASIN_TOLERANCE: f64 = 1.01;
+/// A parameter closer to a bound than this fraction of its range is flagged as at the bound.
+pub const AT_BOUND_FRACTION: f64 = 1e-6;
+
+/// How a fit searches and refines.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FitOptions {
+    pub candidates: u64,
+    pub top_k: usize,
+    pub seed: u64,
+    pub lm: LmConfig,
+}
+
+impl Default for FitOptions {
+    fn default() -> Self {
+        Self {
+            candidates: 1 << 18,
+            top_k: 32,
+            seed: 1,
+            lm: LmConfig::default(),
+        }
+    }
+}
+
+/// One correlation between two fitted parameters.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Correlation {
+    pub a: String,
+    pub b: String,
+    pub r: f64,
+}
+
+/// The outcome of one fit (one incident angle, or 'all').
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct FitResult {
+    /// The incident angle ("30") or "all".
+    pub label: String,
+    pub theta_i_deg: Vec<f64>,
+    pub channels: Vec<Channel>,
+    pub n_points: usize,
+    pub params: Params,
+    pub log_error: f64,
+    /// Free parameters at a bound, e.g. "q=lo", "kappa=hi".
+    pub at_bounds: Vec<String>,
+    /// Standard error per parameter (null when fixed, at a bound, or not identifiable).
+    pub stderr: std::collections::BTreeMap<String, Option<f64>>,
+    /// The strongest correlations between free parameters, |r| descending.
+    pub correlations: Vec<Correlation>,
+    /// Parameters that the data do not determine, in words.
+    pub warnings: Vec<String>,
+    pub condition_jtj: f64,
+    /// How many of the K refinements ended within 1 % of the best delta.
+    pub basin_count: usize,
+    pub refinements: usize,
+    pub candidates: u64,
+    pub top_k: usize,
+    pub stop_reason: StopReason,
+    pub iterations: u64,
+    /// The best delta of the search alone, before refinement.
+    pub search_log_error: f64,
+    pub time_s: f64,
+    /// (seconds since the fit started, best delta so far) through the search and each
+    /// Levenberg-Marquardt iteration.
+    pub trace: Vec<(f64, f64)>,
+    /// delta of these parameters at each incident angle alone: the thesis' "30 (All)" rows.
+    pub log_error_by_angle: Vec<(f64, f64)>,
+}
+
+/// Why a fit could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum FitError {
+    #[error(transparent)]
+    Gpu(#[from] GpuError),
+    #[error(
+        "fit {label}: no candidate gives a finite, positive model at all {n_points} points (check the bounds and fixed parameters)"
+    )]
+    NoFiniteStart { label: String, n_points: usize },
+}
+
+/// Fits one set of points.
+pub fn fit_points(
+    backend: &Backend<'_>,
+    label: &str,
+    theta_i_deg: Vec<f64>,
+    spec: ModelSpec,
+    points: Vec<EvalPoint>,
+    space: &ParamSpace,
+    opts: &FitOptions,
+) -> Result<FitResult, FitError> {
+    let t0 = Instant::now();
+    let mut channels: Vec<Channel> = points.iter().map(|p| p.channel).collect();
+    channels.sort();
+    channels.dedup();
+    let problem = SearchProblem::new(spec, points, space.clone());
+    let found = search::run(
+        backend,
+        &problem,
+        &SearchOptions {
+            candidates: opts.candidates,
+            top_k: opts.top_k,
+            seed: opts.seed,
+            all: false,
+        },
+    )?;
+    let search_s = t0.elapsed().as_secs_f64();
+    let mut trace: Vec<(f64, f64)> = found.trace.clone();
+    let search_best = found.top.first().map_or(f64::INFINITY, |c| c.log_error);
+
+    let fp = FitProblem {
+        spec,
+        points: problem.points,
+        space: space.clone(),
+    };
+    let lm_start = t0.elapsed().as_secs_f64();
+    let outcomes: Vec<LmOutcome> = found
+        .top
+        .par_iter()
+        .map(|c| refine::refine(&fp, c.params, &opts.lm))
+        .collect();
+    let best = outcomes
+        .iter()
+        .filter(|o| o.log_error.is_finite())
+        .min_by(|a, b| a.log_error.total_cmp(&b.log_error));
+    let Some(best) = best.cloned() else {
+        return Err(FitError::NoFiniteStart {
+            label: label.to_string(),
+            n_points: fp.points.len(),
+        });
+    };
+    // Error against run time: every refinement's trace on the fit's clock, then the running
+    // minimum (what the user would have had, had the fit stopped then).
+    let mut lm_points: Vec<(f64, f64)> = outcomes
+        .iter()
+        .flat_map(|o| o.trace.iter().map(|&(t, d)| (lm_start + t, d)))
+        .collect();
+    lm_points.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut running = trace.last().map_or(f64::INFINITY, |p| p.1).min(search_best);
+    if trace.is_empty() {
+        trace.push((search_s, running));
+    }
+    for (t, d) in lm_points {
+        if d < running {
+            running = d;
+            trace.push((t, d));
+        }
+    }
+    let basin_count = outcomes
+        .iter()
+        .filter(|o| o.log_error <= best.log_error * BASIN_TOLERANCE)
+        .count();
+    let u = refine::uncertainty(&fp, &best.params);
+    let at_bounds = at_bounds(space, &best.params);
+    let stderr = PARAM_NAMES
+        .iter()
+        .zip(u.stderr)
+        .map(|(n, s)| (n.to_string(), s))
+        .collect();
+    let correlations = u
+        .correlations
+        .iter()
+        .take(3)
+        .map(|&(a, b, r)| Correlation {
+            a: PARAM_NAMES[a].to_string(),
+            b: PARAM_NAMES[b].to_string(),
+            r,
+        })
+        .collect();
+    let time_s = t0.elapsed().as_secs_f64();
+    trace.push((time_s, best.log_error.min(running)));
+    Ok(FitResult {
+        label: label.to_string(),
+        theta_i_deg,
+        channels,
+        n_points: fp.points.len(),
+        params: best.params,
+        log_error: best.log_error,
+        at_bounds,
+        stderr,
+        correlations,
+        warnings: u.unidentifiable,
+        condition_jtj: u.condition_jtj,
+        basin_count,
+        refinements: outcomes.len(),
+        candidates: found.plan.candidates(),
+        top_k: opts.top_k,
+        stop_reason: best.stop,
+        iterations: best.iterations,
+        search_log_error: search_best,
+        time_s,
+        trace,
+        log_error_by_angle: Vec::new(),
+    })
+}
+
+/// Free parameters that ended at a bound.
+pub fn at_bounds(space: &ParamSpace, p: &Params) -> Vec<String> {
+    let v = p.to_array();
+    let mut out = Vec::new();
+    for i in space.free() {
+        let tol = AT_BOUND_FRACTION * (space.hi[i] - space.lo[i]);
+        if v[i] <= space.lo[i] + tol {
+            out.push(format!("{}=lo", PARAM_NAMES[i]));
+        } else if v[i] >= space.hi[i] - tol {
+            out.push(format!("{}=hi", PARAM_NAMES[i]));
+        }
+    }
+    out
+}
+
+/// Which fits to run on a scene.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FitMode {
+    /// One fit per incident angle
+    PerAngle,
+    /// One parameter set for every incident angle
+    All,
+    /// Both (the thesis' protocol)
+    #[default]
+    Both,
+}
+
+/// The fits of one scene.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct SceneFits {
+    pub material: String,
+    pub wavelength_um: f64,
+    pub channels: Vec<Channel>,
+    pub convention: Convention,
+    pub truncate_backscatter: bool,
+    pub fits: Vec<FitResult>,
+}
+
+/// Formats an incident angle as the thesis' tables do ("30", "0.001", "22.5").
+pub fn angle_label(theta_i_deg: f64) -> String {
+    let s = format!("{theta_i_deg:.6}");
+    s.trim_end_matches('0').trim_end_matches('.').to_string()
+}
+
+/// Runs the per-angle and/or 'all' fits of a scene; `progress` is called after each fit.
+pub fn fit_scene(
+    backend: &Backend<'_>,
+    scene: &Scene,
+    spec: ModelSpec,
+    space: &ParamSpace,
+    mode: FitMode,
+    opts: &FitOptions,
+    progress: &mut dyn FnMut(&FitResult),
+) -> Result<SceneFits, FitError> {
+    let mut fits = Vec::new();
+    if matches!(mode, FitMode::PerAngle | FitMode::Both) {
+        for &ti in &scene.theta_i_deg {
+            let sub = scene.at_incidence(ti);
+            let mut r = fit_points(
+                backend,
+                &angle_label(ti),
+                vec![ti],
+                spec,
+                sub.eval_points(),
+                space,
+                opts,
+            )?;
+            r.log_error_by_angle = vec![(ti, r.log_error)];
+            progress(&r);
+            fits.push(r);
+        }
+    }
+    if matches!(mode, FitMode::All | FitMode::Both) {
+        let mut r = fit_points(
+            backend,
+            "all",
+            scene.theta_i_deg.clone(),
+            spec,
+            scene.eval_points(),
+            space,
+            opts,
+        )?;
+        r.log_error_by_angle = scene
+            .theta_i_deg
+            .iter()
+            .map(|&ti| {
+                (
+                    ti,
+                    log_error(spec, &r.params, &scene.at_incidence(ti).eval_points()),
+                )
+            })
+            .collect();
+        progress(&r);
+        fits.push(r);
+    }
+    Ok(SceneFits {
+        material: scene.material.clone(),
+        wavelength_um: scene.wavelength_um,
+        channels: scene.channels.clone(),
+        convention: spec.convention,
+        truncate_backscatter: scene.truncate_backscatter,
+        fits,
+    })
+}

@@ -1,0 +1,331 @@
+//! Analytic derivatives of ln f at one point with respect to the six physical parameters
+//! (rho_d, rho_s, s, q, n, kappa), for both models, both conventions and every channel, and
+//! with respect to kappa^2 (the solver's coordinate for kappa, see `problem`).
+//!
+//! ln f = logsumexp(A, B) with A = ln rho_s + ln D(s, q) + ln_index(n, kappa) and
+//! B = ln(c_d rho_d / pi), so d ln f = w_A dA + w_B dB with the softmax weights
+//! w_A = e^(A - ln f), w_B = e^(B - ln f) (each in [0, 1], formed without overflow).
+//! The rho terms are taken as w_A / rho_s = e^(ln D + ln_index - ln f) and
+//! w_B / rho_d = e^(ln(c_d / pi) - ln f), which stay finite at rho_s = 0 or rho_d = 0 (they are
+//! then the one-sided derivatives at the bound, which is what a bounded solver needs).
+//!
+//! ln D = ln(q - 1) - ln(2 pi s^2) + 2 ln(1 + tan^2 th) - q ln(1 + u), u = tan^2 th / (2 s^2):
+//!   d ln D / ds = (2 / s) (q u / (1 + u) - 1),   d ln D / dq = 1 / (q - 1) - ln(1 + u).
+//!
+//! The index enters through eps = (n + i kappa)^2 only. Every factor of Q and of the Fresnel
+//! reflectances is |g(eps)|^2 for a holomorphic g, so d ln|g|^2 / dt = 2 Re(h deps/dt) with
+//! h = g'(eps) / g, deps/dn = 2 (n + i kappa) and deps/dkappa = 2 i (n + i kappa). The
+//! channel's h is the sum over its factors (numerator +, denominator -); a sum of channels
+//! (unpolarized Q, the classic mean reflectance) takes the X-weighted mean of the channels' h.
+//! With A = sqrt(eps - 1 + cos^2 t): A' = 1 / (2 A), A'' = -A'^2 / A.
+//!
+//! kappa^2: the model is even in kappa (Q(conj eps) = Q(eps)), so d ln f / d kappa = 0 at
+//! kappa = 0 and a solver moving in kappa is blind there; in w = kappa^2 it is not.
+//! d ln f / dw = (d ln f / d kappa) / (2 kappa) = -2 w_A (Re h + n Im h / kappa), and
+//! Im h / kappa = 2 n Im h / Im eps is carried exactly, without dividing by kappa, as the
+//! divided difference of h across the real axis (`Dd`), which is Re h'(eps) at kappa = 0.
+//!
+//! Zeros: a factor that vanishes (Q = 0 in-plane for sp/ps, rho_s = 0, eps = 1) switches its term
+//! off (w_A = 0) and every derivative through that term is 0; nothing here returns NaN or inf
+//! (a non-finite derivative, which only a degenerate point can produce, is reported as 0).
+
+use std::f64::consts::PI;
+
+use crate::model::brdf::{ln_diffuse_level, ln_diffuse_scale, ln_f_parts, ln_index_term};
+use crate::model::complex::{C64, c_abs2, c_add, c_add_re, c_mul, c_scale, c_sqrt};
+use crate::model::distribution::{ln_d_consts, ln_d_point};
+use crate::model::params::{KAPPA, N, Q, RHO_D, RHO_S, S};
+use crate::model::q::{eps_minus_one, fresnel, q_all};
+use crate::model::{Channel, ModelKind, ModelSpec, Params, PointTerms};
+
+/// ln f at one point with its derivatives.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LnFDerivatives {
+    /// ln f, bit-for-bit `rrfit::model::ln_f`.
+    pub ln_f: f64,
+    /// d ln f / d [rho_d, rho_s, s, q, n, kappa] (`Params::to_array` order).
+    pub grad: [f64; 6],
+    /// d ln f / d (kappa^2), finite at kappa = 0.
+    pub d_kappa2: f64,
+}
+
+/// ln f at one point and its gradient with respect to [rho_d, rho_s, s, q, n, kappa].
+/// When ln f is not finite the gradient is all zeros.
+pub fn ln_f_gradient(
+    spec: ModelSpec,
+    p: &Params,
+    channel: Channel,
+    pt: &PointTerms,
+) -> (f64, [f64; 6]) {
+    let d = ln_f_derivatives(spec, p, channel, pt);
+    (d.ln_f, d.grad)
+}
+
+/// ln f, its gradient and its derivative with respect to kappa^2 (see the module docs).
+pub fn ln_f_derivatives(
+    spec: ModelSpec,
+    p: &Params,
+    channel: Channel,
+    pt: &PointTerms,
+) -> LnFDerivatives {
+    // The same parts in the same order as `model::ln_f`, so the value is identical.
+    let em1 = eps_minus_one(p.n - 1.0, p.kappa);
+    let dc = ln_d_consts(p.s, p.q);
+    let ln_d = ln_d_point(dc, p.q, pt.tan2_th, pt.ln_1p_tan2);
+    let ln_index = ln_index_term(spec, channel, em1, pt);
+    let ln_c_d = ln_diffuse_scale(spec.convention, channel);
+    let ln_diffuse = ln_diffuse_level(p.rho_d) + ln_c_d;
+    let ln_rho_s = p.rho_s.ln();
+    let ln_f = ln_f_parts(ln_rho_s, ln_d, ln_index, ln_diffuse);
+
+    let mut out = LnFDerivatives {
+        ln_f,
+        grad: [0.0; 6],
+        d_kappa2: 0.0,
+    };
+    if !ln_f.is_finite() {
+        return out;
+    }
+    let grad = &mut out.grad;
+
+    // Diffuse term: d ln f / d rho_d = (c_d / pi) / f.
+    grad[RHO_D] = (ln_c_d - PI.ln() - ln_f).exp();
+
+    // Specular term per unit rho_s; -inf when D or the index factor vanishes.
+    let ln_spec_unit = ln_d + ln_index;
+    if ln_spec_unit.is_finite() {
+        grad[RHO_S] = (ln_spec_unit - ln_f).exp();
+        // w_A = e^(A - ln f); 0 at rho_s = 0.
+        let w_a = (ln_rho_s + ln_d + ln_index - ln_f).exp();
+        if w_a > 0.0 {
+            let u = pt.tan2_th * dc[1];
+            // u / (1 + u) written so that u = 0 and u = inf are both exact.
+            let frac = 1.0 / (1.0 + 1.0 / u);
+            grad[S] = w_a * (2.0 / p.s) * (p.q * frac - 1.0);
+            grad[Q] = w_a * (1.0 / (p.q - 1.0) - u.ln_1p());
+            if let Some(h) = index_log_derivative(spec.kind, channel, em1, pt) {
+                let (n, k) = (p.n, p.kappa);
+                // d ln_index / dt = 2 Re(h deps/dt).
+                // deps/dn = 2 (n + i kappa):       2 Re(h 2 (n + i k)) = 4 (h.re n - h.im k)
+                // deps/dkappa = 2i (n + i kappa):  2 Re(h (2 i n - 2 k)) = -4 (h.re k + h.im n)
+                grad[N] = w_a * 4.0 * (h.v.re * n - h.v.im * k);
+                grad[KAPPA] = -w_a * 4.0 * (h.v.re * k + h.v.im * n);
+                // d/dw with w = kappa^2 at fixed n: deps/dw = -1 + i n / kappa, and
+                // Im h / kappa = 2 n dd(h) (Im eps = 2 n kappa), exact also at kappa = 0.
+                out.d_kappa2 = -2.0 * w_a * (h.v.re + 2.0 * n * n * h.dd);
+            }
+        }
+    }
+    for g in grad.iter_mut().chain(std::iter::once(&mut out.d_kappa2)) {
+        if !g.is_finite() {
+            *g = 0.0;
+        }
+    }
+    out
+}
+
+/// A function of eps that is real on the real axis (f(conj eps) = conj f(eps)), carried with
+/// its divided difference across the real axis,
+///
+///     dd = (f(eps) - f(conj eps)) / (eps - conj eps) = Im f / Im eps   (a real number),
+///
+/// which tends to Re f'(eps) as Im eps -> 0. The arithmetic is exact (no division by Im eps):
+/// dd(f + g) = dd f + dd g, dd(f g) = Re f dd g + dd f Re g, dd(1/g) = -dd g / |g|^2,
+/// dd(sqrt g) = dd g / (2 Re sqrt g).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Dd {
+    pub v: C64,
+    pub dd: f64,
+}
+
+impl Dd {
+    fn real(c: f64) -> Self {
+        Self {
+            v: C64::new(c, 0.0),
+            dd: 0.0,
+        }
+    }
+
+    fn add(self, o: Self) -> Self {
+        Self {
+            v: c_add(self.v, o.v),
+            dd: self.dd + o.dd,
+        }
+    }
+
+    fn sub(self, o: Self) -> Self {
+        Self {
+            v: c_sub(self.v, o.v),
+            dd: self.dd - o.dd,
+        }
+    }
+
+    fn add_re(self, c: f64) -> Self {
+        Self {
+            v: c_add_re(self.v, c),
+            dd: self.dd,
+        }
+    }
+
+    fn scale(self, k: f64) -> Self {
+        Self {
+            v: c_scale(self.v, k),
+            dd: self.dd * k,
+        }
+    }
+
+    fn mul(self, o: Self) -> Self {
+        Self {
+            v: c_mul(self.v, o.v),
+            dd: self.v.re * o.dd + self.dd * o.v.re,
+        }
+    }
+
+    fn inv(self) -> Self {
+        Self {
+            v: c_inv(self.v),
+            dd: -self.dd / c_abs2(self.v),
+        }
+    }
+
+    fn sqrt(self) -> Self {
+        let r = c_sqrt(self.v);
+        Self {
+            v: r,
+            dd: self.dd / (2.0 * r.re),
+        }
+    }
+
+    /// The log-derivative g'/g of a factor g with derivative g1.
+    fn log_derivative(g: Self, g1: Self) -> Self {
+        g1.mul(g.inv())
+    }
+}
+
+/// The log-derivative h = d ln X / d eps of the channel's index factor X (Q of Eq. 27 or the
+/// classic Fresnel reflectance; d ln X / dt = 2 Re(h deps/dt)), with its divided difference.
+/// `None` when X = 0 (no effect).
+pub fn index_log_derivative(
+    kind: ModelKind,
+    channel: Channel,
+    em1: C64,
+    pt: &PointTerms,
+) -> Option<Dd> {
+    match kind {
+        ModelKind::Rr => q_log_derivative(channel, em1, pt),
+        ModelKind::Classic => fresnel_log_derivative(channel, em1, pt.cos_td),
+    }
+}
+
+/// A = sqrt(eps - 1 + cos^2 t) and A' = 1 / (2 A), as `model::q::root_a` forms A.
+fn root(em1: Dd, cos_t: f64) -> (Dd, Dd) {
+    let a = em1.add_re(cos_t * cos_t).sqrt();
+    (a, a.scale(2.0).inv())
+}
+
+/// h of Q_ab (Eq. 27), factor for factor as `model::q::q_all`; the unpolarized sum takes the
+/// Q-weighted mean of the four.
+fn q_log_derivative(channel: Channel, em1: C64, pt: &PointTerms) -> Option<Dd> {
+    let q = q_all(em1, pt);
+    let e = Dd { v: em1, dd: 1.0 };
+    let eps = e.add_re(1.0);
+    let (a_i, a1_i) = root(e, pt.cos_ti);
+    let (a_s, a1_s) = root(e, pt.cos_ts);
+    let h_e = e.inv();
+    // (A + cos t)' = A'; (eps cos t + A)' = cos t + A'.
+    let h_ds = |a: Dd, a1: Dd, c: f64| Dd::log_derivative(a.add_re(c), a1);
+    let h_dp = |a: Dd, a1: Dd, c: f64| Dd::log_derivative(eps.scale(c).add(a), a1.add_re(c));
+    let factors = |k: usize| -> Dd {
+        match k {
+            0 => h_e
+                .sub(h_ds(a_i, a1_i, pt.cos_ti))
+                .sub(h_ds(a_s, a1_s, pt.cos_ts)),
+            1 => h_e
+                .add(Dd::log_derivative(a_s, a1_s))
+                .sub(h_ds(a_i, a1_i, pt.cos_ti))
+                .sub(h_dp(a_s, a1_s, pt.cos_ts)),
+            2 => h_e
+                .add(Dd::log_derivative(a_i, a1_i))
+                .sub(h_dp(a_i, a1_i, pt.cos_ti))
+                .sub(h_ds(a_s, a1_s, pt.cos_ts)),
+            _ => {
+                // x = A_i A_s cos ps - eps sin ti sin ts, x' = cos ps (A_i' A_s + A_i A_s') - sin ti sin ts.
+                let ss = pt.sin_ti * pt.sin_ts;
+                let x = a_i.mul(a_s).scale(pt.cos_ps).add(eps.scale(-ss));
+                let x1 = a1_i
+                    .mul(a_s)
+                    .add(a_i.mul(a1_s))
+                    .scale(pt.cos_ps)
+                    .add_re(-ss);
+                h_e.add(Dd::log_derivative(x, x1))
+                    .sub(h_dp(a_i, a1_i, pt.cos_ti))
+                    .sub(h_dp(a_s, a1_s, pt.cos_ts))
+            }
+        }
+    };
+    select(channel, &q, factors)
+}
+
+/// h of the classic model's Fresnel factor at local incidence cos t (R_s, R_p, their mean).
+/// R_s = |eps - 1|^2 / |cos + A|^4, R_p = |eps - 1|^2 |(eps + 1) cos^2 - 1|^2 / |eps cos + A|^4.
+fn fresnel_log_derivative(channel: Channel, em1: C64, cos_t: f64) -> Option<Dd> {
+    let r = fresnel(em1, cos_t);
+    let e = Dd { v: em1, dd: 1.0 };
+    let eps = e.add_re(1.0);
+    let (a, a1) = root(e, cos_t);
+    let h_e = e.inv();
+    let c2 = cos_t * cos_t;
+    let factors = |k: usize| -> Dd {
+        if k == 0 {
+            h_e.sub(Dd::log_derivative(a.add_re(cos_t), a1).scale(2.0))
+        } else {
+            let xp = e.add_re(2.0).scale(c2).add_re(-1.0);
+            let dp = eps.scale(cos_t).add(a);
+            h_e.add(Dd::log_derivative(xp, Dd::real(c2)))
+                .sub(Dd::log_derivative(dp, a1.add_re(cos_t)).scale(2.0))
+        }
+    };
+    // [R_s, -, -, R_p] so that `select` serves both models.
+    let x = [r[0], 0.0, 0.0, r[1]];
+    match channel {
+        Channel::Sp | Channel::Ps => None,
+        _ => select(channel, &x, |k| factors(if k == 0 { 0 } else { 1 })),
+    }
+}
+
+/// The h of one channel of X = [ss, sp, ps, pp] (or of their sum for `Unpolarized`, as the
+/// X-weighted mean); a term with X_k = 0 has no effect and is left out.
+fn select(channel: Channel, x: &[f64; 4], factors: impl Fn(usize) -> Dd) -> Option<Dd> {
+    let live = |k: usize| x[k] > 0.0 && x[k].is_finite();
+    let one = |k: usize| live(k).then(|| factors(k));
+    match channel {
+        Channel::Ss => one(0),
+        Channel::Sp => one(1),
+        Channel::Ps => one(2),
+        Channel::Pp => one(3),
+        Channel::Unpolarized => {
+            let total: f64 = (0..4).filter(|&k| live(k)).map(|k| x[k]).sum();
+            if !(total > 0.0 && total.is_finite()) {
+                return None;
+            }
+            Some((0..4).filter(|&k| live(k)).fold(Dd::real(0.0), |acc, k| {
+                acc.add(factors(k).scale(x[k] / total))
+            }))
+        }
+    }
+}
+
+fn c_sub(a: C64, b: C64) -> C64 {
+    C64::new(a.re - b.re, a.im - b.im)
+}
+
+/// 1 / z, scaled so that |z| near the overflow or underflow limits stays exact.
+fn c_inv(z: C64) -> C64 {
+    let m = z.re.abs().max(z.im.abs());
+    if m == 0.0 {
+        return C64::new(f64::INFINITY, 0.0);
+    }
+    let (re, im) = (z.re / m, z.im / m);
+    let d = m * (re * re + im * im);
+    C64::new(re / d, -im / d)
+}

@@ -1,0 +1,641 @@
+//! Levenberg-Marquardt for box-bounded nonlinear least squares, as an argmin `Solver` written on
+//! the pattern of argmin's Gauss-Newton solver (`init` + `next_iter` + `terminate`, a builder
+//! that validates, termination reasons). argmin has no Levenberg-Marquardt of its own.
+//!
+//! Minimizes F(u) = 0.5 |r(u)|^2 over lo <= u <= hi. Each iteration, at u with residuals r,
+//! Jacobian J and gradient g = J^T r:
+//!
+//! 1. Active set: coordinates on a bound whose gradient points out of the box are held.
+//! 2. Marquardt scaling: D = diag(J^T J), kept as a running maximum over the iterations (as in
+//!    MINPACK) so a column that fades does not shrink its damping to zero.
+//! 3. The damped step solves (J^T J + lambda D) delta = -g for the other coordinates. It is
+//!    formed from one SVD of the column-scaled J_s = J D^(-1/2) = U S V^T per Jacobian, as
+//!    delta = -D^(-1/2) V diag(s_k / (s_k^2 + lambda)) U^T r, which never squares the condition
+//!    number of J (n and kappa are often correlated to 0.999) and gives the step for every
+//!    trial lambda at O(p^2). If the SVD fails, the normal equations are solved by Cholesky,
+//!    and if that fails too, by the scaled gradient step -g / (diag + lambda).
+//! 4. The trial point is projected onto the box; the gain ratio rho = (F - F_trial) / (L(0) -
+//!    L(step)) uses the projected step in the linear model L. A trial is accepted when its cost
+//!    is finite and lower; damping follows Nielsen's rule (accept: lambda *= max(1/3,
+//!    1 - (2 rho - 1)^3), nu = 2; reject: lambda *= nu, nu *= 2). A non-finite trial cost is a
+//!    rejection, so no NaN ever becomes the current point. Rejected trials are retried inside
+//!    the same iteration, so an iteration is one accepted step (or the end).
+//!
+//! It stops with a reason (`LmTermination`): converged when the relative cost change of an
+//! accepted step and its predicted change are both <= ftol, when a step is <= xtol (|u| + xtol),
+//! when the scaled projected gradient max_j |g_j| / (|J_j| |r|) is <= gtol, or when the cost
+//! is 0; stalled when damping passes `LAMBDA_MAX` or the start or a Jacobian is not finite;
+//! argmin's executor adds the iteration limit.
+//!
+//! References: K. Madsen, H. B. Nielsen, O. Tingleff, *Methods for Non-Linear Least Squares
+//! Problems* (2004), Sec. 3.2 (damping rule); J. J. More, *The Levenberg-Marquardt algorithm:
+//! implementation and theory* (1978) (scaling, tests); C. Kanzow, N. Yamashita, M. Fukushima,
+//! J. Comput. Appl. Math. 172 (2004) (projected LM).
+
+use argmin::core::{
+    Error, IterState, Jacobian, KV, KvValue, Operator, Problem, Solver, State, TerminationReason,
+    TerminationStatus,
+};
+use argmin::{argmin_error, argmin_error_closure, kv};
+use nalgebra::{DMatrix, DVector};
+
+/// The argmin state the solver works on: parameters, gradient, Jacobian and residuals are
+/// nalgebra vectors and matrices.
+pub type LmState = IterState<DVector<f64>, DVector<f64>, DMatrix<f64>, (), DVector<f64>, f64>;
+
+/// Damping beyond which a step cannot change anything measurable: the scaled Jacobian has
+/// columns of norm <= 1, so steps are then below 1e-16 of the residual norm.
+pub const LAMBDA_MAX: f64 = 1e16;
+/// Damping floor: keeps the step bounded along directions with tiny singular values.
+pub const LAMBDA_MIN: f64 = 1e-12;
+
+/// Which convergence test ended the run.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ConvergedBy {
+    /// Relative cost change and predicted change of an accepted step below ftol.
+    CostChange,
+    /// Step below xtol relative to the coordinates.
+    Step,
+    /// Scaled projected gradient below gtol (a first-order stationary point in the box).
+    Gradient,
+    /// The residuals are exactly zero.
+    ZeroCost,
+}
+
+/// Why the solver cannot make progress.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StallReason {
+    /// Damping passed `LAMBDA_MAX` without a lower cost.
+    DampingExploded,
+    /// The cost at the start is not finite (the model is not finite and positive somewhere).
+    NonFiniteStart,
+    /// The Jacobian has a non-finite entry.
+    NonFiniteJacobian,
+}
+
+/// How the solver itself ended (argmin adds `MaxItersReached`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LmTermination {
+    Converged(ConvergedBy),
+    Stalled(StallReason),
+}
+
+impl LmTermination {
+    pub fn was_successful(self) -> bool {
+        matches!(self, LmTermination::Converged(_))
+    }
+
+    pub fn text(self) -> &'static str {
+        match self {
+            LmTermination::Converged(ConvergedBy::CostChange) => {
+                "converged: relative cost change below ftol"
+            }
+            LmTermination::Converged(ConvergedBy::Step) => "converged: step below xtol",
+            LmTermination::Converged(ConvergedBy::Gradient) => {
+                "converged: scaled gradient below gtol"
+            }
+            LmTermination::Converged(ConvergedBy::ZeroCost) => "converged: zero residuals",
+            LmTermination::Stalled(StallReason::DampingExploded) => {
+                "stalled: damping exploded without a decrease of the cost"
+            }
+            LmTermination::Stalled(StallReason::NonFiniteStart) => {
+                "stalled: the cost at the start is not finite"
+            }
+            LmTermination::Stalled(StallReason::NonFiniteJacobian) => {
+                "stalled: the Jacobian is not finite"
+            }
+        }
+    }
+
+    fn reason(self) -> TerminationReason {
+        match self {
+            LmTermination::Converged(_) => TerminationReason::SolverConverged,
+            LmTermination::Stalled(_) => TerminationReason::SolverExit(self.text().to_string()),
+        }
+    }
+}
+
+/// # Levenberg-Marquardt with box bounds
+///
+/// Requires an initial parameter vector; the problem must implement [`Operator`] (residuals)
+/// and [`Jacobian`]. See the module documentation for the method.
+#[derive(Clone, Debug)]
+pub struct LevenbergMarquardt {
+    ftol: f64,
+    xtol: f64,
+    gtol: f64,
+    tau: f64,
+    lower: Option<DVector<f64>>,
+    upper: Option<DVector<f64>>,
+    lambda: f64,
+    nu: f64,
+    scale: DVector<f64>,
+    termination: Option<LmTermination>,
+}
+
+impl Default for LevenbergMarquardt {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl LevenbergMarquardt {
+    /// ftol = xtol = 1e-10, gtol = 1e-10, initial damping tau = 1e-3, no bounds.
+    pub fn new() -> Self {
+        Self {
+            ftol: 1e-10,
+            xtol: 1e-10,
+            gtol: 1e-10,
+            tau: 1e-3,
+            lower: None,
+            upper: None,
+            lambda: 0.0,
+            nu: 2.0,
+            scale: DVector::zeros(0),
+            termination: None,
+        }
+    }
+
+    fn tolerance(value: f64, name: &str) -> Result<f64, Error> {
+        if value.is_finite() && value >= 0.0 {
+            Ok(value)
+        } else {
+            Err(argmin_error!(
+                InvalidParameter,
+                format!("Levenberg-Marquardt: {name} must be finite and >= 0, got {value}")
+            ))
+        }
+    }
+
+    /// Relative cost change tolerance (>= 0; 0 switches the test off).
+    pub fn with_ftol(mut self, ftol: f64) -> Result<Self, Error> {
+        self.ftol = Self::tolerance(ftol, "ftol")?;
+        Ok(self)
+    }
+
+    /// Relative step tolerance (>= 0).
+    pub fn with_xtol(mut self, xtol: f64) -> Result<Self, Error> {
+        self.xtol = Self::tolerance(xtol, "xtol")?;
+        Ok(self)
+    }
+
+    /// Scaled gradient tolerance (>= 0).
+    pub fn with_gtol(mut self, gtol: f64) -> Result<Self, Error> {
+        self.gtol = Self::tolerance(gtol, "gtol")?;
+        Ok(self)
+    }
+
+    /// Initial damping relative to the scaled J^T J (> 0; 1e-3 by default, 1e-6 for a start
+    /// that is known to be close).
+    pub fn with_initial_damping(mut self, tau: f64) -> Result<Self, Error> {
+        if !(tau.is_finite() && tau > 0.0) {
+            return Err(argmin_error!(
+                InvalidParameter,
+                format!("Levenberg-Marquardt: initial damping must be finite and > 0, got {tau}")
+            ));
+        }
+        self.tau = tau;
+        Ok(self)
+    }
+
+    /// Box bounds lo <= u <= hi (infinite bounds allowed, lo <= hi, no NaN).
+    pub fn with_bounds(mut self, lower: DVector<f64>, upper: DVector<f64>) -> Result<Self, Error> {
+        if lower.len() != upper.len() {
+            return Err(argmin_error!(
+                InvalidParameter,
+                "Levenberg-Marquardt: lower and upper bounds differ in length"
+            ));
+        }
+        if lower
+            .iter()
+            .zip(upper.iter())
+            .any(|(l, h)| l.is_nan() || h.is_nan() || l > h)
+        {
+            return Err(argmin_error!(
+                InvalidParameter,
+                "Levenberg-Marquardt: every lower bound must be <= its upper bound (and not NaN)"
+            ));
+        }
+        self.lower = Some(lower);
+        self.upper = Some(upper);
+        Ok(self)
+    }
+
+    /// How the solver ended, once it has (`None` while running or when argmin's iteration
+    /// limit ended it).
+    pub fn termination(&self) -> Option<LmTermination> {
+        self.termination
+    }
+
+    /// The damping parameter lambda (relative to the scaled J^T J).
+    pub fn damping(&self) -> f64 {
+        self.lambda
+    }
+
+    fn bounds(&self, n: usize) -> (DVector<f64>, DVector<f64>) {
+        (
+            self.lower
+                .clone()
+                .unwrap_or_else(|| DVector::from_element(n, f64::NEG_INFINITY)),
+            self.upper
+                .clone()
+                .unwrap_or_else(|| DVector::from_element(n, f64::INFINITY)),
+        )
+    }
+
+    /// Scaled projected gradient: max_j |g_j| / (|J_j| |r|) over the coordinates that may move.
+    fn gradient_measure(&self, state: &LmState) -> Option<f64> {
+        let u = state.get_param()?;
+        let g = state.get_gradient()?;
+        let j = state.get_jacobian()?;
+        let r_norm = (2.0 * state.get_cost()).sqrt();
+        let (lo, hi) = self.bounds(u.len());
+        let mut worst: f64 = 0.0;
+        for i in 0..u.len() {
+            if is_held(u[i], g[i], lo[i], hi[i]) {
+                continue;
+            }
+            let col = j.column(i).norm();
+            if col > 0.0 {
+                worst = worst.max(g[i].abs() / (col * r_norm));
+            }
+        }
+        Some(worst)
+    }
+}
+
+/// A coordinate on a bound whose descent direction -g leaves the box.
+fn is_held(u: f64, g: f64, lo: f64, hi: f64) -> bool {
+    (u <= lo && g > 0.0) || (u >= hi && g < 0.0)
+}
+
+fn all_finite(m: &DMatrix<f64>) -> bool {
+    m.iter().all(|v| v.is_finite())
+}
+
+/// The damped step for any lambda, from one factorization of the scaled Jacobian.
+enum StepSolver {
+    /// delta_s = -V diag(s / (s^2 + lambda)) U^T r.
+    Svd {
+        v: DMatrix<f64>,
+        sigma: DVector<f64>,
+        utr: DVector<f64>,
+    },
+    /// (J_s^T J_s + lambda I) delta_s = -J_s^T r.
+    Normal {
+        jtj: DMatrix<f64>,
+        jtr: DVector<f64>,
+    },
+}
+
+impl StepSolver {
+    fn new(js: DMatrix<f64>, r: &DVector<f64>) -> Self {
+        let jtj = js.tr_mul(&js);
+        let jtr = js.tr_mul(r);
+        match js.try_svd(true, true, f64::EPSILON, 10_000) {
+            Some(svd) => match (svd.u, svd.v_t) {
+                (Some(u), Some(v_t)) => StepSolver::Svd {
+                    v: v_t.transpose(),
+                    sigma: svd.singular_values,
+                    utr: u.tr_mul(r),
+                },
+                _ => StepSolver::Normal { jtj, jtr },
+            },
+            None => StepSolver::Normal { jtj, jtr },
+        }
+    }
+
+    /// The scaled step for damping lambda.
+    fn step(&self, lambda: f64) -> DVector<f64> {
+        match self {
+            StepSolver::Svd { v, sigma, utr } => {
+                let coef = DVector::from_iterator(
+                    sigma.len(),
+                    sigma
+                        .iter()
+                        .zip(utr.iter())
+                        .map(|(s, c)| -s / (s * s + lambda) * c),
+                );
+                v * coef
+            }
+            StepSolver::Normal { jtj, jtr } => {
+                let n = jtr.len();
+                let a = jtj + DMatrix::identity(n, n) * lambda;
+                let fallback =
+                    || DVector::from_iterator(n, (0..n).map(|i| -jtr[i] / (jtj[(i, i)] + lambda)));
+                match a.cholesky() {
+                    Some(ch) => {
+                        let d = ch.solve(&(-jtr));
+                        if d.iter().all(|x| x.is_finite()) {
+                            d
+                        } else {
+                            fallback()
+                        }
+                    }
+                    None => fallback(),
+                }
+            }
+        }
+    }
+}
+
+impl<O> Solver<O, LmState> for LevenbergMarquardt
+where
+    O: Operator<Param = DVector<f64>, Output = DVector<f64>>
+        + Jacobian<Param = DVector<f64>, Jacobian = DMatrix<f64>>,
+{
+    fn name(&self) -> &str {
+        "Levenberg-Marquardt (box-bounded)"
+    }
+
+    fn init(
+        &mut self,
+        problem: &mut Problem<O>,
+        mut state: LmState,
+    ) -> Result<(LmState, Option<KV>), Error> {
+        let mut u = state.take_param().ok_or_else(argmin_error_closure!(
+            NotInitialized,
+            concat!(
+                "`LevenbergMarquardt` requires an initial parameter vector. ",
+                "Please provide an initial guess via `Executor`s `configure` method."
+            )
+        ))?;
+        let n = u.len();
+        if self.lower.as_ref().is_some_and(|l| l.len() != n) {
+            return Err(argmin_error!(
+                InvalidParameter,
+                "Levenberg-Marquardt: bounds and initial parameters differ in length"
+            ));
+        }
+        let (lo, hi) = self.bounds(n);
+        for i in 0..n {
+            u[i] = u[i].clamp(lo[i], hi[i]);
+        }
+        self.termination = None;
+        self.lambda = self.tau;
+        self.nu = 2.0;
+        let r = problem.apply(&u)?;
+        let cost = 0.5 * r.norm_squared();
+        if !cost.is_finite() {
+            self.termination = Some(LmTermination::Stalled(StallReason::NonFiniteStart));
+            return Ok((state.param(u).residuals(r).cost(f64::INFINITY), None));
+        }
+        let j = problem.jacobian(&u)?;
+        if !all_finite(&j) {
+            self.termination = Some(LmTermination::Stalled(StallReason::NonFiniteJacobian));
+            return Ok((state.param(u).residuals(r).cost(cost), None));
+        }
+        self.scale = DVector::from_iterator(n, j.column_iter().map(|c| c.norm_squared()));
+        let g = j.tr_mul(&r);
+        Ok((
+            state
+                .param(u)
+                .residuals(r)
+                .cost(cost)
+                .jacobian(j)
+                .gradient(g),
+            Some(kv!("lambda" => self.lambda;)),
+        ))
+    }
+
+    fn next_iter(
+        &mut self,
+        problem: &mut Problem<O>,
+        state: LmState,
+    ) -> Result<(LmState, Option<KV>), Error> {
+        let missing =
+            argmin_error_closure!(PotentialBug, "`LevenbergMarquardt`: state not initialized");
+        let u = state.get_param().ok_or_else(missing)?.clone();
+        let r = state.get_residuals().ok_or_else(missing)?.clone();
+        let j = state.get_jacobian().ok_or_else(missing)?.clone();
+        let g = state.get_gradient().ok_or_else(missing)?.clone();
+        let cost = state.get_cost();
+        let n = u.len();
+        let (lo, hi) = self.bounds(n);
+
+        // Marquardt scaling, a running maximum of diag(J^T J), floored so no column is undamped.
+        for (i, c) in j.column_iter().enumerate() {
+            self.scale[i] = self.scale[i].max(c.norm_squared());
+        }
+        let max_scale = self.scale.max();
+        let floor = if max_scale > 0.0 {
+            max_scale * f64::EPSILON
+        } else {
+            1.0
+        };
+        let d: Vec<f64> = self.scale.iter().map(|s| s.max(floor).sqrt()).collect();
+
+        let moving: Vec<usize> = (0..n)
+            .filter(|&i| !is_held(u[i], g[i], lo[i], hi[i]))
+            .collect();
+        if moving.is_empty() {
+            self.termination = Some(LmTermination::Converged(ConvergedBy::Gradient));
+            return Ok((state, Some(kv!("accepted" => false;))));
+        }
+        let mut js = DMatrix::zeros(j.nrows(), moving.len());
+        for (c, &i) in moving.iter().enumerate() {
+            js.set_column(c, &(j.column(i) / d[i]));
+        }
+        let solver = StepSolver::new(js, &r);
+        let u_norm = u.norm();
+
+        let mut trials: u64 = 0;
+        loop {
+            trials += 1;
+            let z = solver.step(self.lambda);
+            let mut trial = u.clone();
+            for (c, &i) in moving.iter().enumerate() {
+                trial[i] = (u[i] + z[c] / d[i]).clamp(lo[i], hi[i]);
+            }
+            let step = &trial - &u;
+            let step_norm = step.norm();
+            let small = step_norm <= self.xtol * (u_norm + self.xtol);
+            // L(0) - L(step) = -g.step - 0.5 |J step|^2, for the projected step.
+            let predicted = -g.dot(&step) - 0.5 * (&j * &step).norm_squared();
+            let r_trial = problem.apply(&trial)?;
+            let cost_trial = 0.5 * r_trial.norm_squared();
+
+            if cost_trial.is_finite() && cost_trial < cost {
+                let rho = if predicted > 0.0 {
+                    (cost - cost_trial) / predicted
+                } else {
+                    0.5
+                };
+                self.lambda = (self.lambda * (1.0 / 3.0f64).max(1.0 - (2.0 * rho - 1.0).powi(3)))
+                    .max(LAMBDA_MIN);
+                self.nu = 2.0;
+                let j_trial = problem.jacobian(&trial)?;
+                let kv = kv!(
+                    "accepted" => true;
+                    "lambda" => self.lambda;
+                    "rho" => rho;
+                    "trials" => trials;
+                );
+                if !all_finite(&j_trial) {
+                    // Keep the better point (its cost is finite) and stop there.
+                    self.termination = Some(LmTermination::Stalled(StallReason::NonFiniteJacobian));
+                    return Ok((
+                        state.param(trial).residuals(r_trial).cost(cost_trial),
+                        Some(kv),
+                    ));
+                }
+                let g_trial = j_trial.tr_mul(&r_trial);
+                if cost_trial == 0.0 {
+                    self.termination = Some(LmTermination::Converged(ConvergedBy::ZeroCost));
+                } else if cost - cost_trial <= self.ftol * cost
+                    && predicted.abs() <= self.ftol * cost
+                {
+                    self.termination = Some(LmTermination::Converged(ConvergedBy::CostChange));
+                } else if small {
+                    self.termination = Some(LmTermination::Converged(ConvergedBy::Step));
+                }
+                return Ok((
+                    state
+                        .param(trial)
+                        .residuals(r_trial)
+                        .cost(cost_trial)
+                        .jacobian(j_trial)
+                        .gradient(g_trial),
+                    Some(kv),
+                ));
+            }
+
+            // Rejected: a step this small that does not lower the cost means the point is a
+            // minimum to within xtol; otherwise raise the damping and try again.
+            if small {
+                self.termination = Some(LmTermination::Converged(ConvergedBy::Step));
+                return Ok((state, Some(kv!("accepted" => false; "trials" => trials;))));
+            }
+            self.lambda *= self.nu;
+            self.nu *= 2.0;
+            if self.lambda > LAMBDA_MAX {
+                self.termination = Some(LmTermination::Stalled(StallReason::DampingExploded));
+                return Ok((state, Some(kv!("accepted" => false; "trials" => trials;))));
+            }
+        }
+    }
+
+    fn terminate(&mut self, state: &LmState) -> TerminationStatus {
+        if self.termination.is_none() {
+            if state.get_param().is_some_and(|u| u.is_empty()) {
+                self.termination = Some(LmTermination::Converged(ConvergedBy::Gradient));
+            } else if state.get_cost() == 0.0 {
+                self.termination = Some(LmTermination::Converged(ConvergedBy::ZeroCost));
+            } else if self.gradient_measure(state).is_some_and(|m| m <= self.gtol) {
+                self.termination = Some(LmTermination::Converged(ConvergedBy::Gradient));
+            }
+        }
+        match self.termination {
+            Some(t) => TerminationStatus::Terminated(t.reason()),
+            None => TerminationStatus::NotTerminated,
+        }
+    }
+}
+
+/// Whether an iteration's key-value log says its step was accepted.
+pub fn was_accepted(kv: &KV) -> bool {
+    matches!(kv.get("accepted"), Some(KvValue::Bool(true)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use argmin::core::Executor;
+
+    /// Rosenbrock as least squares: r = (10 (y - x^2), 1 - x); minimum (1, 1) with zero cost.
+    struct Rosenbrock;
+
+    impl Operator for Rosenbrock {
+        type Param = DVector<f64>;
+        type Output = DVector<f64>;
+        fn apply(&self, p: &DVector<f64>) -> Result<DVector<f64>, Error> {
+            Ok(DVector::from_vec(vec![
+                10.0 * (p[1] - p[0] * p[0]),
+                1.0 - p[0],
+            ]))
+        }
+    }
+
+    impl Jacobian for Rosenbrock {
+        type Param = DVector<f64>;
+        type Jacobian = DMatrix<f64>;
+        fn jacobian(&self, p: &DVector<f64>) -> Result<DMatrix<f64>, Error> {
+            Ok(DMatrix::from_row_slice(
+                2,
+                2,
+                &[-20.0 * p[0], 10.0, -1.0, 0.0],
+            ))
+        }
+    }
+
+    fn run(solver: LevenbergMarquardt, start: [f64; 2]) -> (DVector<f64>, LevenbergMarquardt, u64) {
+        let res = Executor::new(Rosenbrock, solver)
+            .configure(|s| s.param(DVector::from_vec(start.to_vec())).max_iters(200))
+            .ctrlc(false)
+            .run()
+            .unwrap();
+        let iters = res.state.get_iter();
+        (
+            res.state.get_best_param().unwrap().clone(),
+            res.solver,
+            iters,
+        )
+    }
+
+    #[test]
+    fn builder_validates() {
+        assert!(LevenbergMarquardt::new().with_ftol(-1.0).is_err());
+        assert!(LevenbergMarquardt::new().with_xtol(f64::NAN).is_err());
+        assert!(LevenbergMarquardt::new().with_gtol(f64::INFINITY).is_err());
+        assert!(LevenbergMarquardt::new().with_initial_damping(0.0).is_err());
+        let v = |a: &[f64]| DVector::from_vec(a.to_vec());
+        assert!(
+            LevenbergMarquardt::new()
+                .with_bounds(v(&[0.0]), v(&[1.0, 2.0]))
+                .is_err()
+        );
+        assert!(
+            LevenbergMarquardt::new()
+                .with_bounds(v(&[2.0]), v(&[1.0]))
+                .is_err()
+        );
+        assert!(
+            LevenbergMarquardt::new()
+                .with_bounds(v(&[f64::NAN]), v(&[1.0]))
+                .is_err()
+        );
+        assert!(LevenbergMarquardt::new().with_ftol(0.0).is_ok());
+    }
+
+    #[test]
+    fn rosenbrock_unbounded() {
+        let (p, solver, iters) = run(LevenbergMarquardt::new(), [-1.2, 1.0]);
+        assert!(
+            (p[0] - 1.0).abs() < 1e-8 && (p[1] - 1.0).abs() < 1e-8,
+            "{p}"
+        );
+        assert!(
+            solver
+                .termination()
+                .is_some_and(LmTermination::was_successful)
+        );
+        assert!(iters < 100, "{iters}");
+    }
+
+    #[test]
+    fn rosenbrock_bounded_ends_on_the_bound() {
+        // With x <= 0.5 the constrained minimum is at x = 0.5, y = 0.25.
+        let v = |a: &[f64]| DVector::from_vec(a.to_vec());
+        let solver = LevenbergMarquardt::new()
+            .with_bounds(v(&[-2.0, -2.0]), v(&[0.5, 2.0]))
+            .unwrap();
+        let (p, solver, _) = run(solver, [-1.2, 1.0]);
+        assert_eq!(p[0], 0.5);
+        assert!((p[1] - 0.25).abs() < 1e-8, "{p}");
+        assert!(
+            solver
+                .termination()
+                .is_some_and(LmTermination::was_successful)
+        );
+    }
+}

@@ -1,0 +1,318 @@
+//! The least-squares problem of a fit: residuals r_k = ln f_k - ln x_k over the points of a
+//! scene, and their Jacobian with respect to the free parameters in the solver's internal
+//! coordinates, as argmin's `Operator` and `Jacobian`.
+//!
+//! # Internal coordinates
+//!
+//! The parameters span decades (rho_s from 0.65 to 935 in the thesis' fits, s from 0.001 to 1.2,
+//! kappa from 0 to 100, n - 1 from 0 to 99), and ln f is close to linear in the logarithm of
+//! most of them (exactly so in ln rho_s where the specular term dominates). So each of rho_d,
+//! rho_s, s, n and kappa moves in an offset log coordinate
+//!
+//!     u = ln(x - lo + c),    x = lo + e^u - c,    dx/du = x - lo + c,
+//!
+//! with a fixed offset c per parameter (`LOG_OFFSET`): the coordinate is logarithmic above
+//! lo + c and linear below it, so the lower bound itself (rho_d = 0, n = 1) is an ordinary
+//! finite point u = ln c with a nonzero derivative there, and a start at a bound can leave it.
+//!
+//! kappa is different: the model is even in kappa (it depends on eps = (n + i kappa)^2 only
+//! through |.|^2 of holomorphic factors, and Q(conj eps) = Q(eps)), so d ln f / d kappa = 0 at
+//! kappa = 0 for every point. In any coordinate of kappa itself, kappa = 0 is then a stationary
+//! point that Gauss-Newton cannot see past: a step projected onto kappa = 0 never leaves it
+//! (observed: an ss fit from kappa = 0.1 stuck at kappa = 0 with delta 5e-5 instead of 1e-15).
+//! The model is smooth in kappa^2 with a nonzero derivative at 0, so kappa moves in
+//!
+//!     u = ln(kappa^2 - lo^2 + c^2),    d kappa^2 / du = kappa^2 - lo^2 + c^2,
+//!
+//! with d ln f / d kappa^2 from `jacobian::ln_f_derivatives` (its kappa -> 0 limit included).
+//!
+//! q spans less than a decade (1.5 to 10) and stays linear, u = q. Units do not matter beyond
+//! this: the solver scales each coordinate by its Jacobian column (Marquardt).
+//!
+//! # Bounds
+//!
+//! The box [lo, hi] maps to a box in u, [ln c, ln(hi - lo + c)] (or [lo, hi] for q), and the
+//! solver (`super::lm`) keeps it by projection with an active set: a coordinate sitting on a
+//! bound whose gradient points out of the box is held for that iteration, the damped step is
+//! solved for the others, and the trial point is projected onto the box. This reaches a bound
+//! exactly (the thesis flags parameters that end at a bound, so they must be able to end there)
+//! and leaves it again when the gradient turns; a smooth transform to an unbounded coordinate
+//! (sin, tanh) would only approach a bound asymptotically and has a zero derivative on it.
+//!
+//! Fixed parameters are not coordinates at all; a free parameter whose box is a single point
+//! (or empty) is treated as fixed at its lower bound.
+
+use argmin::core::{Error, Jacobian, Operator};
+use nalgebra::{DMatrix, DVector};
+
+use super::jacobian::{ln_f_derivatives, ln_f_gradient};
+use crate::model::params::KAPPA;
+use crate::model::{EvalPoint, ModelSpec, ParamSpace, Params, ln_f};
+
+/// The offset c of each parameter's log coordinate (`None`: linear), in the parameter's units,
+/// in `PARAM_NAMES` order. Below lo + c a coordinate is linear, so c is set near the value
+/// below which ln f hardly changes character in that parameter: a log coordinate that reaches
+/// far below it makes the way back up slow (observed: kappa with c = 1e-3, dropped to 0 by a
+/// projected step, climbed back by a factor 1.7 per iteration, 35 iterations instead of 5).
+/// rho_d 1e-3 (the diffuse level at which it is seen beside a lobe; thesis >= 0.005),
+/// rho_s 1e-2 (thesis >= 0.65), s 1e-4 (the lobe width matters at every scale; thesis >=
+/// 0.001), n - 1: 1e-2, kappa 0.1 (in kappa^2: for dielectrics kappa < 0.1 enters Q only as the
+/// linear kappa^2 term; metals reach 100).
+pub const LOG_OFFSET: [Option<f64>; 6] = [
+    Some(1e-3),
+    Some(1e-2),
+    Some(1e-4),
+    None,
+    Some(1e-2),
+    Some(0.1),
+];
+
+/// How one free parameter maps to its internal coordinate.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Coord {
+    /// u = x.
+    Linear,
+    /// u = ln(x - lo + offset).
+    Log { lo: f64, offset: f64 },
+    /// u = ln(x^2 - lo^2 + offset^2), for kappa (lo >= 0): the model is even in kappa, so it
+    /// is smooth in kappa^2 with a nonzero derivative at kappa = 0.
+    SquaredLog { lo: f64, offset: f64 },
+}
+
+impl Coord {
+    pub fn to_internal(self, x: f64) -> f64 {
+        match self {
+            Coord::Linear => x,
+            Coord::Log { lo, offset } => (x - lo + offset).ln(),
+            Coord::SquaredLog { lo, offset } => (x * x - lo * lo + offset * offset).ln(),
+        }
+    }
+
+    pub fn to_physical(self, u: f64) -> f64 {
+        match self {
+            Coord::Linear => u,
+            Coord::Log { lo, offset } => lo + (u.exp() - offset),
+            Coord::SquaredLog { lo, offset } => {
+                (lo * lo + (u.exp() - offset * offset)).max(0.0).sqrt()
+            }
+        }
+    }
+
+    /// du/dx chain factor: dx/du for `Linear` and `Log`, d(x^2)/du for `SquaredLog` (whose
+    /// Jacobian is taken with respect to x^2), at physical value x.
+    pub fn chain(self, x: f64) -> f64 {
+        match self {
+            Coord::Linear => 1.0,
+            Coord::Log { lo, offset } => x - lo + offset,
+            Coord::SquaredLog { lo, offset } => x * x - lo * lo + offset * offset,
+        }
+    }
+}
+
+/// One fit: the model, the points, and the space (bounds, fixed values) it moves in.
+#[derive(Clone, Debug)]
+pub struct FitProblem {
+    pub spec: ModelSpec,
+    pub points: Vec<EvalPoint>,
+    pub space: ParamSpace,
+}
+
+impl FitProblem {
+    pub fn new(spec: ModelSpec, points: Vec<EvalPoint>, space: ParamSpace) -> Self {
+        Self {
+            spec,
+            points,
+            space,
+        }
+    }
+
+    /// Whether parameter i is a coordinate of the solver: not fixed, with a nonempty box.
+    pub fn is_free(&self, i: usize) -> bool {
+        self.space.fixed[i].is_none() && self.space.lo[i] < self.space.hi[i]
+    }
+
+    /// Indices of the solver's coordinates, in `PARAM_NAMES` order.
+    pub fn free(&self) -> Vec<usize> {
+        (0..6).filter(|&i| self.is_free(i)).collect()
+    }
+
+    /// The internal coordinate of parameter i.
+    pub fn coord(&self, i: usize) -> Coord {
+        let lo = self.space.lo[i];
+        match LOG_OFFSET[i] {
+            Some(offset) if i == KAPPA && lo >= 0.0 && lo.is_finite() => {
+                Coord::SquaredLog { lo, offset }
+            }
+            Some(offset) if lo.is_finite() => Coord::Log { lo, offset },
+            _ => Coord::Linear,
+        }
+    }
+
+    /// A parameter set inside the space: fixed values applied, free ones clamped to their box,
+    /// non-finite ones replaced by the box centre (or a finite bound).
+    pub fn clamp(&self, p: &Params) -> Params {
+        let mut a = p.to_array();
+        for (i, v) in a.iter_mut().enumerate() {
+            let (lo, hi) = (self.space.lo[i], self.space.hi[i]);
+            *v = if let Some(f) = self.space.fixed[i] {
+                f
+            } else if !self.is_free(i) {
+                lo
+            } else if !v.is_finite() {
+                match (lo.is_finite(), hi.is_finite()) {
+                    (true, true) => 0.5 * (lo + hi),
+                    (true, false) => lo,
+                    (false, true) => hi,
+                    (false, false) => 0.0,
+                }
+            } else {
+                v.clamp(lo, hi)
+            };
+        }
+        Params::from_array(a)
+    }
+
+    /// The internal coordinates of a parameter set (clamped into the space first).
+    pub fn to_internal(&self, p: &Params) -> DVector<f64> {
+        let a = self.clamp(p).to_array();
+        let free = self.free();
+        DVector::from_iterator(
+            free.len(),
+            free.iter().map(|&i| self.coord(i).to_internal(a[i])),
+        )
+    }
+
+    /// The parameter set at internal coordinates u: exactly on a bound where u is on (or
+    /// beyond) the internal bound, fixed values from the space.
+    pub fn to_params(&self, u: &DVector<f64>) -> Params {
+        let base = self.clamp(&Params::from_array([f64::NAN; 6]));
+        let mut a = base.to_array();
+        let (ulo, uhi) = self.internal_bounds();
+        for (j, &i) in self.free().iter().enumerate() {
+            let (lo, hi) = (self.space.lo[i], self.space.hi[i]);
+            a[i] = if u[j] <= ulo[j] {
+                lo
+            } else if u[j] >= uhi[j] {
+                hi
+            } else {
+                self.coord(i).to_physical(u[j]).clamp(lo, hi)
+            };
+        }
+        Params::from_array(a)
+    }
+
+    /// The box of the internal coordinates.
+    pub fn internal_bounds(&self) -> (DVector<f64>, DVector<f64>) {
+        let free = self.free();
+        let lo = free
+            .iter()
+            .map(|&i| self.coord(i).to_internal(self.space.lo[i]));
+        let hi = free
+            .iter()
+            .map(|&i| self.coord(i).to_internal(self.space.hi[i]));
+        (
+            DVector::from_iterator(free.len(), lo),
+            DVector::from_iterator(free.len(), hi),
+        )
+    }
+
+    /// Whether physical value x of parameter i lies on a bound of its box (to 1e-9 of the box
+    /// width, the resolution of a round trip through the internal coordinate).
+    pub fn at_bound(&self, i: usize, x: f64) -> bool {
+        let (lo, hi) = (self.space.lo[i], self.space.hi[i]);
+        let width = if (hi - lo).is_finite() { hi - lo } else { 1.0 };
+        let tol = 1e-9 * width;
+        (x - lo).abs() <= tol || (hi - x).abs() <= tol
+    }
+
+    /// r_k = ln f_k - ln x_k.
+    pub fn residuals(&self, p: &Params) -> DVector<f64> {
+        DVector::from_iterator(
+            self.points.len(),
+            self.points
+                .iter()
+                .map(|pt| ln_f(self.spec, p, pt.channel, &pt.terms) - pt.ln_x),
+        )
+    }
+
+    /// 0.5 sum r_k^2 (+inf when the model is not finite somewhere).
+    pub fn cost(&self, p: &Params) -> f64 {
+        let c = 0.5 * self.residuals(p).norm_squared();
+        if c.is_finite() { c } else { f64::INFINITY }
+    }
+
+    /// d r_k / d x_i for all six physical parameters (N x 6, `PARAM_NAMES` order).
+    pub fn jacobian_physical(&self, p: &Params) -> DMatrix<f64> {
+        let mut j = DMatrix::zeros(self.points.len(), 6);
+        for (k, pt) in self.points.iter().enumerate() {
+            let (_, g) = ln_f_gradient(self.spec, p, pt.channel, &pt.terms);
+            for (i, gi) in g.iter().enumerate() {
+                j[(k, i)] = *gi;
+            }
+        }
+        j
+    }
+
+    /// d r_k / d u_j in the internal coordinates of the free parameters (N x p).
+    pub fn jacobian_internal(&self, u: &DVector<f64>) -> DMatrix<f64> {
+        let p = self.to_params(u);
+        let a = p.to_array();
+        let free = self.free();
+        let coords: Vec<Coord> = free.iter().map(|&i| self.coord(i)).collect();
+        let chain: Vec<f64> = free
+            .iter()
+            .zip(&coords)
+            .map(|(&i, c)| c.chain(a[i]))
+            .collect();
+        let mut j = DMatrix::zeros(self.points.len(), free.len());
+        for (k, pt) in self.points.iter().enumerate() {
+            let d = ln_f_derivatives(self.spec, &p, pt.channel, &pt.terms);
+            for (c, &i) in free.iter().enumerate() {
+                let dx = match coords[c] {
+                    Coord::SquaredLog { .. } => d.d_kappa2,
+                    _ => d.grad[i],
+                };
+                j[(k, c)] = dx * chain[c];
+            }
+        }
+        j
+    }
+}
+
+impl Operator for FitProblem {
+    type Param = DVector<f64>;
+    type Output = DVector<f64>;
+
+    fn apply(&self, u: &DVector<f64>) -> Result<DVector<f64>, Error> {
+        Ok(self.residuals(&self.to_params(u)))
+    }
+}
+
+impl Jacobian for FitProblem {
+    type Param = DVector<f64>;
+    type Jacobian = DMatrix<f64>;
+
+    fn jacobian(&self, u: &DVector<f64>) -> Result<DMatrix<f64>, Error> {
+        Ok(self.jacobian_internal(u))
+    }
+}
+
+/// A borrowed problem is a problem too, so `refine` can hand argmin's `Executor` (which takes
+/// its problem by value) a reference instead of a copy of the points.
+impl Operator for &FitProblem {
+    type Param = DVector<f64>;
+    type Output = DVector<f64>;
+
+    fn apply(&self, u: &DVector<f64>) -> Result<DVector<f64>, Error> {
+        (**self).apply(u)
+    }
+}
+
+impl Jacobian for &FitProblem {
+    type Param = DVector<f64>;
+    type Jacobian = DMatrix<f64>;
+
+    fn jacobian(&self, u: &DVector<f64>) -> Result<DMatrix<f64>, Error> {
+        (**self).jacobian(u)
+    }
+}

@@ -1,0 +1,74 @@
+//! The fit report as JSON (field names are part of the interface: others read them), and
+//! reading a report back.
+
+use serde::Deserialize;
+use serde_json::json;
+
+use crate::fit::SceneFits;
+use crate::model::{Channel, Convention, ModelSpec, Params};
+
+use super::cross::SourceFits;
+
+/// The report of the fits of one scene.
+pub fn report_json(data_file: &str, spec: ModelSpec, sf: &SceneFits) -> serde_json::Value {
+    json!({
+        "rrfit_version": env!("CARGO_PKG_VERSION"),
+        "data_file": data_file,
+        "scene": {
+            "material": sf.material,
+            "wavelength_um": sf.wavelength_um,
+            "channels": sf.channels,
+            "convention": sf.convention,
+            "truncate_backscatter": sf.truncate_backscatter,
+            "model": spec.kind,
+        },
+        "fits": sf.fits,
+    })
+}
+
+/// What `rrfit cross` needs of a report.
+#[derive(Clone, Debug, Deserialize)]
+pub struct ReportIn {
+    pub data_file: String,
+    pub scene: SceneIn,
+    pub fits: Vec<FitIn>,
+}
+
+#[derive(Clone, Debug, Deserialize)]
+pub struct SceneIn {
+    pub material: String,
+    pub wavelength_um: f64,
+    pub channels: Vec<Channel>,
+    pub convention: Convention,
+    pub truncate_backscatter: bool,
+}
+
+#[derive(Clone, Debug, Deserialize)]
+pub struct FitIn {
+    pub label: String,
+    pub theta_i_deg: Vec<f64>,
+    pub params: Params,
+}
+
+impl ReportIn {
+    /// The fits as a cross-term source (a report of a single channel).
+    pub fn source(&self) -> Option<SourceFits> {
+        let [channel] = self.scene.channels.as_slice() else {
+            return None;
+        };
+        Some(SourceFits {
+            channel: *channel,
+            per_angle: self
+                .fits
+                .iter()
+                .filter(|f| f.label != "all")
+                .filter_map(|f| f.theta_i_deg.first().map(|t| (*t, f.params)))
+                .collect(),
+            all: self
+                .fits
+                .iter()
+                .find(|f| f.label == "all")
+                .map(|f| f.params),
+        })
+    }
+}

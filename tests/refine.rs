@@ -1,0 +1,829 @@
+//! The refinement module: the analytic Jacobian against finite differences of
+//! `rrfit::model::ln_f`, Levenberg-Marquardt on noise-free synthetic scenes (recovery, stiff
+//! corners of the parameter space, fixed parameters, bounds) and the uncertainty report.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rrfit::model::params::{KAPPA, N, Q, RHO_D, RHO_S, S};
+use rrfit::model::{
+    Channel, Convention, EvalPoint, Geometry, ModelKind, ModelSpec, PARAM_NAMES, ParamSpace,
+    Params, PointTerms, ln_f,
+};
+use rrfit::refine::{
+    FitProblem, LmConfig, LmOutcome, StopReason, ln_f_derivatives, ln_f_gradient, refine,
+    uncertainty,
+};
+
+// ---------------------------------------------------------------------------------------------
+// Jacobian vs finite differences
+
+/// First step of the finite differences, relative to each parameter's natural scale; Ridders'
+/// extrapolation then halves it as far as the estimates keep improving.
+const FD_STEP: f64 = 1e-2;
+/// Relative tolerance between the analytic derivative and the extrapolated difference. Ridders'
+/// tableau reaches ~1e-10 relative on smooth functions (the worst case below is measured at
+/// 1e-9); 1e-6 leaves a margin of 1e3 for points where ln f curves much faster than the
+/// parameter's scale (narrow lobes, reflectance zeros, grazing angles), while a wrong factor or
+/// sign is off by O(1) (checked by mutating a factor of Q_sp: 1e6 times the tolerance).
+const JAC_RTOL: f64 = 1e-6;
+/// Absolute tolerance on d ln f / d ln(scale) (ln f units): the rounding floor of a difference
+/// quotient, eps |ln f| / h_min ~ 1e-16 * 30 / 1e-6, with a margin of 3.
+const JAC_ATOL: f64 = 1e-8;
+
+/// The scale on which ln f varies with each parameter: the distance to where the model
+/// changes character (rho, s -> 0; q -> 1; n -> 1; kappa floored where it is 0).
+fn natural_scale(p: &Params) -> [f64; 6] {
+    [
+        p.rho_d,
+        p.rho_s,
+        p.s,
+        p.q - 1.0,
+        (p.n - 1.0).max(1e-6),
+        p.kappa.max(1e-4),
+    ]
+}
+
+fn fd_gradient(spec: ModelSpec, p: &Params, ch: Channel, pt: &PointTerms) -> [f64; 6] {
+    let scale = natural_scale(p);
+    let mut out = [0.0; 6];
+    for i in 0..6 {
+        let central = |h: f64| {
+            let mut a = p.to_array();
+            a[i] += h;
+            let up = ln_f(spec, &Params::from_array(a), ch, pt);
+            a[i] -= 2.0 * h;
+            let down = ln_f(spec, &Params::from_array(a), ch, pt);
+            (up - down) / (2.0 * h)
+        };
+        out[i] = ridders(central, FD_STEP * scale[i], 2);
+    }
+    out
+}
+
+/// Ridders' extrapolation of a difference quotient d(h) -> d(0) (Numerical Recipes' dfridr):
+/// h shrinks by 2 per level, the tableau eliminates the error terms h^k, h^2k, ... (k = 2 for
+/// a central difference, 1 for a one-sided one) and the entry with the smallest estimated error
+/// is returned. Robust where the function varies on a scale far below the first step (a
+/// reflectance near its zero, a narrow lobe).
+fn ridders(d: impl Fn(f64) -> f64, h0: f64, k: i32) -> f64 {
+    const LEVELS: usize = 14;
+    let mut table = [[0.0f64; LEVELS]; LEVELS];
+    let (mut best, mut best_err) = (f64::NAN, f64::INFINITY);
+    let mut h = h0;
+    for i in 0..LEVELS {
+        table[i][0] = d(h);
+        let mut fac = 1.0;
+        for j in 1..=i {
+            fac *= 2f64.powi(k);
+            table[i][j] = (fac * table[i][j - 1] - table[i - 1][j - 1]) / (fac - 1.0);
+            let err = (table[i][j] - table[i][j - 1])
+                .abs()
+                .max((table[i][j] - table[i - 1][j - 1]).abs());
+            if err <= best_err {
+                best_err = err;
+                best = table[i][j];
+            }
+        }
+        if i > 0 && (table[i][i] - table[i - 1][i - 1]).abs() >= 2.0 * best_err {
+            break;
+        }
+        h *= 0.5;
+    }
+    best
+}
+
+/// In-plane rows over the whole hemisphere up to 89.5 degrees, the specular direction and its
+/// neighbours (narrow lobes peak there), and random out-of-plane geometries.
+fn test_geometries() -> Vec<Geometry> {
+    let mut g = Vec::new();
+    for ti in [0.0, 20.0, 45.0, 70.0, 85.0, 89.5] {
+        let mut ts = -89.5;
+        while ts <= 89.5 {
+            g.push(Geometry::from_degrees(ti, ts, 0.0));
+            ts += 6.5;
+        }
+        for d in [-0.05, 0.0, 0.05] {
+            g.push(Geometry::from_degrees(ti, (ti + d).min(89.9), 0.0));
+        }
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    for _ in 0..60 {
+        g.push(Geometry::from_degrees(
+            rng.random_range(0.0..89.5),
+            rng.random_range(0.0..89.5),
+            rng.random_range(0.0..360.0),
+        ));
+    }
+    g
+}
+
+fn p(a: [f64; 6]) -> Params {
+    Params::from_array(a)
+}
+
+/// Realistic sets (thesis Table 46) and the stiff corners: n~ near 1, kappa = 0, a conductor at
+/// the upper bounds, s = 0.001 with q = 1.5, q = 10, rho_s near 1000, rho_d tiny or large.
+fn test_params() -> Vec<Params> {
+    vec![
+        p([0.03, 2.0, 0.2, 2.0, 1.6, 0.05]),
+        p([0.03, 2.0, 0.2, 2.0, 1.0001, 0.0]),
+        p([0.03, 2.0, 0.2, 2.0, 1.001, 0.01]),
+        p([0.03, 2.0, 0.2, 2.0, 1.5, 0.0]),
+        p([0.01, 5.0, 0.3, 3.0, 99.96, 100.0]),
+        p([0.005, 0.651, 0.001, 1.5, 1.444, 0.021]),
+        p([0.437, 1.182, 0.004, 9.047, 1.489, 0.032]),
+        p([0.02, 3.0, 0.05, 10.0, 2.5, 0.3]),
+        p([0.108, 935.7, 0.421, 3.302, 1.679, 1e-4]),
+        p([1e-7, 1.0, 0.8, 1.6, 1.2, 5.0]),
+        p([0.9, 0.01, 1.179, 1.5, 1.0005, 0.069]),
+    ]
+}
+
+fn specs() -> Vec<ModelSpec> {
+    let mut v = Vec::new();
+    for kind in [ModelKind::Rr, ModelKind::Classic] {
+        for convention in [Convention::Thesis, Convention::Mueller] {
+            v.push(ModelSpec { kind, convention });
+        }
+    }
+    v
+}
+
+#[test]
+fn jacobian_matches_finite_differences() {
+    let geoms: Vec<PointTerms> = test_geometries().into_iter().map(PointTerms::new).collect();
+    let mut checked = 0usize;
+    let mut worst = (0.0f64, String::new());
+    for spec in specs() {
+        for params in test_params() {
+            let scale = natural_scale(&params);
+            for ch in Channel::ALL {
+                for pt in &geoms {
+                    let (lf, g) = ln_f_gradient(spec, &params, ch, pt);
+                    assert_eq!(lf.to_bits(), ln_f(spec, &params, ch, pt).to_bits());
+                    if !lf.is_finite() {
+                        continue;
+                    }
+                    let fd = fd_gradient(spec, &params, ch, pt);
+                    for i in 0..6 {
+                        assert!(g[i].is_finite());
+                        // Compared as d ln f / d ln(scale), in ln f units.
+                        let (a, b) = (g[i] * scale[i], fd[i] * scale[i]);
+                        let allowed = JAC_RTOL * a.abs().max(b.abs()) + JAC_ATOL;
+                        let ratio = (a - b).abs() / allowed;
+                        if ratio > worst.0 {
+                            worst = (
+                                ratio,
+                                format!(
+                                    "{spec:?} {params} {ch} {pt:?} d/d{}: analytic {a:e} fd {b:e}",
+                                    PARAM_NAMES[i]
+                                ),
+                            );
+                        }
+                        checked += 1;
+                    }
+                }
+            }
+        }
+    }
+    eprintln!(
+        "jacobian: {checked} derivatives, worst {:.3e} of tolerance: {}",
+        worst.0, worst.1
+    );
+    assert!(
+        worst.0 <= 1.0,
+        "worst {:.3} of tolerance: {}",
+        worst.0,
+        worst.1
+    );
+    assert!(checked > 50_000, "{checked}");
+}
+
+/// d ln f / d kappa^2 (the solver's coordinate for kappa) against finite differences in
+/// w = kappa^2, one-sided at w = 0, from kappa = 0 through tiny kappa to the upper bound.
+#[test]
+fn kappa_squared_derivative_matches_finite_differences() {
+    let geoms: Vec<PointTerms> = test_geometries()
+        .into_iter()
+        .step_by(3)
+        .map(PointTerms::new)
+        .collect();
+    let mut worst = (0.0f64, String::new());
+    for spec in specs() {
+        for n in [1.0005f64, 1.6, 3.0, 99.96] {
+            let em1 = n * n - 1.0;
+            // The scale of w on which the model changes: (|eps - 1| / 2n)^2.
+            let w_scale = (em1 / (2.0 * n)).powi(2);
+            for kappa in [0.0, 1e-12, 1e-9, 1e-6, 1e-3, 0.05, 5.0, 100.0] {
+                let params = p([0.03, 2.0, 0.2, 2.0, n, kappa]);
+                for ch in Channel::ALL {
+                    for pt in &geoms {
+                        let d = ln_f_derivatives(spec, &params, ch, pt);
+                        if !d.ln_f.is_finite() {
+                            continue;
+                        }
+                        assert!(d.d_kappa2.is_finite());
+                        // The identity with the kappa derivative, away from 0.
+                        if kappa > 0.0 {
+                            let via_kappa = d.grad[KAPPA] / (2.0 * kappa);
+                            assert!(
+                                (via_kappa - d.d_kappa2).abs()
+                                    <= 1e-6 * d.d_kappa2.abs() + 1e-300 / kappa,
+                                "{via_kappa} {}",
+                                d.d_kappa2
+                            );
+                        }
+                        let at = |w: f64| {
+                            let q = p([0.03, 2.0, 0.2, 2.0, n, w.max(0.0).sqrt()]);
+                            ln_f(spec, &q, ch, pt)
+                        };
+                        let w = kappa * kappa;
+                        let scale = w_scale.max(w);
+                        let fd = if w > 2e-2 * scale {
+                            let c = |h: f64| (at(w + h) - at(w - h)) / (2.0 * h);
+                            ridders(c, 1e-2 * scale.min(w), 2)
+                        } else {
+                            // One-sided from w (near 0 the model is smooth only for w >= 0).
+                            let f0 = at(w);
+                            ridders(|h: f64| (at(w + h) - f0) / h, 1e-2 * scale, 1)
+                        };
+                        let (a, b) = (d.d_kappa2 * scale, fd * scale);
+                        let ratio = (a - b).abs() / (JAC_RTOL * a.abs().max(b.abs()) + JAC_ATOL);
+                        if ratio > worst.0 {
+                            worst = (
+                                ratio,
+                                format!(
+                                    "{spec:?} n={n} kappa={kappa} {ch} {pt:?}: analytic {a:e} fd {b:e}"
+                                ),
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+    eprintln!("kappa^2: worst {:.3e} of tolerance: {}", worst.0, worst.1);
+    assert!(
+        worst.0 <= 1.0,
+        "worst {:.3} of tolerance: {}",
+        worst.0,
+        worst.1
+    );
+}
+
+#[test]
+fn jacobian_at_zeros_is_finite_and_one_sided() {
+    let spec = ModelSpec::default();
+    let pt = PointTerms::new(Geometry::from_degrees(40.0, 30.0, 0.0));
+    let base = [0.03, 2.0, 0.2, 2.0, 1.6, 0.05];
+    let with = |i: usize, v: f64| {
+        let mut a = base;
+        a[i] = v;
+        Params::from_array(a)
+    };
+    // rho_s = 0 and rho_d = 0: the derivatives are the one-sided ones at the bound.
+    for (i, params) in [(RHO_S, with(RHO_S, 0.0)), (RHO_D, with(RHO_D, 0.0))] {
+        let (lf, g) = ln_f_gradient(spec, &params, Channel::Pp, &pt);
+        assert!(lf.is_finite() && g.iter().all(|v| v.is_finite()), "{g:?}");
+        let h = 1e-9;
+        let mut a = params.to_array();
+        a[i] = h;
+        let fwd = (ln_f(spec, &Params::from_array(a), Channel::Pp, &pt) - lf) / h;
+        assert!(
+            (g[i] - fwd).abs() <= 1e-6 * fwd.abs(),
+            "{} {} {fwd}",
+            PARAM_NAMES[i],
+            g[i]
+        );
+    }
+    // rho_s = 0: s, q, n, kappa have no effect.
+    let (_, g) = ln_f_gradient(spec, &with(RHO_S, 0.0), Channel::Pp, &pt);
+    assert_eq!([g[S], g[Q], g[N], g[KAPPA]], [0.0; 4]);
+    // n~ = 1: Q = 0, the specular term is off and only rho_d matters.
+    let vacuum = Params::from_array([0.03, 2.0, 0.2, 2.0, 1.0, 0.0]);
+    for ch in Channel::ALL {
+        let d = ln_f_derivatives(spec, &vacuum, ch, &pt);
+        assert!(d.ln_f.is_finite());
+        assert_eq!(
+            d.grad[RHO_S..].iter().map(|v| v.abs()).sum::<f64>(),
+            0.0,
+            "{ch} {d:?}"
+        );
+        assert_eq!(d.d_kappa2, 0.0);
+        assert!(d.grad[RHO_D] > 0.0);
+    }
+    // In-plane sp: Q_sp = 0 exactly.
+    let (_, g) = ln_f_gradient(spec, &with(N, 1.6), Channel::Sp, &pt);
+    assert_eq!(g[RHO_S..].iter().map(|v| v.abs()).sum::<f64>(), 0.0);
+    // Nothing at all: ln f = -inf, gradient zero, no NaN.
+    let nothing = Params::from_array([0.0, 2.0, 0.2, 2.0, 1.0, 0.0]);
+    let (lf, g) = ln_f_gradient(spec, &nothing, Channel::Ss, &pt);
+    assert_eq!(lf, f64::NEG_INFINITY);
+    assert_eq!(g, [0.0; 6]);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Levenberg-Marquardt on synthetic scenes
+
+/// The in-plane grid of the brief: theta_i x theta_s -85..85 step 1 (degrees), noise-free.
+fn scene(
+    spec: ModelSpec,
+    truth: &Params,
+    channels: &[Channel],
+    incident: &[f64],
+) -> Vec<EvalPoint> {
+    let mut points = Vec::new();
+    for &ti in incident {
+        for ts in -85..=85 {
+            let terms = PointTerms::new(Geometry::from_degrees(ti, ts as f64, 0.0));
+            for &channel in channels {
+                let ln_x = ln_f(spec, truth, channel, &terms);
+                assert!(ln_x.is_finite());
+                points.push(EvalPoint {
+                    terms,
+                    channel,
+                    ln_x,
+                });
+            }
+        }
+    }
+    points
+}
+
+const INCIDENT: [f64; 4] = [20.0, 40.0, 60.0, 80.0];
+
+fn thesis_rr() -> ModelSpec {
+    ModelSpec {
+        kind: ModelKind::Rr,
+        convention: Convention::Thesis,
+    }
+}
+
+/// The realistic truth of the brief.
+fn truth() -> Params {
+    p([0.03, 2.0, 0.2, 2.0, 1.6, 0.05])
+}
+
+/// A start within a few tens of percent of the truth (kappa twice too large).
+fn nearby(t: &Params) -> Params {
+    p([
+        t.rho_d * 1.4,
+        t.rho_s * 0.6,
+        t.s * 1.3,
+        t.q * 0.85,
+        t.n * 1.1,
+        t.kappa * 2.0,
+    ])
+}
+
+/// Invariants of every outcome: finite, inside the space, fixed values kept bit for bit, a
+/// trace with increasing times and finite deltas.
+fn check_outcome(problem: &FitProblem, out: &LmOutcome, label: &str) {
+    let a = out.params.to_array();
+    for i in 0..6 {
+        assert!(a[i].is_finite(), "{label}: {} not finite", PARAM_NAMES[i]);
+        match problem.space.fixed[i] {
+            Some(v) => assert_eq!(
+                a[i].to_bits(),
+                v.to_bits(),
+                "{label}: fixed {}",
+                PARAM_NAMES[i]
+            ),
+            None => assert!(
+                a[i] >= problem.space.lo[i] && a[i] <= problem.space.hi[i],
+                "{label}: {} = {} outside [{}, {}]",
+                PARAM_NAMES[i],
+                a[i],
+                problem.space.lo[i],
+                problem.space.hi[i]
+            ),
+        }
+    }
+    assert!(
+        out.cost.is_finite() && out.log_error.is_finite(),
+        "{label}: {out:?}"
+    );
+    assert!(!out.trace.is_empty(), "{label}");
+    assert!(
+        out.trace.windows(2).all(|w| w[0].0 <= w[1].0),
+        "{label}: trace times"
+    );
+    assert!(
+        out.trace
+            .iter()
+            .all(|(t, d)| t.is_finite() && d.is_finite()),
+        "{label}"
+    );
+    assert!(
+        out.trace.windows(2).all(|w| w[1].1 <= w[0].1 * 1.5 + 1e-12),
+        "{label}: {:?}",
+        out.trace
+    );
+    assert!(out.evaluations >= out.iterations, "{label}");
+    eprintln!(
+        "{label}: {:?} after {} iterations, {} evaluations, delta {:.3e} (start {:.3e}), {:.1} ms; {}",
+        out.stop,
+        out.iterations,
+        out.evaluations,
+        out.log_error,
+        out.trace[0].1,
+        1e3 * out.trace.last().map_or(0.0, |t| t.0),
+        out.params
+    );
+}
+
+/// Noise-free data are fitted to the rounding floor: delta far below 1e-6.
+const RECOVERY_DELTA: f64 = 1e-6;
+
+fn recover(spec: ModelSpec, channels: &[Channel], label: &str) {
+    let t = truth();
+    let problem = FitProblem::new(
+        spec,
+        scene(spec, &t, channels, &INCIDENT),
+        ParamSpace::default(),
+    );
+    let out = refine(&problem, nearby(&t), &LmConfig::default());
+    check_outcome(&problem, &out, label);
+    assert_eq!(out.stop, StopReason::Converged, "{label}");
+    assert!(
+        out.log_error < RECOVERY_DELTA,
+        "{label}: delta {}",
+        out.log_error
+    );
+    let (a, b) = (out.params.to_array(), t.to_array());
+    for i in 0..6 {
+        assert!(
+            (a[i] - b[i]).abs() <= 1e-6 * b[i],
+            "{label}: {} {} vs {}",
+            PARAM_NAMES[i],
+            a[i],
+            b[i]
+        );
+    }
+}
+
+#[test]
+fn recovers_known_parameters_pp() {
+    recover(thesis_rr(), &[Channel::Pp], "pp");
+}
+
+#[test]
+fn recovers_known_parameters_ss() {
+    recover(thesis_rr(), &[Channel::Ss], "ss");
+}
+
+#[test]
+fn recovers_known_parameters_joint_pp_ss_mueller() {
+    let spec = ModelSpec {
+        kind: ModelKind::Rr,
+        convention: Convention::Mueller,
+    };
+    recover(spec, &[Channel::Pp, Channel::Ss], "joint pp+ss");
+}
+
+#[test]
+fn recovers_known_parameters_classic_unpolarized() {
+    let spec = ModelSpec {
+        kind: ModelKind::Classic,
+        convention: Convention::Thesis,
+    };
+    recover(spec, &[Channel::Unpolarized], "classic unpolarized");
+}
+
+fn stiff(truth: Params, start: Params, channel: Channel, label: &str) -> LmOutcome {
+    let spec = thesis_rr();
+    let problem = FitProblem::new(
+        spec,
+        scene(spec, &truth, &[channel], &INCIDENT),
+        ParamSpace::default(),
+    );
+    let out = refine(&problem, start, &LmConfig::default());
+    check_outcome(&problem, &out, label);
+    assert!(out.log_error <= out.trace[0].1, "{label}");
+    out
+}
+
+#[test]
+fn stiff_narrow_lobe_cauchy() {
+    // PNT 01014 NIR: s = 0.001 (a lobe far narrower than the 1 degree sampling), q = 1.5 on
+    // its bound.
+    let t = p([0.005, 0.651, 0.001, 1.5, 1.444, 0.021]);
+    let out = stiff(
+        t,
+        p([0.007, 0.9, 0.002, 1.8, 1.5, 0.03]),
+        Channel::Pp,
+        "s = 0.001, q = 1.5",
+    );
+    assert_eq!(out.stop, StopReason::Converged);
+}
+
+#[test]
+fn stiff_large_rho_s() {
+    let t = p([0.108, 935.7, 0.421, 3.302, 1.679, 0.001]);
+    let out = stiff(
+        t,
+        p([0.08, 500.0, 0.3, 3.0, 1.5, 0.01]),
+        Channel::Pp,
+        "rho_s = 935.7",
+    );
+    assert_eq!(out.stop, StopReason::Converged);
+}
+
+#[test]
+fn stiff_conductor_at_upper_bounds() {
+    let t = p([0.01, 5.0, 0.3, 3.0, 99.96, 100.0]);
+    let out = stiff(
+        t,
+        p([0.02, 3.0, 0.25, 2.5, 50.0, 50.0]),
+        Channel::Pp,
+        "kappa = 100, n = 99.96",
+    );
+    assert_eq!(out.stop, StopReason::Converged);
+}
+
+#[test]
+fn fixed_parameters_stay_fixed() {
+    let spec = thesis_rr();
+    let t = truth();
+    // n at its true value, q at a wrong one: both must come back bit for bit.
+    let space = ParamSpace::default().with_fixed("n=1.6,q=2.5").unwrap();
+    let problem = FitProblem::new(spec, scene(spec, &t, &[Channel::Pp], &INCIDENT), space);
+    let out = refine(&problem, nearby(&t), &LmConfig::default());
+    check_outcome(&problem, &out, "fixed n, q");
+    assert_eq!(out.params.n.to_bits(), 1.6f64.to_bits());
+    assert_eq!(out.params.q.to_bits(), 2.5f64.to_bits());
+    assert!(out.stop == StopReason::Converged, "{:?}", out.stop);
+    // Nothing free: the start (clamped, fixed values applied) comes back, converged at once.
+    let all = ParamSpace::default()
+        .with_fixed("rho_d=0.03,rho_s=2,s=0.2,q=2,n=1.6,kappa=0.05")
+        .unwrap();
+    let problem = FitProblem::new(spec, scene(spec, &t, &[Channel::Pp], &INCIDENT), all);
+    let out = refine(&problem, nearby(&t), &LmConfig::default());
+    check_outcome(&problem, &out, "all fixed");
+    assert_eq!(out.params, t);
+    assert_eq!((out.stop, out.iterations), (StopReason::Converged, 0));
+    assert!(out.log_error < 1e-15);
+}
+
+#[test]
+fn bounds_are_never_violated() {
+    // Boxes that exclude the truth in n (1.6 > 1.4) and s (0.2 < 0.25): the fit must end on
+    // those bounds exactly, from any start.
+    let spec = thesis_rr();
+    let t = truth();
+    let space = ParamSpace::default()
+        .with_bounds("n=1:1.4,s=0.25:1,q=1.5:10")
+        .unwrap();
+    let problem = FitProblem::new(
+        spec,
+        scene(spec, &t, &[Channel::Pp], &INCIDENT),
+        space.clone(),
+    );
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    for k in 0..6 {
+        let mut a = [0.0; 6];
+        for (i, v) in a.iter_mut().enumerate() {
+            *v = rng.random_range(space.lo[i]..=space.hi[i]);
+        }
+        let out = refine(&problem, Params::from_array(a), &LmConfig::default());
+        check_outcome(&problem, &out, &format!("tight box, start {k}"));
+    }
+    let out = refine(&problem, nearby(&t), &LmConfig::default());
+    check_outcome(&problem, &out, "tight box, nearby start");
+    assert_eq!(out.params.n, 1.4);
+    assert_eq!(out.params.s, 0.25);
+    // A start outside the box is clamped into it.
+    let out = refine(
+        &problem,
+        p([5.0, -1.0, 50.0, 0.0, 200.0, f64::NAN]),
+        &LmConfig::default(),
+    );
+    check_outcome(&problem, &out, "start outside the box");
+}
+
+#[test]
+fn random_starts_in_the_thesis_box_never_give_nan() {
+    // The thesis seeds LM from uniform random guesses within the bounds: every one must end
+    // finite, inside the box, with a reason.
+    let spec = thesis_rr();
+    let t = truth();
+    let space = ParamSpace::default();
+    let problem = FitProblem::new(
+        spec,
+        scene(spec, &t, &[Channel::Pp], &INCIDENT),
+        space.clone(),
+    );
+    let mut rng = ChaCha8Rng::seed_from_u64(3);
+    let mut converged = 0;
+    for k in 0..12 {
+        let mut a = [0.0; 6];
+        for (i, v) in a.iter_mut().enumerate() {
+            *v = rng.random_range(space.lo[i]..=space.hi[i]);
+        }
+        let out = refine(
+            &problem,
+            Params::from_array(a),
+            &LmConfig {
+                max_iters: 100,
+                ..LmConfig::default()
+            },
+        );
+        check_outcome(&problem, &out, &format!("random start {k}"));
+        converged += usize::from(out.log_error < RECOVERY_DELTA);
+    }
+    eprintln!("random starts: {converged} of 12 reach the global optimum");
+}
+
+#[test]
+fn a_start_on_bounds_leaves_them() {
+    // kappa = 0 (where d ln f / d kappa = 0), q = 1.5 and rho_d = 1 on their bounds; then n = 1
+    // on its bound. (n = 1 and kappa = 0 together make Q = 0 at every point: no specular term
+    // and no gradient for rho_s, s, q, n, kappa, a stationary point no local method leaves.)
+    let spec = thesis_rr();
+    let t = truth();
+    let problem = FitProblem::new(
+        spec,
+        scene(spec, &t, &[Channel::Pp], &INCIDENT),
+        ParamSpace::default(),
+    );
+    for (label, start) in [
+        (
+            "start on kappa, q, rho_d bounds",
+            p([1.0, 2.5, 0.25, 1.5, 1.7, 0.0]),
+        ),
+        ("start on the n bound", p([0.02, 2.5, 0.25, 2.5, 1.0, 0.1])),
+    ] {
+        let out = refine(&problem, start, &LmConfig::default());
+        check_outcome(&problem, &out, label);
+        assert_eq!(out.stop, StopReason::Converged, "{label}");
+        assert!(out.log_error < RECOVERY_DELTA, "{label}: {}", out.log_error);
+    }
+}
+
+#[test]
+fn a_start_where_the_model_vanishes_stalls_cleanly() {
+    // rho_d = 0 and n~ = 1 (Q = 0): f = 0 everywhere, ln f = -inf. No NaN, a reason, no steps.
+    let spec = thesis_rr();
+    let t = truth();
+    let problem = FitProblem::new(
+        spec,
+        scene(spec, &t, &[Channel::Pp], &INCIDENT),
+        ParamSpace::default(),
+    );
+    let out = refine(
+        &problem,
+        p([0.0, 2.0, 0.2, 2.0, 1.0, 0.0]),
+        &LmConfig::default(),
+    );
+    assert_eq!(out.stop, StopReason::Stalled);
+    assert_eq!(out.iterations, 0);
+    assert!(out.params.to_array().iter().all(|v| v.is_finite()));
+    assert_eq!(out.cost, f64::INFINITY);
+    assert_eq!(out.log_error, f64::INFINITY);
+}
+
+#[test]
+fn the_iteration_limit_is_a_stop_reason() {
+    let spec = thesis_rr();
+    let t = truth();
+    let problem = FitProblem::new(
+        spec,
+        scene(spec, &t, &[Channel::Pp], &INCIDENT),
+        ParamSpace::default(),
+    );
+    let out = refine(
+        &problem,
+        nearby(&t),
+        &LmConfig {
+            max_iters: 2,
+            ..LmConfig::default()
+        },
+    );
+    check_outcome(&problem, &out, "2 iterations");
+    assert_eq!((out.stop, out.iterations), (StopReason::MaxIterations, 2));
+    assert_eq!(out.trace.len(), 3);
+    assert!(out.trace[2].1 < out.trace[0].1);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Uncertainty
+
+/// The scene with seeded log-normal noise of 2 % (sum of two uniforms: bounded, deterministic).
+fn noisy(points: &mut [EvalPoint], seed: u64) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    for pt in points {
+        let z: f64 = rng.random_range(-1.0..1.0) + rng.random_range(-1.0..1.0);
+        pt.ln_x += 0.02 * z;
+    }
+}
+
+#[test]
+fn uncertainty_of_a_noisy_fit() {
+    let spec = thesis_rr();
+    let t = truth();
+    let mut points = scene(spec, &t, &[Channel::Pp], &INCIDENT);
+    noisy(&mut points, 5);
+    let problem = FitProblem::new(spec, points, ParamSpace::default());
+    let out = refine(&problem, t, &LmConfig::default());
+    check_outcome(&problem, &out, "noisy pp");
+    assert_eq!(out.stop, StopReason::Converged);
+    let u = uncertainty(&problem, &out.params);
+    eprintln!(
+        "noisy pp: stderr {:?}, cond {:.3e}, {:?}",
+        u.stderr,
+        u.condition_jtj,
+        u.correlations.first()
+    );
+    let (a, b) = (out.params.to_array(), t.to_array());
+    for i in 0..6 {
+        let se = u.stderr[i].expect("every parameter is estimated");
+        assert!(se.is_finite() && se > 0.0, "{}: {se}", PARAM_NAMES[i]);
+        // The truth lies within a few standard errors of the estimate.
+        assert!(
+            (a[i] - b[i]).abs() < 5.0 * se,
+            "{}: {} vs {} +- {se}",
+            PARAM_NAMES[i],
+            a[i],
+            b[i]
+        );
+    }
+    assert_eq!(u.correlations.len(), 15);
+    assert!(
+        u.correlations
+            .windows(2)
+            .all(|w| w[0].2.abs() >= w[1].2.abs())
+    );
+    assert!(u.correlations.iter().all(|c| c.0 < c.1 && c.2.abs() <= 1.0));
+    assert!(u.condition_jtj.is_finite() && u.condition_jtj >= 1.0);
+    assert!(u.unidentifiable.is_empty(), "{:?}", u.unidentifiable);
+}
+
+#[test]
+fn uncertainty_treats_fixed_and_bound_parameters_as_fixed() {
+    let spec = thesis_rr();
+    let t = p([0.03, 2.0, 0.2, 2.0, 1.6, 0.0]);
+    let mut points = scene(spec, &t, &[Channel::Pp], &INCIDENT);
+    noisy(&mut points, 9);
+    let space = ParamSpace::default().with_fixed("q=2").unwrap();
+    let problem = FitProblem::new(spec, points, space);
+    let u = uncertainty(&problem, &t);
+    assert_eq!(u.stderr[Q], None, "fixed");
+    assert_eq!(u.stderr[KAPPA], None, "at its lower bound");
+    assert!(u.stderr[N].is_some_and(f64::is_finite));
+    assert_eq!(u.correlations.len(), 6, "4 estimated parameters");
+    assert!(
+        u.correlations
+            .iter()
+            .all(|c| ![Q, KAPPA].contains(&c.0) && ![Q, KAPPA].contains(&c.1))
+    );
+    assert!(
+        u.unidentifiable
+            .iter()
+            .any(|m| m.starts_with("kappa = 0 is at its lower bound")),
+        "{:?}",
+        u.unidentifiable
+    );
+}
+
+#[test]
+fn uncertainty_flags_what_the_data_cannot_separate() {
+    // Only specular points (th = 0): D(0) = (q - 1) / (2 pi s^2), so rho_s, s and q enter only
+    // through rho_s (q - 1) / s^2. J^T J is singular along two directions of (rho_s, s, q).
+    let spec = thesis_rr();
+    let t = truth();
+    let mut points: Vec<EvalPoint> = (20..=80)
+        .map(|ti| {
+            let terms = PointTerms::new(Geometry::from_degrees(ti as f64, ti as f64, 0.0));
+            EvalPoint {
+                terms,
+                channel: Channel::Pp,
+                ln_x: ln_f(spec, &t, Channel::Pp, &terms),
+            }
+        })
+        .collect();
+    noisy(&mut points, 2);
+    let problem = FitProblem::new(spec, points, ParamSpace::default());
+    let u = uncertainty(&problem, &t);
+    eprintln!(
+        "specular only: {:?} {:?} cond {:e} {:#?}",
+        u.stderr, u.correlations, u.condition_jtj, u.unidentifiable
+    );
+    assert_eq!(u.condition_jtj, f64::INFINITY);
+    for i in [RHO_S, S, Q] {
+        assert_eq!(u.stderr[i], Some(f64::INFINITY), "{}", PARAM_NAMES[i]);
+    }
+    let singular = u
+        .unidentifiable
+        .iter()
+        .filter(|m| m.starts_with("the data do not constrain"))
+        .count();
+    assert_eq!(singular, 2, "{:?}", u.unidentifiable);
+    assert!(
+        u.unidentifiable
+            .iter()
+            .any(|m| m.contains("rho_s and s are strongly correlated")),
+        "{:?}",
+        u.unidentifiable
+    );
+    assert!(u.stderr[RHO_D].is_some_and(f64::is_finite));
+}
