@@ -1,8 +1,8 @@
 // The candidate search: three entry points over one bind group.
 //   index_table: T_index[j, p] = ln_index_term for index sample j (n - 1, kappa) at point p
 //   shape_table: T_shape[m, p] = ln D for shape sample m (s, q) at point p
-//   search:      one invocation per candidate (j, m, l): loop over points, delta out,
-//                and the best candidate of each workgroup of 64.
+//   search:      one invocation per group of 64 candidates (j, m, l..l+63): loop over
+//                points, deltas out, and the best candidate of the group.
 // Needs shared/complex.wgsl, shared/model.wgsl and shared/sequence.wgsl before it.
 // Twin: src/search/cpu.rs. Bindings and Config: keep in sync with src/gpu/layout.rs.
 
@@ -127,13 +127,12 @@ fn shape_table(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_
     t_shape[id] = ln_d_point(ln_d_consts(s, q), q, pt.tan2_th, pt.ln_1p_tan2);
 }
 
-var<workgroup> wg_delta: array<f32, 64>;
-var<workgroup> wg_index: array<u32, 64>;
+// Candidates per invocation: one invocation scores 64 consecutive candidates and reports their
+// best (one GroupBest). Keep in sync with search::WORKGROUP.
+const GROUP: u32 = 64u;
 
-// Rust: cpu::row_delta. The mean of |ln x - ln f| over the points for one candidate whose
-// index and shape samples have table rows row_i and row_s. When the whole workgroup shares
-// the rows (bits_scale >= 6) they are uniform, every load is one scalar load, and the only
-// per-candidate work per point is one fused multiply-add and one log.
+// Rust: cpu::row_delta, for a group whose candidates lie in different (index, shape) rows
+// (fewer than 64 scale samples): the mean of |ln x - ln f| of one candidate.
 fn row_delta(row_i: u32, row_s: u32, rho_s: f32, rho_d: f32) -> f32 {
     let n = config.n_points;
     var sum = 0.0;
@@ -141,52 +140,65 @@ fn row_delta(row_i: u32, row_s: u32, rho_s: f32, rho_d: f32) -> f32 {
         let x = fit[p];
         let a = t_shape[row_s + p] + t_index[row_i + p];
         let b = select(neg_inf(), x.y, HAS_DIFFUSE);
-        let ln_f = ln_f_combine(ln_f_split(a, b), rho_s, rho_d);
-        sum += abs(ln_f - x.x);
+        sum += abs(ln_f_combine(ln_f_split(a, b), rho_s, rho_d) - x.x);
     }
-    // NaN or inf anywhere (the model was not finite and positive) fails this test.
-    return select(pos_inf(), sum / f32(n), sum <= F32_MAX);
+    return sum;
 }
 
+// One invocation per group of 64 candidates. With at least 64 scale samples per (index,
+// shape) row (bits_scale >= 6, the usual case) the group shares one row: each point's table
+// entries are loaded and split (ln_f_split) once for all 64 candidates, which then cost one
+// fused multiply-add and one log each (Rust twin: cpu::run with cpu::row_split).
 @compute @workgroup_size(64)
 fn search(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
-    let c0 = config.base + (wid.y * config.wg_x + wid.x) * WG;
-    let c = c0 + lid;
+    let g = config.base / GROUP + (wid.y * config.wg_x + wid.x) * WG + lid;
+    let first = g * GROUP;
+    if first >= config.count {
+        return;
+    }
+    let k = min(GROUP, config.count - first);
     let bs = config.bits_scale;
     let bd = config.bits_shape;
-    var delta = pos_inf();
-    if c < config.count {
-        let u = group_units(0u, c & ((1u << bs) - 1u));
-        let rho_d = map_value(0u, u.x);
-        let rho_s = map_value(1u, u.y);
-        let n = config.n_points;
-        if bs >= 6u {
-            // Rows from the workgroup's first candidate: uniform across the workgroup.
-            delta = row_delta((c0 >> (bs + bd)) * n, ((c0 >> bs) & ((1u << bd) - 1u)) * n, rho_s, rho_d);
-        } else {
-            delta = row_delta((c >> (bs + bd)) * n, ((c >> bs) & ((1u << bd) - 1u)) * n, rho_s, rho_d);
-        }
-        if WRITE_ALL {
-            deltas[c] = delta;
-        }
+    let n = config.n_points;
+    var rho_s: array<f32, 64>;
+    var rho_d: array<f32, 64>;
+    var acc: array<f32, 64>;
+    for (var l = 0u; l < k; l++) {
+        let u = group_units(0u, (first + l) & ((1u << bs) - 1u));
+        rho_d[l] = map_value(0u, u.x);
+        rho_s[l] = map_value(1u, u.y);
+        acc[l] = 0.0;
     }
-    wg_delta[lid] = delta;
-    wg_index[lid] = c;
-    workgroupBarrier();
-    // Tree reduction to the smallest delta; ties go to the lower index, as on the CPU.
-    for (var stride = WG / 2u; stride > 0u; stride >>= 1u) {
-        if lid < stride {
-            let d_other = wg_delta[lid + stride];
-            let i_other = wg_index[lid + stride];
-            let d_self = wg_delta[lid];
-            if d_other < d_self || (d_other == d_self && i_other < wg_index[lid]) {
-                wg_delta[lid] = d_other;
-                wg_index[lid] = i_other;
+    if bs >= 6u {
+        let row_i = (first >> (bs + bd)) * n;
+        let row_s = ((first >> bs) & ((1u << bd) - 1u)) * n;
+        for (var p = 0u; p < n; p++) {
+            let x = fit[p];
+            let a = t_shape[row_s + p] + t_index[row_i + p];
+            let split = ln_f_split(a, select(neg_inf(), x.y, HAS_DIFFUSE));
+            for (var l = 0u; l < GROUP; l++) {
+                acc[l] += abs(ln_f_combine(split, rho_s[l], rho_d[l]) - x.x);
             }
         }
-        workgroupBarrier();
+    } else {
+        for (var l = 0u; l < k; l++) {
+            let c = first + l;
+            acc[l] = row_delta((c >> (bs + bd)) * n, ((c >> bs) & ((1u << bd) - 1u)) * n, rho_s[l], rho_d[l]);
+        }
     }
-    if lid == 0u {
-        best[(config.base / WG) + wid.y * config.wg_x + wid.x] = Best(wg_delta[0], wg_index[0]);
+    // The best of the group; ties go to the lower index, as on the CPU. NaN or inf in a sum
+    // (the model was not finite and positive somewhere) fails `sum <= F32_MAX`: +inf.
+    var best_delta = pos_inf();
+    var best_index = first;
+    for (var l = 0u; l < k; l++) {
+        let delta = select(pos_inf(), acc[l] / f32(n), acc[l] <= F32_MAX);
+        if WRITE_ALL {
+            deltas[first + l] = delta;
+        }
+        if delta < best_delta {
+            best_delta = delta;
+            best_index = first + l;
+        }
     }
+    best[g] = Best(best_delta, best_index);
 }

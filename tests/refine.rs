@@ -414,10 +414,12 @@ fn check_outcome(problem: &FitProblem, out: &LmOutcome, label: &str) {
             .all(|(t, d)| t.is_finite() && d.is_finite()),
         "{label}"
     );
-    assert!(
-        out.trace.windows(2).all(|w| w[1].1 <= w[0].1 * 1.5 + 1e-12),
-        "{label}: {:?}",
-        out.trace
+    // The last entry is the returned point (rejected trials never move it).
+    let last = out.trace.last().map(|t| t.1);
+    assert_eq!(
+        last.map(f64::to_bits),
+        Some(out.log_error.to_bits()),
+        "{label}"
     );
     assert!(out.evaluations >= out.iterations, "{label}");
     eprintln!(
@@ -459,6 +461,74 @@ fn recover(spec: ModelSpec, channels: &[Channel], label: &str) {
             a[i],
             b[i]
         );
+    }
+}
+
+/// The Jacobian in the solver's coordinates (offset logs, kappa^2, a fixed q) against
+/// differences of the residuals in those coordinates, one-sided on a bound. The first step is
+/// fixed in u, so sets where ln f changes by O(1) within 1e-3 of a coordinate (rho_s = 0 under
+/// a lobe of s = 1e-6, n~ within 1e-4 of 1) are left to the tests of the physical derivatives.
+#[test]
+fn internal_jacobian_matches_finite_differences() {
+    use argmin::core::{Jacobian, Operator};
+    let spec = thesis_rr();
+    let t = truth();
+    let points = scene(spec, &t, &[Channel::Pp, Channel::Ss], &[20.0, 60.0, 85.0]);
+    let space = ParamSpace::default().with_fixed("q=2.2").unwrap();
+    let problem = FitProblem::new(spec, points, space);
+    let (ulo, uhi) = problem.internal_bounds();
+    for params in [
+        t,
+        p([0.5, 900.0, 0.001, 2.2, 99.5, 99.0]),
+        p([1e-5, 0.05, 5.0, 2.2, 1.05, 1e-3]),
+        p([0.0, 2.0, 0.2, 2.2, 1.3, 0.0]),
+        p([0.01, 0.0, 0.3, 2.2, 1.0, 0.05]),
+        p([1.0, 1000.0, 10.0, 2.2, 100.0, 100.0]),
+    ] {
+        let u = problem.to_internal(&params);
+        let j = problem.jacobian(&u).unwrap();
+        assert_eq!(j.ncols(), 5);
+        for c in 0..u.len() {
+            // Residual vectors at the steps Ridders' tableau visits, formed once per column.
+            // 1e-3 in log coordinates is a relative step of 1e-3 in x - lo + c.
+            const H0: f64 = 1e-3;
+            let r_at = |d: f64| {
+                let mut v = u.clone();
+                v[c] += d;
+                problem.apply(&v).unwrap()
+            };
+            let r0 = r_at(0.0);
+            let steps: Vec<f64> = (0..14).map(|l| H0 * 0.5f64.powi(l)).collect();
+            let side = if u[c] - H0 < ulo[c] {
+                1
+            } else if u[c] + H0 > uhi[c] {
+                -1
+            } else {
+                0
+            };
+            let plus: Vec<_> = steps.iter().map(|&h| r_at(h)).collect();
+            let minus: Vec<_> = steps.iter().map(|&h| r_at(-h)).collect();
+            let level = |h: f64| steps.iter().position(|&s| s == h).unwrap();
+            let column: Vec<f64> = (0..r0.len())
+                .map(|k| match side {
+                    1 => ridders(|h| (plus[level(h)][k] - r0[k]) / h, H0, 1),
+                    -1 => ridders(|h| (r0[k] - minus[level(h)][k]) / h, H0, 1),
+                    _ => ridders(
+                        |h| (plus[level(h)][k] - minus[level(h)][k]) / (2.0 * h),
+                        H0,
+                        2,
+                    ),
+                })
+                .collect();
+            let size = column.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            for (k, fd) in column.iter().enumerate() {
+                assert!(
+                    (j[(k, c)] - fd).abs() <= JAC_RTOL * size + JAC_ATOL,
+                    "{params} column {c} row {k}: {} vs {fd}",
+                    j[(k, c)]
+                );
+            }
+        }
     }
 }
 
@@ -826,4 +896,26 @@ fn uncertainty_flags_what_the_data_cannot_separate() {
         u.unidentifiable
     );
     assert!(u.stderr[RHO_D].is_some_and(f64::is_finite));
+}
+
+#[test]
+fn uncertainty_with_fewer_points_than_parameters() {
+    let spec = thesis_rr();
+    let t = truth();
+    let points: Vec<EvalPoint> = scene(spec, &t, &[Channel::Pp], &[40.0])
+        .into_iter()
+        .step_by(60)
+        .collect();
+    assert_eq!(points.len(), 3);
+    let problem = FitProblem::new(spec, points, ParamSpace::default());
+    let u = uncertainty(&problem, &t);
+    assert_eq!(u.stderr, [None; 6]);
+    assert_eq!(u.condition_jtj, f64::INFINITY);
+    assert!(
+        u.unidentifiable
+            .iter()
+            .any(|m| m.starts_with("3 points for 6")),
+        "{:?}",
+        u.unidentifiable
+    );
 }

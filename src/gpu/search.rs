@@ -362,7 +362,8 @@ impl GpuSearcher {
         let mut base = 0u64;
         while base < count {
             let n = CHUNK_CANDIDATES.min(count - base);
-            let grid = self.grid(n.div_ceil(WORKGROUP));
+            // One invocation per group of WORKGROUP candidates.
+            let grid = self.grid(n.div_ceil(WORKGROUP).div_ceil(WORKGROUP_SIZE as u64));
             let config = GpuConfig {
                 base: base as u32,
                 wg_x: grid.0,

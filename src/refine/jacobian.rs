@@ -17,7 +17,8 @@
 //! h = g'(eps) / g, deps/dn = 2 (n + i kappa) and deps/dkappa = 2 i (n + i kappa). The
 //! channel's h is the sum over its factors (numerator +, denominator -); a sum of channels
 //! (unpolarized Q, the classic mean reflectance) takes the X-weighted mean of the channels' h.
-//! With A = sqrt(eps - 1 + cos^2 t): A' = 1 / (2 A), A'' = -A'^2 / A.
+//! With A = sqrt(eps - 1 + cos^2 t): A' = 1 / (2 A). The channel scales c_s, c_d, the
+//! (cos ti + cos ts)^-2 factor and the classic G sigma do not depend on the parameters.
 //!
 //! kappa^2: the model is even in kappa (Q(conj eps) = Q(eps)), so d ln f / d kappa = 0 at
 //! kappa = 0 and a solver moving in kappa is blind there; in w = kappa^2 it is not.

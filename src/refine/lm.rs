@@ -22,10 +22,12 @@
 //!    the same iteration, so an iteration is one accepted step (or the end).
 //!
 //! It stops with a reason (`LmTermination`): converged when the relative cost change of an
-//! accepted step and its predicted change are both <= ftol, when a step is <= xtol (|u| + xtol),
-//! when the scaled projected gradient max_j |g_j| / (|J_j| |r|) is <= gtol, or when the cost
-//! is 0; stalled when damping passes `LAMBDA_MAX` or the start or a Jacobian is not finite;
-//! argmin's executor adds the iteration limit.
+//! accepted step and its predicted change are both <= ftol, when a step is <= xtol (|u| + xtol)
+//! (an accepted one, or a rejected one: no lower cost within xtol of the point, a minimum to
+//! that resolution, as MINPACK's xtol test), when the scaled projected gradient
+//! max_j |g_j| / (|J_j| |r|) is <= gtol, or when the cost is 0; stalled when damping passes
+//! `LAMBDA_MAX` or the start or a Jacobian is not finite; argmin's executor adds the iteration
+//! limit.
 //!
 //! References: K. Madsen, H. B. Nielsen, O. Tingleff, *Methods for Non-Linear Least Squares
 //! Problems* (2004), Sec. 3.2 (damping rule); J. J. More, *The Levenberg-Marquardt algorithm:
@@ -580,6 +582,96 @@ mod tests {
             res.solver,
             iters,
         )
+    }
+
+    /// r = ln(1 - x) - ln(1/4): the root x = 0.75 lies next to a region (x >= 1) where the
+    /// residual is NaN; the first Gauss-Newton step from 0 lands there.
+    struct NearNan;
+
+    impl Operator for NearNan {
+        type Param = DVector<f64>;
+        type Output = DVector<f64>;
+        fn apply(&self, p: &DVector<f64>) -> Result<DVector<f64>, Error> {
+            Ok(DVector::from_vec(vec![(1.0 - p[0]).ln() - 0.25f64.ln()]))
+        }
+    }
+
+    impl Jacobian for NearNan {
+        type Param = DVector<f64>;
+        type Jacobian = DMatrix<f64>;
+        fn jacobian(&self, p: &DVector<f64>) -> Result<DMatrix<f64>, Error> {
+            Ok(DMatrix::from_element(1, 1, -1.0 / (1.0 - p[0])))
+        }
+    }
+
+    /// Rosenbrock with the sign of its Jacobian flipped: no step ever goes downhill.
+    struct WrongJacobian;
+
+    impl Operator for WrongJacobian {
+        type Param = DVector<f64>;
+        type Output = DVector<f64>;
+        fn apply(&self, p: &DVector<f64>) -> Result<DVector<f64>, Error> {
+            Rosenbrock.apply(p)
+        }
+    }
+
+    impl Jacobian for WrongJacobian {
+        type Param = DVector<f64>;
+        type Jacobian = DMatrix<f64>;
+        fn jacobian(&self, p: &DVector<f64>) -> Result<DMatrix<f64>, Error> {
+            Ok(-Rosenbrock.jacobian(p)?)
+        }
+    }
+
+    #[test]
+    fn non_finite_trials_are_rejected() {
+        let res = Executor::new(NearNan, LevenbergMarquardt::new())
+            .configure(|s| s.param(DVector::from_vec(vec![0.0])).max_iters(100))
+            .ctrlc(false)
+            .run()
+            .unwrap();
+        let x = res.state.get_best_param().unwrap()[0];
+        assert!((x - 0.75).abs() < 1e-10, "{x}");
+        assert!(res.state.get_cost().is_finite());
+        assert!(
+            res.solver
+                .termination()
+                .is_some_and(LmTermination::was_successful)
+        );
+    }
+
+    #[test]
+    fn a_start_with_non_finite_cost_stalls() {
+        let res = Executor::new(NearNan, LevenbergMarquardt::new())
+            .configure(|s| s.param(DVector::from_vec(vec![2.0])).max_iters(100))
+            .ctrlc(false)
+            .run()
+            .unwrap();
+        assert_eq!(
+            res.solver.termination(),
+            Some(LmTermination::Stalled(StallReason::NonFiniteStart))
+        );
+        assert_eq!(res.state.get_iter(), 0);
+    }
+
+    #[test]
+    fn damping_explodes_without_a_descent_direction() {
+        // With xtol = 0 a vanishing step is not taken for convergence, so the damping runs
+        // away; with the default xtol the same run ends as converged by step (as in MINPACK).
+        let solver = LevenbergMarquardt::new().with_xtol(0.0).unwrap();
+        let res = Executor::new(WrongJacobian, solver)
+            .configure(|s| s.param(DVector::from_vec(vec![-1.2, 1.0])).max_iters(100))
+            .ctrlc(false)
+            .run()
+            .unwrap();
+        assert_eq!(
+            res.solver.termination(),
+            Some(LmTermination::Stalled(StallReason::DampingExploded))
+        );
+        assert_eq!(
+            res.state.get_best_param().unwrap(),
+            &DVector::from_vec(vec![-1.2, 1.0])
+        );
     }
 
     #[test]

@@ -66,7 +66,7 @@ pub enum StopReason {
 }
 
 /// The result of `refine`.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct LmOutcome {
     pub params: Params,
     /// delta = mean |ln x - ln f| (`rrfit::model::log_error`) at `params`.
@@ -119,9 +119,10 @@ fn tolerance(t: f64) -> f64 {
     if t.is_finite() && t > 0.0 { t } else { 0.0 }
 }
 
-/// Refines `start` (clamped into the problem's space, fixed values applied) by
-/// Levenberg-Marquardt. Never panics and never returns NaN parameters: a start where the model
-/// is not finite ends at once with `StopReason::Stalled`.
+/// Refines `start` (clamped into the problem's space, fixed values applied, see
+/// `FitProblem::clamp`) by Levenberg-Marquardt. Never panics and never returns NaN parameters:
+/// a start where the model is not finite, or a problem without points, ends at once with
+/// `StopReason::Stalled`. Tolerances that are NaN or negative in `config` count as 0 (off).
 pub fn refine(problem: &FitProblem, start: Params, config: &LmConfig) -> LmOutcome {
     let t0 = Instant::now();
     let start = problem.clamp(&start);
@@ -148,6 +149,10 @@ pub fn refine(problem: &FitProblem, start: Params, config: &LmConfig) -> LmOutco
             }
         };
 
+    if problem.points.is_empty() {
+        // Nothing to fit (delta of no points is +inf): report no progress, not convergence.
+        return finish(start, 0, 0, StopReason::Stalled, vec![(0.0, u0)]);
+    }
     let (lo, hi) = problem.internal_bounds();
     let solver = LevenbergMarquardt::new()
         .with_ftol(tolerance(config.ftol))
@@ -260,13 +265,16 @@ pub fn uncertainty(problem: &FitProblem, params: &Params) -> Uncertainty {
     }
     let jp = problem.jacobian_physical(&p);
     let n_pts = problem.points.len();
-    let mut js = DMatrix::zeros(n_pts, m);
+    // At least m rows (zero rows leave J^T J unchanged) so the SVD has all m directions.
+    let mut js = DMatrix::zeros(n_pts.max(m), m);
     let mut col_norm = vec![0.0; m];
     for (c, &i) in estimated.iter().enumerate() {
         let col = jp.column(i);
         col_norm[c] = col.norm();
-        if col_norm[c] > 0.0 {
-            js.set_column(c, &(col / col_norm[c]));
+        for (k, v) in col.iter().enumerate() {
+            if col_norm[c] > 0.0 {
+                js[(k, c)] = v / col_norm[c];
+            }
         }
     }
     let (sigma, v) = match js.clone().try_svd(false, true, f64::EPSILON, 10_000) {
@@ -278,14 +286,8 @@ pub fn uncertainty(problem: &FitProblem, params: &Params) -> Uncertainty {
         ),
         None => (DVector::zeros(m), DMatrix::identity(m, m)),
     };
-    // Singular values come sorted in descending order; with fewer points than columns the
-    // thin SVD has only n_pts of them and the rest are zero.
     let s_max = sigma.iter().cloned().fold(0.0, f64::max);
-    let s_min = if sigma.len() < m {
-        0.0
-    } else {
-        sigma.iter().cloned().fold(f64::INFINITY, f64::min)
-    };
+    let s_min = sigma.iter().cloned().fold(f64::INFINITY, f64::min);
     let cut = s_max * PINV_RCOND;
     // Singular (as the pseudo-inverse treats it): inf, not the rounding noise of s_min.
     let condition_jtj = if s_min > cut {
@@ -296,7 +298,7 @@ pub fn uncertainty(problem: &FitProblem, params: &Params) -> Uncertainty {
     let mut cov_s = DMatrix::zeros(m, m);
     let mut unconstrained = vec![false; m];
     for k in 0..m {
-        let s = sigma.get(k).copied().unwrap_or(0.0);
+        let s = sigma[k];
         let vk = v.column(k);
         if s > cut && s > 0.0 {
             cov_s += vk * vk.transpose() / (s * s);
@@ -321,10 +323,12 @@ pub fn uncertainty(problem: &FitProblem, params: &Params) -> Uncertainty {
     } else {
         f64::NAN
     };
-    if !s2.is_finite() {
+    if dof <= 0.0 {
         messages.push(format!(
             "{n_pts} points for {m} estimated parameters: no standard errors"
         ));
+    } else if !cost.is_finite() {
+        messages.push("the model is not finite at every point: no standard errors".to_string());
     }
     for (c, &i) in estimated.iter().enumerate() {
         if !s2.is_finite() {

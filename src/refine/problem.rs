@@ -24,14 +24,15 @@
 //!
 //!     u = ln(kappa^2 - lo^2 + c^2),    d kappa^2 / du = kappa^2 - lo^2 + c^2,
 //!
-//! with d ln f / d kappa^2 from `jacobian::ln_f_derivatives` (its kappa -> 0 limit included).
+//! with d ln f / d kappa^2 from `jacobian::ln_f_derivatives` (exact at kappa = 0 too).
 //!
 //! q spans less than a decade (1.5 to 10) and stays linear, u = q. Units do not matter beyond
 //! this: the solver scales each coordinate by its Jacobian column (Marquardt).
 //!
 //! # Bounds
 //!
-//! The box [lo, hi] maps to a box in u, [ln c, ln(hi - lo + c)] (or [lo, hi] for q), and the
+//! The box [lo, hi] maps to a box in u, [ln c, ln(hi - lo + c)] (for kappa [ln c^2,
+//! ln(hi^2 - lo^2 + c^2)], for q [lo, hi]), and the
 //! solver (`super::lm`) keeps it by projection with an active set: a coordinate sitting on a
 //! bound whose gradient points out of the box is held for that iteration, the damped step is
 //! solved for the others, and the trial point is projected onto the box. This reaches a bound
@@ -53,7 +54,7 @@ use crate::model::{EvalPoint, ModelSpec, ParamSpace, Params, ln_f};
 /// in `PARAM_NAMES` order. Below lo + c a coordinate is linear, so c is set near the value
 /// below which ln f hardly changes character in that parameter: a log coordinate that reaches
 /// far below it makes the way back up slow (observed: kappa with c = 1e-3, dropped to 0 by a
-/// projected step, climbed back by a factor 1.7 per iteration, 35 iterations instead of 5).
+/// projected step, climbed back by a factor 1.7 per iteration: 46 iterations instead of 9).
 /// rho_d 1e-3 (the diffuse level at which it is seen beside a lobe; thesis >= 0.005),
 /// rho_s 1e-2 (thesis >= 0.65), s 1e-4 (the lobe width matters at every scale; thesis >=
 /// 0.001), n - 1: 1e-2, kappa 0.1 (in kappa^2: for dielectrics kappa < 0.1 enters Q only as the
@@ -98,8 +99,8 @@ impl Coord {
         }
     }
 
-    /// du/dx chain factor: dx/du for `Linear` and `Log`, d(x^2)/du for `SquaredLog` (whose
-    /// Jacobian is taken with respect to x^2), at physical value x.
+    /// The chain factor at physical value x: dx/du for `Linear` and `Log`, d(x^2)/du for
+    /// `SquaredLog` (whose model derivative is taken with respect to x^2).
     pub fn chain(self, x: f64) -> f64 {
         match self {
             Coord::Linear => 1.0,
@@ -157,7 +158,11 @@ impl FitProblem {
             *v = if let Some(f) = self.space.fixed[i] {
                 f
             } else if !self.is_free(i) {
-                lo
+                // A point (or empty, or NaN) box: its lower bound, or whatever is finite.
+                [lo, hi, 0.0]
+                    .into_iter()
+                    .find(|b| b.is_finite())
+                    .unwrap_or(0.0)
             } else if !v.is_finite() {
                 match (lo.is_finite(), hi.is_finite()) {
                     (true, true) => 0.5 * (lo + hi),

@@ -1,0 +1,335 @@
+//! The complete fit: search, refinement and reports, on synthetic scenes with known answers
+//! and on the bundled data through the binary.
+
+mod common;
+
+use std::process::Command;
+
+use rrfit::data::{SceneSelector, parse_bytes};
+use rrfit::fit::{FitMode, FitOptions, fit_scene};
+use rrfit::model::{Channel, Convention, ModelKind, ModelSpec, ParamSpace, Params};
+use rrfit::search::Backend;
+use rrfit::synth::{SynthSpec, generate, to_csv};
+
+/// A noise-free synthetic scene is fitted to rounding: anything above this means the fit
+/// missed the global basin.
+const NOISE_FREE_DELTA: f64 = 1e-4;
+
+fn truth() -> Params {
+    Params {
+        rho_d: 0.03,
+        rho_s: 2.0,
+        s: 0.2,
+        q: 2.0,
+        n: 1.6,
+        kappa: 0.05,
+    }
+}
+
+fn synthetic(channels: Vec<Channel>, convention: Convention, noise: f64) -> rrfit::data::Dataset {
+    let spec = SynthSpec {
+        material: "synthetic".into(),
+        wavelength_um: 1.0,
+        params: truth(),
+        model: ModelSpec {
+            kind: ModelKind::Rr,
+            convention,
+        },
+        theta_i_deg: vec![20.0, 40.0, 60.0, 80.0],
+        theta_s_deg: (0..=170).map(|k| -85.0 + k as f64).collect(),
+        channels,
+        noise,
+        floor: 1e-6,
+        seed: 3,
+    };
+    let rows = generate(&spec).expect("synthetic rows");
+    parse_bytes(to_csv(&spec, &rows).as_bytes(), "synthetic.csv").expect("synthetic data parses")
+}
+
+fn quick() -> FitOptions {
+    FitOptions {
+        candidates: 1 << 14,
+        top_k: 32,
+        ..Default::default()
+    }
+}
+
+#[test]
+fn noise_free_scene_is_fitted_to_the_truth() {
+    let ds = synthetic(vec![Channel::Pp], Convention::Thesis, 0.0);
+    let scene = ds.select(&SceneSelector::default()).expect("one scene");
+    let spec = ModelSpec::default();
+    let mut seen = 0;
+    let sf = fit_scene(
+        &Backend::Cpu,
+        &scene,
+        spec,
+        &ParamSpace::default(),
+        FitMode::Both,
+        &quick(),
+        &mut |_| seen += 1,
+    )
+    .expect("fit");
+    assert_eq!(seen, 5);
+    assert_eq!(sf.fits.len(), 5);
+    let all = sf
+        .fits
+        .iter()
+        .find(|f| f.label == "all")
+        .expect("'all' fit");
+    assert!(
+        all.log_error < NOISE_FREE_DELTA,
+        "'all' delta {}",
+        all.log_error
+    );
+    let (p, t) = (all.params.to_array(), truth().to_array());
+    for (i, (a, b)) in p.iter().zip(t).enumerate() {
+        assert!(((a - b) / b).abs() < 1e-3, "parameter {i}: {a} vs {b}");
+    }
+    for f in &sf.fits {
+        assert!(
+            f.log_error <= f.search_log_error + 1e-12,
+            "{}: refinement made it worse",
+            f.label
+        );
+        assert!(
+            f.log_error < NOISE_FREE_DELTA,
+            "{}: delta {}",
+            f.label,
+            f.log_error
+        );
+        assert!(f.basin_count >= 1 && f.basin_count <= f.refinements);
+        // The trace is a running minimum on a clock that only moves forward.
+        assert!(
+            f.trace
+                .windows(2)
+                .all(|w| w[1].0 >= w[0].0 && w[1].1 <= w[0].1)
+        );
+        assert_eq!(f.log_error_by_angle.len(), f.theta_i_deg.len());
+    }
+}
+
+#[test]
+fn joint_fit_recovers_one_parameter_set_for_two_channels() {
+    let ds = synthetic(vec![Channel::Ss, Channel::Pp], Convention::Mueller, 0.0);
+    let scene = ds
+        .select(&SceneSelector {
+            channels: vec![Channel::Ss, Channel::Pp],
+            ..Default::default()
+        })
+        .expect("joint scene");
+    let spec = ModelSpec {
+        kind: ModelKind::Rr,
+        convention: Convention::Mueller,
+    };
+    let sf = fit_scene(
+        &Backend::Cpu,
+        &scene,
+        spec,
+        &ParamSpace::default(),
+        FitMode::All,
+        &quick(),
+        &mut |_| {},
+    )
+    .expect("joint fit");
+    let f = &sf.fits[0];
+    assert_eq!(f.channels, vec![Channel::Ss, Channel::Pp]);
+    assert_eq!(f.n_points, 2 * 4 * 171);
+    assert!(
+        f.log_error < NOISE_FREE_DELTA,
+        "joint delta {}",
+        f.log_error
+    );
+    assert!(
+        ((f.params.n - 1.6) / 1.6).abs() < 1e-3,
+        "n = {}",
+        f.params.n
+    );
+}
+
+#[test]
+fn fixed_parameters_stay_fixed_and_bounds_are_flagged() {
+    let ds = synthetic(vec![Channel::Ss], Convention::Thesis, 0.02);
+    let scene = ds.select(&SceneSelector::default()).expect("scene");
+    let space = ParamSpace::default()
+        .with_fixed("kappa=0.05")
+        .expect("fix")
+        .with_bounds("n=1:1.5")
+        .expect("bounds");
+    let sf = fit_scene(
+        &Backend::Cpu,
+        &scene,
+        ModelSpec::default(),
+        &space,
+        FitMode::All,
+        &quick(),
+        &mut |_| {},
+    )
+    .expect("fit");
+    let f = &sf.fits[0];
+    assert_eq!(f.params.kappa, 0.05);
+    assert!(f.params.n <= 1.5);
+    // The truth (n = 1.6) is outside the bounds: the fit must end at n = 1.5 and say so.
+    assert!(
+        f.at_bounds.contains(&"n=hi".to_string()),
+        "{:?}",
+        f.at_bounds
+    );
+    assert_eq!(f.stderr["kappa"], None);
+}
+
+#[test]
+fn gpu_fit_matches_the_cpu_fit() {
+    let Some(gpu) = common::gpu() else { return };
+    let ds = synthetic(vec![Channel::Pp], Convention::Thesis, 0.02);
+    let scene = ds.select(&SceneSelector::default()).expect("scene");
+    let run = |b: &Backend<'_>| {
+        fit_scene(
+            b,
+            &scene,
+            ModelSpec::default(),
+            &ParamSpace::default(),
+            FitMode::All,
+            &quick(),
+            &mut |_| {},
+        )
+        .expect("fit")
+    };
+    let g = run(&Backend::Gpu(&gpu));
+    let c = run(&Backend::Cpu);
+    let (gd, cd) = (g.fits[0].log_error, c.fits[0].log_error);
+    assert!((gd - cd).abs() <= 1e-3 * cd, "GPU {gd} vs CPU {cd}");
+}
+
+fn rrfit(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_rrfit"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("rrfit runs")
+}
+
+#[test]
+fn fit_writes_report_tables_and_figures_and_cross_reads_them() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let data = common::data_path("glossy_paint_rr_abc.csv");
+    let data = data.to_str().expect("utf-8 path");
+    let mut reports = Vec::new();
+    for ch in ["ss", "pp"] {
+        let json = dir.path().join(format!("{ch}.json"));
+        let out = dir.path().join(format!("out_{ch}"));
+        let o = rrfit(&[
+            "fit",
+            data,
+            "--polarization",
+            ch,
+            "--theta-i",
+            "20,60",
+            "--candidates",
+            "16384",
+            "--top-k",
+            "4",
+            "--backend",
+            "cpu",
+            "--quiet",
+            "--json",
+            json.to_str().expect("path"),
+            "--out",
+            out.to_str().expect("path"),
+        ]);
+        let stdout = String::from_utf8_lossy(&o.stdout);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        for needle in [
+            "theta (deg)",
+            "Log. Error",
+            "20 (All)",
+            "60 (All)",
+            "basin",
+            "stop",
+        ] {
+            assert!(stdout.contains(needle), "missing {needle}:\n{stdout}");
+        }
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(&json).expect("report")).expect("json");
+        for key in ["rrfit_version", "data_file", "scene", "fits"] {
+            assert!(v.get(key).is_some(), "report lacks {key}");
+        }
+        for key in [
+            "material",
+            "wavelength_um",
+            "channels",
+            "convention",
+            "truncate_backscatter",
+        ] {
+            assert!(v["scene"].get(key).is_some(), "scene lacks {key}");
+        }
+        let fits = v["fits"].as_array().expect("fits");
+        assert_eq!(fits.len(), 3);
+        for f in fits {
+            for key in [
+                "label",
+                "theta_i_deg",
+                "n_points",
+                "params",
+                "log_error",
+                "at_bounds",
+                "stderr",
+                "correlations",
+                "basin_count",
+                "candidates",
+                "top_k",
+                "stop_reason",
+                "time_s",
+                "trace",
+            ] {
+                assert!(f.get(key).is_some(), "fit lacks {key}");
+            }
+            for p in rrfit::model::PARAM_NAMES {
+                assert!(f["params"][p].is_f64(), "params lacks {p}");
+            }
+        }
+        assert_eq!(fits[2]["label"], "all");
+        let names: Vec<String> = std::fs::read_dir(&out)
+            .expect("out dir")
+            .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
+            .collect();
+        assert!(names.contains(&"report.json".to_string()), "{names:?}");
+        assert!(names.contains(&"report.md".to_string()), "{names:?}");
+        assert!(
+            names.iter().filter(|n| n.ends_with(".png")).count() >= 3,
+            "{names:?}"
+        );
+        assert!(!names.iter().any(|n| n.ends_with(".tmp")), "{names:?}");
+        reports.push(json);
+    }
+    let o = rrfit(&[
+        "cross",
+        reports[0].to_str().expect("path"),
+        reports[1].to_str().expect("path"),
+        data,
+    ]);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for col in [
+        "ss-ss", "ss-pp", "ss-unp", "pp-pp", "pp-ss", "pp-unp", "20 (All)", "60",
+    ] {
+        assert!(stdout.contains(col), "cross table lacks {col}:\n{stdout}");
+    }
+}
+
+#[test]
+fn fit_rejects_bad_options_with_exit_code_2() {
+    for args in [
+        vec!["fit", "--candidates", "0"],
+        vec!["fit", "--top-k", "0"],
+        vec!["fit", "--fix", "n=200"],
+        vec!["fit", "--bounds", "q=3:2"],
+        vec!["fit", "examples/data/nist_ptfe_inplane.csv"],
+        vec!["fit", "--channels", "ss,pp", "--polarization", "ss"],
+    ] {
+        let o = rrfit(&args);
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+    }
+}
