@@ -121,3 +121,52 @@ fn extreme_grid_is_finite_on_the_gpu_where_it_is_on_the_cpu() {
     }
     assert_eq!(checked, 2 * 5 * params.len());
 }
+
+#[test]
+fn two_to_the_24_candidates_work_and_a_too_big_search_is_a_clear_error() {
+    let Some(gpu) = common::gpu() else { return };
+    let ds = rrfit::data::load_file(&common::data_path("glossy_paint_rr_abc.csv")).expect("data");
+    let scene = ds
+        .select(&rrfit::data::SceneSelector {
+            channels: vec![Channel::Pp],
+            theta_i_deg: Some(vec![60.0]),
+            ..Default::default()
+        })
+        .expect("scene");
+    // Every 20th point: a small scene, so that 2^24 candidates stay quick on lavapipe.
+    let points: Vec<EvalPoint> = scene.eval_points().into_iter().step_by(20).collect();
+    let problem = SearchProblem::new(
+        spec(ModelKind::Rr, Convention::Thesis),
+        points.clone(),
+        ParamSpace::default(),
+    );
+    let opts = SearchOptions {
+        candidates: 1 << 24,
+        top_k: 4,
+        seed: 3,
+        all: false,
+    };
+    let out = search::run(&Backend::Gpu(&gpu), &problem, &opts).expect("2^24 candidates");
+    assert_eq!(out.plan.candidates(), 1 << 24);
+    assert_eq!(out.bests.len(), 1 << 18);
+    assert!(
+        out.trace.len() >= 4,
+        "chunked dispatches: {}",
+        out.trace.len()
+    );
+    // The reported best is what the f64 model says of that candidate.
+    let best = out.top[0];
+    let f64_delta = log_error(problem.spec, &best.params, &points);
+    assert!(((best.log_error - f64_delta) / f64_delta).abs() < 1e-3);
+    // Every candidate's delta for 2^30 candidates needs 4 GiB in one buffer: refused up front.
+    let huge = SearchOptions {
+        candidates: 1 << 30,
+        all: true,
+        ..opts
+    };
+    match search::run(&Backend::Gpu(&gpu), &problem, &huge) {
+        Err(rrfit::gpu::GpuError::TooBig(msg)) => assert!(msg.contains("bytes"), "{msg}"),
+        Err(e) => panic!("expected TooBig, got {e}"),
+        Ok(_) => panic!("a 4 GiB buffer was accepted"),
+    }
+}

@@ -203,13 +203,7 @@ impl GpuSearcher {
         (x as u32, workgroups.div_ceil(x) as u32)
     }
 
-    fn storage(&self, label: &str, bytes: u64, what: &str) -> Result<wgpu::Buffer, GpuError> {
-        let max = self.ctx.limits.max_storage_buffer_binding_size;
-        if bytes > max {
-            return Err(GpuError::TooBig(format!(
-                "{what} needs {bytes} bytes, the device allows {max} per buffer"
-            )));
-        }
+    fn storage(&self, label: &str, bytes: u64) -> Result<wgpu::Buffer, GpuError> {
         self.ctx.scoped(label, || {
             self.ctx.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(label),
@@ -250,11 +244,25 @@ impl GpuSearcher {
             .collect();
         let n_index = plan.group_size(crate::search::sequence::GROUP_INDEX) as u64;
         let n_shape = plan.group_size(crate::search::sequence::GROUP_SHAPE) as u64;
+        // Every size is checked before anything is allocated: a scene or a candidate count too
+        // big for this device is one clear error.
+        let groups = count.div_ceil(WORKGROUP);
+        let best_bytes = groups * std::mem::size_of::<GpuBest>() as u64;
+        let deltas_bytes = if write_all { count * 4 } else { 4 };
+        let sizes = [
+            (
+                np * std::mem::size_of::<GpuPoint>() as u64,
+                format!("{np} points"),
+            ),
+            (n_index * np * 4, "the index table".to_string()),
+            (n_shape * np * 4, "the shape table".to_string()),
+            (best_bytes, "the per-group results".to_string()),
+            (deltas_bytes, "every candidate's delta".to_string()),
+        ];
         let max = self.ctx.limits.max_storage_buffer_binding_size;
-        if np * std::mem::size_of::<GpuPoint>() as u64 > max {
+        if let Some((bytes, what)) = sizes.iter().find(|(b, _)| *b > max) {
             return Err(GpuError::TooBig(format!(
-                "{np} points need {} bytes, the device allows {max} per buffer",
-                np * std::mem::size_of::<GpuPoint>() as u64
+                "{what} need {bytes} bytes, the device allows {max} per buffer (use fewer candidates or points)"
             )));
         }
         let points_buf = self.ctx.scoped("points buffer", || {
@@ -271,13 +279,10 @@ impl GpuSearcher {
                 usage: wgpu::BufferUsages::STORAGE,
             })
         })?;
-        let t_index = self.storage("t_index", n_index * np * 4, "the index table")?;
-        let t_shape = self.storage("t_shape", n_shape * np * 4, "the shape table")?;
-        let groups = count.div_ceil(WORKGROUP);
-        let best_bytes = groups * std::mem::size_of::<GpuBest>() as u64;
-        let best_buf = self.storage("best", best_bytes, "the per-workgroup results")?;
-        let deltas_bytes = if write_all { count * 4 } else { 4 };
-        let deltas_buf = self.storage("deltas", deltas_bytes, "every candidate's delta")?;
+        let t_index = self.storage("t_index", n_index * np * 4)?;
+        let t_shape = self.storage("t_shape", n_shape * np * 4)?;
+        let best_buf = self.storage("best", best_bytes)?;
+        let deltas_buf = self.storage("deltas", deltas_bytes)?;
 
         let mut base_config = GpuConfig {
             n_points: np as u32,
