@@ -18,6 +18,81 @@ use crate::search::{self, Backend, SearchOptions, SearchProblem};
 pub const BASIN_TOLERANCE: f64 = 1.01;
 /// A parameter closer to a bound than this fraction of its range is flagged as at the bound.
 pub const AT_BOUND_FRACTION: f64 = 1e-6;
+/// How many of the best refinement results are polished towards the least delta.
+pub const POLISH_STARTS: usize = 3;
+/// Rounds of reweighting in the polish; each is a short Levenberg-Marquardt run.
+pub const POLISH_ROUNDS: usize = 6;
+/// Iterations of each polish round.
+pub const POLISH_ITERS: u64 = 30;
+
+/// A possible answer of a fit: parameters, their delta, and the run that produced them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Answer {
+    params: Params,
+    log_error: f64,
+    stop: StopReason,
+    iterations: u64,
+}
+
+impl Answer {
+    fn of(o: &LmOutcome, params: Params, log_error: f64) -> Self {
+        Self {
+            params,
+            log_error,
+            stop: o.stop,
+            iterations: o.iterations,
+        }
+    }
+}
+
+/// Minimizes delta = mean |r_k| itself from a least-squares result by iteratively reweighted
+/// least squares: with weights w_k = 1 / sqrt(max(|r_k|, floor)) the weighted cost
+/// 0.5 sum w_k^2 r_k^2 is 0.5 sum |r_k| at the current point, so each short LM run moves
+/// towards the least absolute deviation; the floor (1 % of the median |r_k|) keeps the
+/// weights finite at points the model fits exactly. Keeps the lowest delta seen, stops when
+/// a round brings no gain. Returns the answer and its trace on the fit's clock.
+fn l1_polish(
+    fp: &FitProblem,
+    start: Answer,
+    lm: &LmConfig,
+    t0: Instant,
+) -> (Answer, Vec<(f64, f64)>) {
+    let mut best = start;
+    let mut trace = Vec::new();
+    let config = LmConfig {
+        max_iters: POLISH_ITERS,
+        ..*lm
+    };
+    for _ in 0..POLISH_ROUNDS {
+        let r = fp.residuals(&best.params);
+        let mut abs: Vec<f64> = r.iter().map(|x| x.abs()).collect();
+        if abs.iter().any(|x| !x.is_finite()) {
+            break;
+        }
+        abs.sort_by(f64::total_cmp);
+        let floor = (0.01 * abs[abs.len() / 2]).max(1e-12);
+        let weights = r.iter().map(|x| 1.0 / x.abs().max(floor).sqrt()).collect();
+        let weighted = FitProblem {
+            weights: Some(weights),
+            ..fp.clone()
+        };
+        let offset = t0.elapsed().as_secs_f64();
+        let o = refine::refine(&weighted, best.params, &config);
+        trace.extend(o.trace.iter().map(|&(t, d)| (offset + t, d)));
+        let (p, d) = o.best_iterate;
+        if d < best.log_error * (1.0 - 1e-9) {
+            best = Answer {
+                params: p,
+                log_error: d,
+                stop: o.stop,
+                iterations: best.iterations + o.iterations,
+            };
+        } else {
+            break;
+        }
+    }
+    (best, trace)
+}
 
 /// How a fit searches and refines.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -123,47 +198,78 @@ pub fn fit_points(
     let mut trace: Vec<(f64, f64)> = found.trace.clone();
     let search_best = found.top.first().map_or(f64::INFINITY, |c| c.log_error);
 
-    let fp = FitProblem {
-        spec,
-        points: problem.points,
-        space: space.clone(),
-    };
+    let fp = FitProblem::new(spec, problem.points, space.clone());
     let lm_start = t0.elapsed().as_secs_f64();
     let outcomes: Vec<LmOutcome> = found
         .top
         .par_iter()
         .map(|c| refine::refine(&fp, c.params, &opts.lm))
         .collect();
-    let best = outcomes
+    // Every point a refinement passed through is a possible answer: least squares (what LM
+    // minimizes) and delta (the mean absolute log error the thesis reports) need not agree on
+    // the best one, so the answer is the lowest delta seen.
+    let mut pool: Vec<Answer> = outcomes
         .iter()
-        .filter(|o| o.log_error.is_finite())
-        .min_by(|a, b| a.log_error.total_cmp(&b.log_error));
-    let Some(best) = best.cloned() else {
+        .flat_map(|o| {
+            [
+                Answer::of(o, o.params, o.log_error),
+                Answer::of(o, o.best_iterate.0, o.best_iterate.1),
+            ]
+        })
+        .filter(|a| a.log_error.is_finite())
+        .collect();
+    pool.sort_by(|a, b| a.log_error.total_cmp(&b.log_error));
+    pool.dedup_by(|a, b| (a.log_error - b.log_error).abs() <= 1e-12 * b.log_error);
+    if pool.is_empty() {
         return Err(FitError::NoFiniteStart {
             label: label.to_string(),
             n_points: fp.points.len(),
         });
-    };
-    // Error against run time: every refinement's trace on the fit's clock, then the running
-    // minimum (what the user would have had, had the fit stopped then).
-    let mut lm_points: Vec<(f64, f64)> = outcomes
+    }
+    let mut traces: Vec<(f64, f64)> = outcomes
         .iter()
         .flat_map(|o| o.trace.iter().map(|&(t, d)| (lm_start + t, d)))
         .collect();
-    lm_points.sort_by(|a, b| a.0.total_cmp(&b.0));
+    // Then minimize delta itself from the best few: iteratively reweighted least squares.
+    let polished: Vec<(Answer, Vec<(f64, f64)>)> = pool
+        .iter()
+        .take(POLISH_STARTS)
+        .cloned()
+        .collect::<Vec<_>>()
+        .into_par_iter()
+        .map(|a| l1_polish(&fp, a, &opts.lm, t0))
+        .collect();
+    for (a, t) in polished {
+        traces.extend(t);
+        pool.push(a);
+    }
+    let best = pool
+        .iter()
+        .min_by(|a, b| a.log_error.total_cmp(&b.log_error))
+        .cloned()
+        .expect("pool is not empty");
+    // Error against run time: every refinement's trace on the fit's clock, then the running
+    // minimum (what the user would have had, had the fit stopped then).
+    traces.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut running = trace.last().map_or(f64::INFINITY, |p| p.1).min(search_best);
     if trace.is_empty() {
         trace.push((search_s, running));
     }
-    for (t, d) in lm_points {
+    for (t, d) in traces {
         if d < running {
             running = d;
             trace.push((t, d));
         }
     }
+    // Basins: refinements whose best point lies within 1 % of the best refinement's (before the
+    // polish, which starts from the best few only).
+    let refined_best = outcomes
+        .iter()
+        .map(|o| o.best_iterate.1)
+        .fold(f64::INFINITY, f64::min);
     let basin_count = outcomes
         .iter()
-        .filter(|o| o.log_error <= best.log_error * BASIN_TOLERANCE)
+        .filter(|o| o.best_iterate.1 <= refined_best * BASIN_TOLERANCE)
         .count();
     let u = refine::uncertainty(&fp, &best.params);
     let at_bounds = at_bounds(space, &best.params);
@@ -183,7 +289,8 @@ pub fn fit_points(
         })
         .collect();
     let time_s = t0.elapsed().as_secs_f64();
-    trace.push((time_s, best.log_error.min(running)));
+    // The trace ends at the reported delta (the search's entries are f32 figures, the rest f64).
+    trace.push((time_s, best.log_error));
     Ok(FitResult {
         label: label.to_string(),
         theta_i_deg,

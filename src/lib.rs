@@ -13,4 +13,7 @@ pub mod model;
 pub mod refine;
 pub mod report;
 pub mod search;
+pub mod stability;
+pub mod study;
 pub mod synth;
+pub mod viewer;

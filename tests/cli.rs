@@ -10,7 +10,8 @@ use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use serde::Deserialize;
+mod common;
+use common::{Vector, load_vectors};
 use tempfile::TempDir;
 
 /// SCATMECH and rrfit compute the same closed forms in f64, and `eval` prints 17 significant
@@ -246,36 +247,6 @@ const GEOMETRIES: [(f64, f64, f64); 8] = [
 
 // ----- eval: SCATMECH reference vectors -----------------------------------------------------
 
-#[derive(Deserialize)]
-struct Vectors {
-    vectors: Vec<Vector>,
-}
-
-#[derive(Deserialize)]
-#[allow(non_snake_case)]
-struct Vector {
-    n: f64,
-    kappa: f64,
-    theta_i_deg: f64,
-    theta_s_deg: f64,
-    phi_s_deg: f64,
-    Q_ss: f64,
-    Q_sp: f64,
-    Q_ps: f64,
-    Q_pp: f64,
-}
-
-fn load_vectors() -> Vec<Vector> {
-    let text = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/tests/data/q_vectors.json"
-    ))
-    .expect("tests/data/q_vectors.json");
-    serde_json::from_str::<Vectors>(&text)
-        .expect("q_vectors.json parses")
-        .vectors
-}
-
 #[test]
 fn eval_reproduces_the_scatmech_q_vectors() {
     let vectors = load_vectors();
@@ -326,8 +297,14 @@ fn eval_reproduces_the_scatmech_q_vectors() {
                 } else {
                     rel_err(got, want)
                 };
+                // Near a zero of Q_pp SCATMECH's printed form cancels (tests/common).
+                let tol = if name == "pp" {
+                    SCATMECH_REL_TOL.max(4.0 * f64::EPSILON * common::printed_pp_cancellation(v))
+                } else {
+                    SCATMECH_REL_TOL
+                };
                 assert!(
-                    err <= SCATMECH_REL_TOL,
+                    err <= tol,
                     "Q_{name} n={n} k={kappa} ti={} ts={} ps={}: got {got:e}, want {want:e}, \
                      err {err:e}",
                     v.theta_i_deg,

@@ -46,12 +46,11 @@ fn synthetic(channels: Vec<Channel>, convention: Convention, noise: f64) -> rrfi
     parse_bytes(to_csv(&spec, &rows).as_bytes(), "synthetic.csv").expect("synthetic data parses")
 }
 
+/// The defaults: the noise-free 60 degree pp fit (next to Brewster's angle, where the lobe
+/// all but vanishes) is the hardest of these scenes and needs them (at 2^14 candidates 2 seeds
+/// in 8 miss its basin).
 fn quick() -> FitOptions {
-    FitOptions {
-        candidates: 1 << 14,
-        top_k: 32,
-        ..Default::default()
-    }
+    FitOptions::default()
 }
 
 #[test]

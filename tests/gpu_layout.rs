@@ -78,8 +78,8 @@ fn gpu_point_matches_wgsl() {
             ln_x,
             ln_diffuse_scale,
             channel,
-            _pad0,
-            _pad1
+            x_pp_vacuum,
+            x_pp_conductor
         )
     );
 }
@@ -159,6 +159,88 @@ fn overrides_have_the_ids_rust_uses() {
         ("HAS_DIFFUSE", OVERRIDE_HAS_DIFFUSE),
         ("WRITE_ALL", OVERRIDE_WRITE_ALL),
         ("MAP_CODES", OVERRIDE_MAP_CODES),
+    ];
+    assert_eq!(ids.len(), expect.len());
+    for (name, key) in expect {
+        let id = ids.iter().find(|(n, _)| n == name).map(|(_, i)| *i);
+        assert_eq!(id.map(|i| i.to_string()).as_deref(), Some(key), "{name}");
+    }
+}
+
+#[test]
+fn evaluator_structs_bindings_and_overrides_match_wgsl() {
+    use rrfit::gpu::evaluate::*;
+    let module = shaders::validate("evaluate.wgsl", &shaders::evaluate_source())
+        .expect("evaluate.wgsl validates")
+        .0;
+    let (size, _) = wgsl_struct(&module, "GpuPoint");
+    assert_eq!(size as usize, size_of::<GpuPoint>());
+    let (size, fields) = wgsl_struct(&module, "EvalConfig");
+    assert_eq!(size as usize, size_of::<GpuEvalConfig>());
+    assert_eq!(
+        fields,
+        rust_fields!(GpuEvalConfig, n_params, n_points, wg_x, _pad)
+    );
+    let (size, fields) = wgsl_struct(&module, "EvalParams");
+    assert_eq!(size as usize, size_of::<GpuEvalParams>());
+    assert_eq!(
+        fields,
+        rust_fields!(
+            GpuEvalParams,
+            rho_d,
+            rho_s,
+            s,
+            q,
+            n_minus_1,
+            kappa,
+            _pad0,
+            _pad1
+        )
+    );
+    let (size, fields) = wgsl_struct(&module, "EvalOut");
+    assert_eq!(size as usize, size_of::<GpuEvalOut>());
+    assert_eq!(fields, rust_fields!(GpuEvalOut, ln_f, ln_q, ln_d, _pad));
+
+    let expect = [
+        ("config", EVAL_BINDING_CONFIG, None),
+        ("points", EVAL_BINDING_POINTS, Some(false)),
+        ("params", EVAL_BINDING_PARAMS, Some(false)),
+        ("results", EVAL_BINDING_RESULTS, Some(true)),
+    ];
+    let mut seen = 0;
+    for (_, var) in module.global_variables.iter() {
+        let Some(binding) = &var.binding else {
+            continue;
+        };
+        let name = var.name.as_deref().unwrap_or("");
+        let (_, number, writable) = expect
+            .iter()
+            .find(|(n, _, _)| *n == name)
+            .unwrap_or_else(|| panic!("unexpected binding {name}"));
+        assert_eq!(binding.group, 0, "{name}");
+        assert_eq!(binding.binding, *number, "{name}");
+        match (var.space, writable) {
+            (naga::AddressSpace::Uniform, None) => {}
+            (naga::AddressSpace::Storage { access }, Some(w)) => {
+                assert_eq!(access.contains(naga::StorageAccess::STORE), *w, "{name}");
+                assert!(EVAL_STORAGE_BINDINGS.contains(&(*number, *w)), "{name}");
+            }
+            other => panic!("{name}: unexpected address space {other:?}"),
+        }
+        seen += 1;
+    }
+    assert_eq!(seen, expect.len());
+    assert_eq!(EVAL_STORAGE_BINDINGS.len() + 1, expect.len());
+
+    let ids: Vec<(String, u16)> = module
+        .overrides
+        .iter()
+        .map(|(_, o)| (o.name.clone().unwrap_or_default(), o.id.expect("@id")))
+        .collect();
+    let expect = [
+        ("CHANNEL", EVAL_OVERRIDE_CHANNEL),
+        ("MODEL", EVAL_OVERRIDE_MODEL),
+        ("CONVENTION", EVAL_OVERRIDE_CONVENTION),
     ];
     assert_eq!(ids.len(), expect.len());
     for (name, key) in expect {

@@ -6,10 +6,9 @@ use rrfit::model::brdf::{ModelKind, ModelSpec, ln_f};
 use rrfit::model::distribution::ln_d;
 use rrfit::model::q::{eps_minus_one, fresnel, q_all};
 use rrfit::model::{Channel, Convention, Geometry, Params, PointTerms};
-use serde::Deserialize;
 
 mod common;
-use common::extreme_grid;
+use common::{extreme_grid, load_vectors};
 
 /// SCATMECH and rrfit compute the same closed forms in f64: only rounding separates them.
 const SCATMECH_REL_TOL: f64 = 1e-12;
@@ -19,38 +18,6 @@ const NORMALIZATION_TOL: f64 = 1e-6;
 /// textbook form loses digits in proportion to 1 / |eps - 1| (its own cancellation), so the
 /// tolerance grows by that factor for n~ near 1.
 const FRESNEL_REL_TOL: f64 = 1e-12;
-
-#[derive(Deserialize)]
-struct Vectors {
-    vectors: Vec<Vector>,
-}
-
-#[derive(Deserialize)]
-#[allow(non_snake_case)]
-struct Vector {
-    n: f64,
-    kappa: f64,
-    theta_i_deg: f64,
-    theta_s_deg: f64,
-    phi_s_deg: f64,
-    in_plane: bool,
-    Q_ss: f64,
-    Q_pp: f64,
-    Q_sp: f64,
-    Q_ps: f64,
-    Q_M00: f64,
-}
-
-fn load_vectors() -> Vec<Vector> {
-    let text = std::fs::read_to_string(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/tests/data/q_vectors.json"
-    ))
-    .expect("tests/data/q_vectors.json");
-    serde_json::from_str::<Vectors>(&text)
-        .expect("q_vectors.json parses")
-        .vectors
-}
 
 fn rel_err(got: f64, want: f64) -> f64 {
     if want == 0.0 {
@@ -87,8 +54,13 @@ fn scatmech_vectors_agree_to_1e12() {
             } else {
                 rel_err(got, want)
             };
+            let tol = if name == "pp" {
+                SCATMECH_REL_TOL.max(4.0 * f64::EPSILON * common::printed_pp_cancellation(v))
+            } else {
+                SCATMECH_REL_TOL
+            };
             assert!(
-                err <= SCATMECH_REL_TOL,
+                err <= tol,
                 "Q_{name} n={} k={} ti={} ts={} ps={}: got {got:e}, want {want:e}, rel err {err:e}",
                 v.n,
                 v.kappa,

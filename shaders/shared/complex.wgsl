@@ -21,6 +21,12 @@ fn c_mul(a: vec2<f32>, b: vec2<f32>) -> vec2<f32> {
     return vec2<f32>(a.x * b.x - a.y * b.y, a.x * b.y + a.y * b.x);
 }
 
+// Rust: c_div. a conj(b) / |b|^2.
+fn c_div(a: vec2<f32>, b: vec2<f32>) -> vec2<f32> {
+    let d = c_abs2(b);
+    return vec2<f32>((a.x * b.x + a.y * b.y) / d, (a.y * b.x - a.x * b.y) / d);
+}
+
 // Rust: c_abs2
 fn c_abs2(a: vec2<f32>) -> f32 {
     return a.x * a.x + a.y * a.y;

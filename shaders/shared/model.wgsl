@@ -37,8 +37,8 @@ struct GpuPoint {
     ln_x: f32,
     ln_diffuse_scale: f32,
     channel: u32,
-    _pad0: u32,
-    _pad1: u32,
+    x_pp_vacuum: f32,
+    x_pp_conductor: f32,
 }
 
 // ---- q.rs ----
@@ -54,6 +54,18 @@ fn root_a(em1: vec2<f32>, cos_t: f32) -> vec2<f32> {
     return c_sqrt(c_add_re(em1, cos_t * cos_t));
 }
 
+// Rust: x_pp. A_i A_s cos ps - eps sin ti sin ts without cancellation (see the Rust doc):
+// x_pp_vacuum + (eps - 1) (x_pp_conductor + cos ps (R - 1)).
+fn x_pp(em1: vec2<f32>, a_i: vec2<f32>, a_s: vec2<f32>, pt: GpuPoint) -> vec2<f32> {
+    let d_cos = pt.cos_ti - pt.cos_ts;
+    let d_a = c_div(vec2<f32>(d_cos * (pt.cos_ti + pt.cos_ts), 0.0), c_add(a_i, a_s));
+    let r_minus_1 = c_div(
+        c_add_re(c_mul(d_a, d_a), d_cos * d_cos),
+        c_scale(c_add_re(c_mul(a_i, a_s), pt.cos_ti * pt.cos_ts), 2.0),
+    );
+    return c_add_re(c_mul(em1, c_add_re(c_scale(r_minus_1, pt.cos_ps), pt.x_pp_conductor)), pt.x_pp_vacuum);
+}
+
 // Rust: ln_q_all. Returns ln of (ss, sp, ps, pp).
 fn ln_q_all(em1: vec2<f32>, pt: GpuPoint) -> vec4<f32> {
     let eps = c_add_re(em1, 1.0);
@@ -66,7 +78,7 @@ fn ln_q_all(em1: vec2<f32>, pt: GpuPoint) -> vec4<f32> {
     let ln_e2 = c_ln_abs2(em1);
     let ln_cos2_ps = 2.0 * safe_ln(abs(pt.cos_ps));
     let ln_sin2_ps = 2.0 * safe_ln(abs(pt.sin_ps));
-    let x_pp = c_add(c_scale(c_mul(a_i, a_s), pt.cos_ps), c_scale(eps, -pt.sin_ti * pt.sin_ts));
+    let x_pp = x_pp(em1, a_i, a_s, pt);
     return vec4<f32>(
         ln_e2 + ln_cos2_ps - ln_ds_i - ln_ds_s,
         ln_e2 + c_ln_abs2(a_s) + ln_sin2_ps - ln_ds_i - ln_dp_s,

@@ -170,3 +170,43 @@ pub fn backend(gpu: &Option<crate::gpu::GpuSearcher>) -> crate::search::Backend<
         None => crate::search::Backend::Cpu,
     }
 }
+
+/// How many candidates to search and refine, with which seed, on which backend: shared by
+/// `search`, `fit` and `study`.
+#[derive(Args, Debug, Clone)]
+pub struct SearchSettings {
+    /// Candidates of the search (rounded up to a power of two, at most 2^30)
+    #[arg(long, default_value_t = crate::fit::FitOptions::default().candidates)]
+    pub candidates: u64,
+    /// How many of the best basins to keep (and, in a fit, to refine)
+    #[arg(long, default_value_t = crate::fit::FitOptions::default().top_k)]
+    pub top_k: usize,
+    /// Seed of the scrambled Sobol sequence
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// gpu, cpu, or auto (GPU when available, else CPU with a warning)
+    #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
+    pub backend: BackendChoice,
+}
+
+impl SearchSettings {
+    /// The fit options, after checking the counts.
+    pub fn fit_options(&self) -> Result<crate::fit::FitOptions, InputError> {
+        let max = 1u64 << crate::search::plan::MAX_CANDIDATE_BITS;
+        if self.candidates == 0 || self.candidates > max {
+            return Err(InputError(format!(
+                "--candidates {} must be between 1 and 2^30",
+                self.candidates
+            )));
+        }
+        if self.top_k == 0 {
+            return Err(InputError("--top-k must be at least 1".into()));
+        }
+        Ok(crate::fit::FitOptions {
+            candidates: self.candidates,
+            top_k: self.top_k,
+            seed: self.seed,
+            ..Default::default()
+        })
+    }
+}

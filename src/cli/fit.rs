@@ -6,9 +6,9 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use super::InputError;
-use super::args::{BackendChoice, ModelArgs, SceneArgs, backend, parse_channels};
+use super::args::{ModelArgs, SceneArgs, SearchSettings, backend, parse_channels};
 use crate::data::{self, Scene};
-use crate::fit::{FitMode, FitOptions, SceneFits, fit_scene};
+use crate::fit::{FitMode, SceneFits, fit_scene};
 use crate::io::write_atomic;
 use crate::model::{Convention, ModelSpec};
 use crate::report::figures::{scene_figures, scene_stem};
@@ -32,18 +32,8 @@ pub struct FitArgs {
     /// per-angle, all, or both
     #[arg(long, value_enum, default_value_t = FitMode::Both)]
     pub mode: FitMode,
-    /// Candidates of the search per fit (rounded up to a power of two)
-    #[arg(long, default_value_t = FitOptions::default().candidates)]
-    pub candidates: u64,
-    /// Refinements per fit, from the best candidate of each of this many basins
-    #[arg(long, default_value_t = FitOptions::default().top_k)]
-    pub top_k: usize,
-    /// Seed of the candidate sequence
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// gpu, cpu, or auto (GPU when available)
-    #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
-    pub backend: BackendChoice,
+    #[command(flatten)]
+    pub search: SearchSettings,
     /// Write the JSON report here (atomically)
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -65,16 +55,7 @@ pub fn run(mut a: FitArgs) -> anyhow::Result<()> {
             PathBuf::from(EXAMPLE_FILE)
         }
     };
-    if a.candidates == 0 || a.candidates > 1 << crate::search::plan::MAX_CANDIDATE_BITS {
-        return Err(InputError(format!(
-            "--candidates {} must be between 1 and 2^30",
-            a.candidates
-        ))
-        .into());
-    }
-    if a.top_k == 0 {
-        return Err(InputError("--top-k must be at least 1".into()).into());
-    }
+    let opts = a.search.fit_options()?;
     let ds = data::load_file(&file)?;
     let mut selector = a.scene.selector()?;
     let mut spec = a.model.spec();
@@ -95,13 +76,7 @@ pub fn run(mut a: FitArgs) -> anyhow::Result<()> {
     }
     let scene = ds.select(&selector)?;
     let space = a.model.space()?;
-    let opts = FitOptions {
-        candidates: a.candidates,
-        top_k: a.top_k,
-        seed: a.seed,
-        ..Default::default()
-    };
-    let gpu = a.backend.open()?;
+    let gpu = a.search.backend.open()?;
     let n_fits = match a.mode {
         FitMode::PerAngle => scene.theta_i_deg.len(),
         FitMode::All => 1,

@@ -8,7 +8,10 @@ mod eval;
 mod fit;
 mod scenes;
 mod search;
+mod stability;
+mod study;
 mod synth;
+mod view;
 
 use std::process::ExitCode;
 
@@ -47,11 +50,24 @@ pub enum Command {
     Fit(fit::FitArgs),
     /// Apply the parameters of fit reports to the data of other channels (cross terms)
     Cross(cross::CrossArgs),
+    /// Fit every material, wavelength and channel of the files, with cross terms, comparisons and a report
+    Study(study::StudyArgs),
     /// Measure candidate-point evaluations per second of the GPU and CPU paths
     Bench(bench::BenchArgs),
+    /// Compare the f32 GPU model with the f64 reference on a grid of extreme parameters and geometries
+    Stability(stability::StabilityArgs),
+    /// Open the interactive fit viewer: data, live model curves, fits, residuals, cross terms
+    View(view::ViewArgs),
 }
 
 pub fn main() -> ExitCode {
+    // Output piped into `head` and the like ends quietly, as for other command-line tools,
+    // instead of a panic in println!.
+    #[cfg(unix)]
+    // SAFETY: restoring the default disposition of SIGPIPE before any thread starts.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => {
@@ -77,7 +93,10 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Search(a) => search::run(a),
         Command::Fit(a) => fit::run(a),
         Command::Cross(a) => cross::run(a),
+        Command::Study(a) => study::run(a),
         Command::Bench(a) => bench::run(a),
+        Command::Stability(a) => stability::run(a),
+        Command::View(a) => view::run(a),
     }
 }
 

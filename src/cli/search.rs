@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use clap::Args;
 use serde_json::json;
 
-use super::args::{BackendChoice, ModelArgs, SceneArgs, backend};
+use super::args::{ModelArgs, SceneArgs, SearchSettings, backend};
 use crate::data;
 use crate::io::write_atomic;
 use crate::model::PARAM_NAMES;
@@ -19,18 +19,8 @@ pub struct SearchArgs {
     pub scene: SceneArgs,
     #[command(flatten)]
     pub model: ModelArgs,
-    /// Candidates to evaluate (rounded up to a power of two)
-    #[arg(long, default_value_t = 1 << 20)]
-    pub candidates: u64,
-    /// How many of the best candidates (one per basin) to report
-    #[arg(long, default_value_t = 32)]
-    pub top_k: usize,
-    /// Seed of the scrambled Sobol sequence
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// gpu, cpu, or auto (GPU when available)
-    #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
-    pub backend: BackendChoice,
+    #[command(flatten)]
+    pub search: SearchSettings,
     /// Write the result as JSON (atomically)
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -39,22 +29,13 @@ pub struct SearchArgs {
 pub fn run(a: SearchArgs) -> anyhow::Result<()> {
     let ds = data::load_file(&a.file)?;
     let scene = ds.select(&a.scene.selector()?)?;
-    if a.candidates == 0 || a.candidates > 1 << crate::search::plan::MAX_CANDIDATE_BITS {
-        return Err(super::InputError(format!(
-            "--candidates {} must be between 1 and 2^30",
-            a.candidates
-        ))
-        .into());
-    }
-    if a.top_k == 0 {
-        return Err(super::InputError("--top-k must be at least 1".into()).into());
-    }
+    let fo = a.search.fit_options()?;
     let problem = SearchProblem::new(a.model.spec(), scene.eval_points(), a.model.space()?);
-    let gpu = a.backend.open()?;
+    let gpu = a.search.backend.open()?;
     let opts = SearchOptions {
-        candidates: a.candidates,
-        top_k: a.top_k,
-        seed: a.seed,
+        candidates: fo.candidates,
+        top_k: fo.top_k,
+        seed: fo.seed,
         all: false,
     };
     let out = search::run(&backend(&gpu), &problem, &opts)?;
@@ -72,7 +53,7 @@ pub fn run(a: SearchArgs) -> anyhow::Result<()> {
         t.total, t.device, t.pipeline, t.dispatch, t.readback
     );
     if let Some(path) = &a.json {
-        let doc = search_json(&out, problem.points.len(), a.seed);
+        let doc = search_json(&out, problem.points.len(), fo.seed);
         let text = serde_json::to_string_pretty(&doc)?;
         write_atomic(path, text.as_bytes())?;
     }

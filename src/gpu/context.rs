@@ -123,6 +123,40 @@ impl GpuContext {
         })
     }
 
+    /// Wraps a device that someone else opened, e.g. the one eframe renders the viewer with, so
+    /// that the search shares it. The limits are the device's own. Device loss and uncaptured
+    /// errors are recorded as for [`GpuContext::new`] (this replaces wgpu's default handler,
+    /// which panics, for the whole device).
+    pub fn from_device(
+        device: wgpu::Device,
+        queue: wgpu::Queue,
+        adapter_info: wgpu::AdapterInfo,
+    ) -> Self {
+        let lost = Arc::new(Mutex::new(None));
+        let lost_cb = lost.clone();
+        device.set_device_lost_callback(move |reason, message| {
+            if let Ok(mut l) = lost_cb.lock() {
+                *l = Some(format!("{reason:?}: {message}"));
+            }
+        });
+        let uncaptured = Arc::new(Mutex::new(Vec::new()));
+        let uncaptured_cb = uncaptured.clone();
+        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+            if let Ok(mut u) = uncaptured_cb.lock() {
+                u.push(e.to_string());
+            }
+        }));
+        let limits = device.limits();
+        Self {
+            device,
+            queue,
+            adapter_info,
+            limits,
+            lost,
+            uncaptured,
+        }
+    }
+
     /// A one-line description of the adapter, e.g. "llvmpipe (LLVM 15.0.6, 256 bits) (Vulkan)".
     pub fn adapter_name(&self) -> String {
         format!(

@@ -46,8 +46,8 @@ pub struct GpuPoint {
     pub ln_x: f32,
     pub ln_diffuse_scale: f32,
     pub channel: u32,
-    pub _pad0: u32,
-    pub _pad1: u32,
+    pub x_pp_vacuum: f32,
+    pub x_pp_conductor: f32,
 }
 
 impl GpuPoint {
@@ -68,8 +68,8 @@ impl GpuPoint {
             ln_x: p.ln_x as f32,
             ln_diffuse_scale: ln_diffuse_scale(convention, p.channel) as f32,
             channel: p.channel.code(),
-            _pad0: 0,
-            _pad1: 0,
+            x_pp_vacuum: t.x_pp_vacuum as f32,
+            x_pp_conductor: t.x_pp_conductor as f32,
         }
     }
 }

@@ -18,8 +18,10 @@ pub const SHARED: [(&str, &str); 3] = [
 ];
 
 /// The pipeline shaders: (name, source without the shared files).
-pub const PIPELINES: [(&str, &str); 1] =
-    [("search.wgsl", include_str!("../../shaders/search.wgsl"))];
+pub const PIPELINES: [(&str, &str); 2] = [
+    ("search.wgsl", include_str!("../../shaders/search.wgsl")),
+    ("evaluate.wgsl", include_str!("../../shaders/evaluate.wgsl")),
+];
 
 /// The full source of a pipeline shader.
 pub fn compose(body: &str) -> String {
@@ -35,6 +37,10 @@ pub fn compose(body: &str) -> String {
 
 pub fn search_source() -> String {
     compose(PIPELINES[0].1)
+}
+
+pub fn evaluate_source() -> String {
+    compose(PIPELINES[1].1)
 }
 
 #[derive(Debug, thiserror::Error)]

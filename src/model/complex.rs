@@ -34,6 +34,16 @@ pub fn c_mul(a: C64, b: C64) -> C64 {
     C64::new(a.re * b.re - a.im * b.im, a.re * b.im + a.im * b.re)
 }
 
+/// a / b, as a conj(b) / |b|^2 (within the thesis bounds the model's divisors lie between
+/// ~3e-3 and ~4e4 in modulus, so |b|^2 stays far inside the f32 range). WGSL: `c_div`.
+pub fn c_div(a: C64, b: C64) -> C64 {
+    let d = c_abs2(b);
+    C64::new(
+        (a.re * b.re + a.im * b.im) / d,
+        (a.im * b.re - a.re * b.im) / d,
+    )
+}
+
 /// |a|^2. WGSL: `c_abs2`.
 pub fn c_abs2(a: C64) -> f64 {
     a.re * a.re + a.im * a.im

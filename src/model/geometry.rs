@@ -50,6 +50,12 @@ pub struct PointTerms {
     pub cos_td: f64,
     /// ln(G sigma) of the classic model: Blinn's G and sigma = 1 / (4 cos ti cos ts).
     pub ln_g_sigma: f64,
+    /// cos ti cos ts cos ps - sin ti sin ts: the numerator x_pp of Q_pp at eps = 1 (in-plane
+    /// cos(ti + ts), zero at ti + ts = 90 deg), formed here so that f32 keeps its digits.
+    pub x_pp_vacuum: f64,
+    /// cos ps - sin ti sin ts: the limit of x_pp / eps for |eps| -> inf (in-plane and near the
+    /// specular direction at grazing angles it is ~cos^2 ti, far below 1).
+    pub x_pp_conductor: f64,
 }
 
 impl PointTerms {
@@ -83,6 +89,8 @@ impl PointTerms {
             ln_cos_sum2: 2.0 * hz.ln(),
             cos_td,
             ln_g_sigma: (g_blinn * sigma).ln(),
+            x_pp_vacuum: cos_ti * cos_ts * cos_ps - sin_ti * sin_ts,
+            x_pp_conductor: cos_ps - sin_ti * sin_ts,
         }
     }
 }

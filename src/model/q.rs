@@ -8,7 +8,7 @@
 //! is 1e-44) and none of large ones can overflow.
 
 use super::channel::Channel;
-use super::complex::{C64, c_add, c_add_re, c_ln_abs2, c_mul, c_scale, c_sqrt};
+use super::complex::{C64, c_add, c_add_re, c_div, c_ln_abs2, c_mul, c_scale, c_sqrt};
 use super::geometry::PointTerms;
 
 /// eps - 1 for n~ = (1 + n_minus_1) + i kappa. WGSL: `eps_minus_one`.
@@ -20,6 +20,34 @@ pub fn eps_minus_one(n_minus_1: f64, kappa: f64) -> C64 {
 /// sqrt(eps - sin^2 t) = sqrt((eps - 1) + cos^2 t). WGSL: `root_a`.
 pub fn root_a(em1: C64, cos_t: f64) -> C64 {
     c_sqrt(c_add_re(em1, cos_t * cos_t))
+}
+
+/// x_pp = A_i A_s cos ps - eps sin ti sin ts, the numerator of Q_pp, in the identical form
+///   x_pp = x_pp_vacuum + (eps - 1) (x_pp_conductor + cos ps (R - 1)),
+///   R - 1 = ((A_i - A_s)^2 + (cos ti - cos ts)^2) / (2 (A_i A_s + cos ti cos ts)),
+///   A_i - A_s = (cos^2 ti - cos^2 ts) / (A_i + A_s),
+/// with x_pp_vacuum and x_pp_conductor formed in f64 per point. Written as printed, x_pp
+/// cancels in f32 for n~ near 1 (it tends to x_pp_vacuum, zero at ti + ts = 90 deg: Q_pp off
+/// by 15 % at n~ = 1 + 1e-6, ti = ts = 45 deg) and for large |n~| at grazing angles (A_i A_s
+/// and eps sin ti sin ts agree to ~1/|eps|: Q_pp off by 0.4 % at n~ = 101 + 100i, ti = ts =
+/// 89.9 deg); this form has no such cancellation. WGSL: `x_pp`.
+pub fn x_pp(em1: C64, a_i: C64, a_s: C64, pt: &PointTerms) -> C64 {
+    let d_cos = pt.cos_ti - pt.cos_ts;
+    let d_a = c_div(
+        C64::new(d_cos * (pt.cos_ti + pt.cos_ts), 0.0),
+        c_add(a_i, a_s),
+    );
+    let r_minus_1 = c_div(
+        c_add_re(c_mul(d_a, d_a), d_cos * d_cos),
+        c_scale(c_add_re(c_mul(a_i, a_s), pt.cos_ti * pt.cos_ts), 2.0),
+    );
+    c_add_re(
+        c_mul(
+            em1,
+            c_add_re(c_scale(r_minus_1, pt.cos_ps), pt.x_pp_conductor),
+        ),
+        pt.x_pp_vacuum,
+    )
 }
 
 /// ln of the four Q factors [ss, sp, ps, pp] at one point. WGSL: `ln_q_all`.
@@ -35,10 +63,7 @@ pub fn ln_q_all(em1: C64, pt: &PointTerms) -> [f64; 4] {
     let ln_e2 = c_ln_abs2(em1);
     let ln_cos2_ps = 2.0 * pt.cos_ps.abs().ln();
     let ln_sin2_ps = 2.0 * pt.sin_ps.abs().ln();
-    let x_pp = c_add(
-        c_scale(c_mul(a_i, a_s), pt.cos_ps),
-        c_scale(eps, -pt.sin_ti * pt.sin_ts),
-    );
+    let x_pp = x_pp(em1, a_i, a_s, pt);
     [
         ln_e2 + ln_cos2_ps - ln_ds_i - ln_ds_s,
         ln_e2 + c_ln_abs2(a_s) + ln_sin2_ps - ln_ds_i - ln_dp_s,

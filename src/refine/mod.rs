@@ -80,6 +80,9 @@ pub struct LmOutcome {
     pub stop: StopReason,
     /// (seconds since `refine` started, delta) at the start and after every accepted step.
     pub trace: Vec<(f64, f64)>,
+    /// The point of the path with the lowest delta, and that delta: least squares and the
+    /// reported log error (a mean absolute deviation) need not agree on the best point.
+    pub best_iterate: (Params, f64),
 }
 
 /// (seconds since the start, internal coordinates), shared with the executor's observer.
@@ -129,18 +132,23 @@ pub fn refine(problem: &FitProblem, start: Params, config: &LmConfig) -> LmOutco
     let u0 = problem.to_internal(&start);
     let finish =
         |params: Params, iterations, evaluations, stop, trace: Vec<(f64, DVector<f64>)>| {
+            let final_delta = log_error(problem.spec, &params, &problem.points);
+            let mut best_iterate = (params, final_delta);
             let trace = trace
                 .into_iter()
                 .map(|(t, u)| {
-                    (
-                        t,
-                        log_error(problem.spec, &problem.to_params(&u), &problem.points),
-                    )
+                    let p = problem.to_params(&u);
+                    let d = log_error(problem.spec, &p, &problem.points);
+                    if d < best_iterate.1 {
+                        best_iterate = (p, d);
+                    }
+                    (t, d)
                 })
                 .collect();
             LmOutcome {
                 params,
-                log_error: log_error(problem.spec, &params, &problem.points),
+                best_iterate,
+                log_error: final_delta,
                 cost: problem.cost(&params),
                 iterations,
                 evaluations,

@@ -116,6 +116,9 @@ pub struct FitProblem {
     pub spec: ModelSpec,
     pub points: Vec<EvalPoint>,
     pub space: ParamSpace,
+    /// Residual weights w_k (r_k becomes w_k r_k), for iteratively reweighted least squares;
+    /// `None`: all 1.
+    pub weights: Option<Vec<f64>>,
 }
 
 impl FitProblem {
@@ -124,7 +127,16 @@ impl FitProblem {
             spec,
             points,
             space,
+            weights: None,
         }
+    }
+
+    /// The weight of residual k.
+    pub fn weight(&self, k: usize) -> f64 {
+        self.weights
+            .as_ref()
+            .and_then(|w| w.get(k).copied())
+            .unwrap_or(1.0)
     }
 
     /// Whether parameter i is a coordinate of the solver: not fixed, with a nonempty box.
@@ -234,9 +246,9 @@ impl FitProblem {
     pub fn residuals(&self, p: &Params) -> DVector<f64> {
         DVector::from_iterator(
             self.points.len(),
-            self.points
-                .iter()
-                .map(|pt| ln_f(self.spec, p, pt.channel, &pt.terms) - pt.ln_x),
+            self.points.iter().enumerate().map(|(k, pt)| {
+                self.weight(k) * (ln_f(self.spec, p, pt.channel, &pt.terms) - pt.ln_x)
+            }),
         )
     }
 
@@ -251,8 +263,9 @@ impl FitProblem {
         let mut j = DMatrix::zeros(self.points.len(), 6);
         for (k, pt) in self.points.iter().enumerate() {
             let (_, g) = ln_f_gradient(self.spec, p, pt.channel, &pt.terms);
+            let w = self.weight(k);
             for (i, gi) in g.iter().enumerate() {
-                j[(k, i)] = *gi;
+                j[(k, i)] = w * *gi;
             }
         }
         j
@@ -272,12 +285,13 @@ impl FitProblem {
         let mut j = DMatrix::zeros(self.points.len(), free.len());
         for (k, pt) in self.points.iter().enumerate() {
             let d = ln_f_derivatives(self.spec, &p, pt.channel, &pt.terms);
+            let w = self.weight(k);
             for (c, &i) in free.iter().enumerate() {
                 let dx = match coords[c] {
                     Coord::SquaredLog { .. } => d.d_kappa2,
                     _ => d.grad[i],
                 };
-                j[(k, c)] = dx * chain[c];
+                j[(k, c)] = w * dx * chain[c];
             }
         }
         j

@@ -45,7 +45,16 @@ pub fn cross_table(
     spec: ModelSpec,
     sources: &[SourceFits],
 ) -> Result<Table, DataError> {
-    let present = ds.channels();
+    // The channels this material and wavelength were measured in (a file may hold materials
+    // measured in different channels).
+    let present: Vec<Channel> = ds
+        .summary()
+        .into_iter()
+        .filter(|s| {
+            s.material == material && crate::data::same_wavelength(s.wavelength_um, wavelength_um)
+        })
+        .map(|s| s.channel)
+        .collect();
     let mut columns: Vec<(usize, Channel)> = Vec::new();
     for (si, s) in sources.iter().enumerate() {
         for t in targets(s.channel) {

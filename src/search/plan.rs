@@ -18,8 +18,12 @@ pub const MAX_CANDIDATE_BITS: u32 = 30;
 /// Bits that go to the scale group first: with 2^6 = 64 scale samples per (index, shape) pair,
 /// a workgroup of 64 candidates shares its table rows (see `row_delta` in search.wgsl).
 pub const SCALE_FIRST_BITS: u32 = 6;
-/// Order in which the remaining bits go to the parameters (round robin).
-const BIT_ORDER: [usize; 6] = [S, N, Q, KAPPA, RHO_S, RHO_D];
+/// Order in which the remaining bits go to the parameters (round robin): the shape and index
+/// parameters, which decide the basin, take them all; rho_s and rho_d only scale the two terms
+/// (Levenberg-Marquardt sets them at once), so 64 scale samples suffice. Measured: with the
+/// bits spread over all six, 2^18 candidates left s with 4 samples per axis and missed the
+/// s = 0.001 lobe of PNT 01014 NIR at 60 degrees for one seed in ten.
+const BIT_ORDER: [usize; 4] = [S, N, Q, KAPPA];
 
 /// How one internal parameter (rho_d, rho_s, s, q, n - 1, kappa) is sampled.
 /// Keep the codes in sync with `MAP_*` in `shaders/search.wgsl`.
@@ -112,13 +116,29 @@ impl SearchPlan {
             .min(MAX_CANDIDATE_BITS);
         let free = space.free();
         let mut param_bits = [0u32; 6];
-        if !free.is_empty() {
-            let order: Vec<usize> = BIT_ORDER
-                .iter()
-                .copied()
-                .filter(|p| free.contains(p))
-                .collect();
-            for k in 0..total_bits as usize {
+        // First the scale group's 64 samples per row, then the basin-deciding parameters.
+        let scale: Vec<usize> = [RHO_S, RHO_D]
+            .into_iter()
+            .filter(|p| free.contains(p))
+            .collect();
+        let first = if scale.is_empty() {
+            0
+        } else {
+            SCALE_FIRST_BITS.min(total_bits)
+        };
+        for k in 0..first as usize {
+            param_bits[scale[k % scale.len()]] += 1;
+        }
+        let mut order: Vec<usize> = BIT_ORDER
+            .iter()
+            .copied()
+            .filter(|p| free.contains(p))
+            .collect();
+        if order.is_empty() {
+            order = scale;
+        }
+        if !order.is_empty() {
+            for k in 0..(total_bits - first) as usize {
                 param_bits[order[k % order.len()]] += 1;
             }
         }

@@ -1,6 +1,6 @@
-//! The K starts for refinement, from the best candidate of each workgroup: half of them the best
-//! of each stratum of the parameters that decide which basin a fit lands in (n - 1, kappa and
-//! s, three bins each in unit coordinates), the rest the best candidates overall with
+//! The K starts for refinement, from the best candidate of each workgroup: two thirds of them
+//! the best of each stratum of the parameters that decide which basin a fit lands in (n - 1,
+//! kappa, s and q, three bins each in unit coordinates), the rest the best candidates overall with
 //! near-duplicates in normalized parameter space dropped.
 //!
 //! Why strata: along the valleys of this landscape (rho_s trading off against n - 1 near
@@ -12,7 +12,7 @@
 
 use super::GroupBest;
 use super::plan::SearchPlan;
-use crate::model::params::{KAPPA, N, S};
+use crate::model::params::{KAPPA, N, Q, S};
 
 /// Two candidates whose unit coordinates (over the sampled parameters) lie closer than this
 /// are taken to be in the same basin.
@@ -20,7 +20,7 @@ pub const BASIN_RADIUS: f64 = 0.1;
 /// Bins per stratified parameter.
 pub const STRATUM_BINS: usize = 3;
 /// The parameters whose strata get a start each.
-pub const STRATIFIED: [usize; 3] = [N, KAPPA, S];
+pub const STRATIFIED: [usize; 4] = [N, KAPPA, S, Q];
 
 fn stratum(plan: &SearchPlan, unit: &[f64; 6]) -> usize {
     let mut cell = 0;
@@ -35,8 +35,8 @@ fn stratum(plan: &SearchPlan, unit: &[f64; 6]) -> usize {
     cell
 }
 
-/// Sorts by (delta, index), drops non-finite entries, and picks `k` starts: up to half of
-/// them one per stratum (best strata first), the rest by delta without near-duplicates.
+/// Sorts by (delta, index), drops non-finite entries, and picks `k` starts: up to two thirds
+/// of them one per stratum (best strata first), the rest by delta without near-duplicates.
 pub fn select(plan: &SearchPlan, bests: &[GroupBest], k: usize) -> Vec<GroupBest> {
     let mut sorted: Vec<(GroupBest, [f64; 6])> = bests
         .iter()
@@ -57,7 +57,7 @@ pub fn select(plan: &SearchPlan, bests: &[GroupBest], k: usize) -> Vec<GroupBest
         kept.push(0);
     }
     // One start per stratum, in order of the strata's best deltas.
-    let strata_quota = k.div_ceil(2);
+    let strata_quota = (2 * k).div_ceil(3);
     let mut seen_cells = Vec::new();
     if let Some(&first) = kept.first() {
         seen_cells.push(stratum(plan, &sorted[first].1));

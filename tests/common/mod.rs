@@ -4,6 +4,7 @@
 use rrfit::data::{self, Scene, SceneSelector};
 use rrfit::gpu::{GpuError, GpuSearcher};
 use rrfit::model::{Channel, Geometry, Params};
+use serde::Deserialize;
 
 pub const DATA_FILES: [&str; 4] = [
     "glossy_paint_rr_abc.csv",
@@ -95,3 +96,59 @@ pub fn extreme_grid() -> (Vec<Params>, Vec<Geometry>) {
 }
 
 pub const POLARIZED: [Channel; 4] = [Channel::Ss, Channel::Sp, Channel::Ps, Channel::Pp];
+
+/// The SCATMECH reference vectors of tests/data/q_vectors.json.
+#[derive(Deserialize)]
+pub struct Vectors {
+    pub vectors: Vec<Vector>,
+}
+
+/// One SCATMECH reference vector (fields as in the file).
+#[derive(Deserialize)]
+#[allow(non_snake_case)]
+pub struct Vector {
+    pub n: f64,
+    pub kappa: f64,
+    pub theta_i_deg: f64,
+    pub theta_s_deg: f64,
+    pub phi_s_deg: f64,
+    pub in_plane: bool,
+    pub Q_ss: f64,
+    pub Q_pp: f64,
+    pub Q_sp: f64,
+    pub Q_ps: f64,
+    pub Q_M00: f64,
+}
+
+pub fn load_vectors() -> Vec<Vector> {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/q_vectors.json"
+    ))
+    .expect("tests/data/q_vectors.json");
+    serde_json::from_str::<Vectors>(&text)
+        .expect("q_vectors.json parses")
+        .vectors
+}
+
+/// How much the printed numerator of Q_pp, x = A_i A_s cos ps - eps sin ti sin ts, cancels at a
+/// vector: (|A_i A_s cos ps| + |eps sin ti sin ts|) / |x|. SCATMECH evaluates that form, so near
+/// a zero of Q_pp (Brewster's angle) its relative rounding error in Q_pp is ~2 f64::EPSILON
+/// times this; rrfit's form (`model::q::x_pp`) does not cancel there.
+pub fn printed_pp_cancellation(v: &Vector) -> f64 {
+    use rrfit::model::complex::{c_abs2, c_add, c_mul, c_scale};
+    use rrfit::model::q::{eps_minus_one, root_a};
+    let pt = rrfit::model::PointTerms::new(Geometry::from_degrees(
+        v.theta_i_deg,
+        v.theta_s_deg,
+        v.phi_s_deg,
+    ));
+    let em1 = eps_minus_one(v.n - 1.0, v.kappa);
+    let eps = rrfit::model::complex::C64::new(em1.re + 1.0, em1.im);
+    let prod = c_scale(
+        c_mul(root_a(em1, pt.cos_ti), root_a(em1, pt.cos_ts)),
+        pt.cos_ps,
+    );
+    let cross = c_scale(eps, -pt.sin_ti * pt.sin_ts);
+    (c_abs2(prod).sqrt() + c_abs2(cross).sqrt()) / c_abs2(c_add(prod, cross)).sqrt()
+}

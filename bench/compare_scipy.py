@@ -1,0 +1,760 @@
+#!/usr/bin/env python3
+"""Acceptance benchmark of `rrfit fit` against a SciPy multistart peer.
+
+For every scene (the bundled data sets in examples/data/ and synthetic scenes written by
+`rrfit synth` from the thesis' parameter tables) and every fit of the thesis protocol
+(one per incident angle and the 'all' fit, channels ss and pp) this script
+
+  * runs `rrfit fit ... --mode both --seed S` for seeds 1..N (default N = 10) with the default
+    candidates / top-k, and once with 10x the candidates (rrfit rounds that up to a power of two),
+  * runs the peer once per fit: scipy.optimize.least_squares(method="trf", bounds=...) on the
+    residuals r_k = ln f_k - ln x_k from 100 seeded uniform random starts within the bounds,
+    keeping the start with the lowest log error delta = mean |ln x - ln f| (thesis Eq. 29),
+
+and prints a table (peer delta, rrfit worst delta over seeds, rrfit 10x delta, pass, times)
+and a verdict against the targets of the fit issue:
+
+  * accuracy: rrfit's delta <= 1.001 x min(peer delta, rrfit 10x delta) for 10 of 10 seeds,
+  * speed: median rrfit wall time per fit <= 1/20 of the peer's.
+
+The model (thesis Eq. 27, Rayleigh-Rice Q, Hyper-Cauchy D, thesis channel convention) is
+re-implemented here in numpy and checked against `rrfit eval` to 1e-9 relative before anything
+is timed. The peer uses an analytic Jacobian (d ln Q / d(n, kappa) from the holomorphic
+derivative of the Q amplitude in n~ = n + i kappa), checked against central differences at start-up;
+`--peer-jac 2-point` switches to SciPy's default finite differences.
+
+Run from the repository root:  python3 bench/compare_scipy.py [--quick] [--out results.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import hashlib
+import json
+import math
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+import zlib
+from dataclasses import dataclass
+
+import numpy as np
+import scipy
+from scipy.optimize import least_squares
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+PARAM_NAMES = ("rho_d", "rho_s", "s", "q", "n", "kappa")
+# Thesis Table 2, s >= 1e-6 (rrfit's defaults).
+LOWER = np.array([0.0, 0.0, 1e-6, 1.5, 1.0, 0.0])
+UPPER = np.array([1.0, 1000.0, 10.0, 10.0, 100.0, 100.0])
+LN_PI = math.log(math.pi)
+LN_2 = math.log(2.0)
+PASS_FACTOR = 1.001
+SPEED_TARGET = 20.0
+
+# ---------------------------------------------------------------------------------------------
+# Scenes
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass
+class Scene:
+    name: str
+    file: str  # path of the CSV (bundled or synthesized)
+    channels: tuple
+    material: str | None = None
+    wavelength: float | None = None
+    synth: dict | None = None  # parameters and angles when synthetic
+    note: str = ""
+
+
+# Bundled data sets (examples/data/).
+DATA_SCENES = [
+    Scene("glossy_paint_rr_abc", "examples/data/glossy_paint_rr_abc.csv", ("ss", "pp")),
+    Scene("polished_metal_rr_gauss", "examples/data/polished_metal_rr_gauss.csv", ("ss", "pp")),
+    Scene("rough_dielectric_facet_cauchy", "examples/data/rough_dielectric_facet_cauchy.csv",
+          ("ss", "pp")),
+    Scene("nist_ptfe_0.633", "examples/data/nist_ptfe_inplane.csv", ("ss", "pp"),
+          material="NIST PTFE", wavelength=0.633),
+]
+
+# Synthetic scenes: thesis parameter sets (rho_d, rho_s, s, q, n, kappa) at the incident angles
+# the thesis measured for that material. 'all' pp sets: Table 46 (MODEL.md 'Reference figures').
+# Stiff sets: per-angle fits of the thesis (shared/seed/000_*.txt, Tables 28, 40, 42).
+SYNTH_SETS = [
+    ("PNT66_MWIR", (0.009, 2.127, 0.302, 2.914, 1.388, 0.030), "30,60",
+     "Table 46 'all' pp"),
+    ("STD00696_MWIR", (0.108, 32.243, 0.421, 3.302, 1.679, 0.000), "0,20,40,60,80",
+     "Table 46 'all' pp"),
+    ("PNT01014_NIR", (0.005, 0.651, 0.001, 1.500, 1.444, 0.021), "20,60,75",
+     "Table 46 'all' pp: s = 0.001, q = 1.5 (lobe narrower than the 1 deg sampling)"),
+    ("PNT01006_NIR", (0.437, 1.182, 0.004, 9.047, 1.489, 0.032), "20,60,75",
+     "Table 46 'all' pp"),
+    ("PNT36495_VIS", (0.283, 0.725, 1.179, 1.500, 1.000, 0.069), "30,60,85",
+     "Table 46 'all' pp: diffuse, 85 deg incidence"),
+    ("stiff_rho_s935", (0.004, 935.699, 0.001, 2.169, 1.577, 0.003), "20,60,75",
+     "Table 42, PNT 01014 NIR pp 75 deg: rho_s = 935.7"),
+    ("stiff_n100", (0.384, 0.063, 0.005, 10.000, 99.963, 100.000), "20,60,75",
+     "Table 40, PNT 01006 NIR ss 20 deg: n = 99.96, kappa = 100, q = 10"),
+    ("stiff_rho_s197", (0.123, 197.035, 0.873, 1.654, 1.000, 0.032), "20,40,60,80",
+     "Table 28, PNT 36375 NIR ss 80 deg: rho_s = 197, n = 1"),
+]
+SYNTH_NOISE = 0.02
+SYNTH_FLOOR = 1e-6
+SYNTH_THETA_S = "-85:85:1"
+
+QUICK_DATA = ("glossy_paint_rr_abc",)
+QUICK_SYNTH = ("PNT01014_NIR", "stiff_n100")
+
+
+def params_arg(p) -> str:
+    return ",".join(f"{k}={float(v)!r}" for k, v in zip(PARAM_NAMES, p))
+
+
+# ---------------------------------------------------------------------------------------------
+# Data
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass
+class Points:
+    ti: np.ndarray  # degrees
+    ts: np.ndarray
+    ps: np.ndarray
+    x: np.ndarray  # brdf
+
+    def select(self, mask):
+        return Points(self.ti[mask], self.ts[mask], self.ps[mask], self.x[mask])
+
+
+def load_channel(path, channel, material=None, wavelength=None) -> Points:
+    rows = []
+    with open(path, newline="") as fh:
+        for r in csv.DictReader(fh):
+            if r["polarization"].strip() != channel:
+                continue
+            if material is not None and r["material"].strip() != material:
+                continue
+            if wavelength is not None and abs(float(r["wavelength_um"]) - wavelength) > 1e-9:
+                continue
+            rows.append((float(r["theta_i_deg"]), float(r["theta_s_deg"]),
+                         float(r["phi_s_deg"]), float(r["brdf"])))
+    if not rows:
+        raise SystemExit(f"no rows of channel {channel} in {path}")
+    a = np.array(rows, dtype=np.float64)
+    return Points(a[:, 0], a[:, 1], a[:, 2], a[:, 3])
+
+
+def read_geometry(path):
+    with open(path, newline="") as fh:
+        rows = [(float(r["theta_i_deg"]), float(r["theta_s_deg"]), float(r["phi_s_deg"]))
+                for r in csv.DictReader(fh)]
+    a = np.array(rows)
+    return a[:, 0], a[:, 1], a[:, 2]
+
+
+# ---------------------------------------------------------------------------------------------
+# The model in numpy (thesis Eq. 27, thesis convention), vectorized over points
+# ---------------------------------------------------------------------------------------------
+
+
+def _ln(v):
+    return math.log(v) if v > 0.0 else -math.inf
+
+
+class Model:
+    """ln f of one channel at fixed geometry; residuals and an analytic Jacobian.
+
+    f = rho_s D(th) (Q_ab / 2) / (cos ti + cos ts)^2 + rho_d / pi, formed as a log-sum-exp.
+    ln D = ln(q-1) + (2q-2) ln(s sqrt2) - ln pi - 4 ln cos th - q ln(2 s^2 + tan^2 th), written
+    (identically) as ln(q-1) - ln(2 pi s^2) + 2 ln(1 + tan^2 th) - q ln(1 + tan^2 th / (2 s^2)).
+    """
+
+    def __init__(self, ti_deg, ts_deg, ps_deg, channel, ln_x=None):
+        if channel not in ("ss", "pp"):
+            raise ValueError("the peer implements the ss and pp channels")
+        self.channel = channel
+        ti, ts, ps = np.radians(ti_deg), np.radians(ts_deg), np.radians(ps_deg)
+        self.ci, self.si = np.cos(ti), np.sin(ti)
+        self.cs, self.ss = np.cos(ts), np.sin(ts)
+        self.cps, self.sps = np.cos(ps), np.sin(ps)
+        # Half vector of w_i = (-sin ti, 0, cos ti), w_s = (sin ts cos ps, sin ts sin ps, cos ts).
+        hx = self.ss * self.cps - self.si
+        hy = self.ss * self.sps
+        hz = self.ci + self.cs
+        self.tan2 = (hx * hx + hy * hy) / (hz * hz)
+        self.ln1p_tan2 = np.log1p(self.tan2)
+        self.ln_cos_sum2 = 2.0 * np.log(hz)
+        self.ci2, self.cs2 = self.ci * self.ci, self.cs * self.cs
+        self.sisS = self.si * self.ss
+        with np.errstate(divide="ignore"):
+            self.ln_cps2 = 2.0 * np.log(np.abs(self.cps))
+        self.ln_x = ln_x
+        self._key = None
+
+    # -- pieces -------------------------------------------------------------------------------
+    def _eval(self, p, want_jac):
+        rho_d, rho_s, s, q, n, kappa = (float(v) for v in p)
+        nt = complex(n, kappa)
+        em1 = complex((n - 1.0) * (n + 1.0) - kappa * kappa, 2.0 * n * kappa)  # eps - 1
+        eps = em1 + 1.0
+        a_i = np.sqrt(em1 + self.ci2)  # sqrt(eps - sin^2 ti), principal root
+        a_s = np.sqrt(em1 + self.cs2)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ln_e2 = 2.0 * math.log(abs(em1)) if em1 != 0 else -math.inf
+            if self.channel == "ss":
+                d_i = self.ci + a_i
+                d_s = self.cs + a_s
+                ln_q = ln_e2 + self.ln_cps2 - 2.0 * np.log(np.abs(d_i)) - 2.0 * np.log(np.abs(d_s))
+            else:
+                num = a_i * a_s * self.cps - eps * self.sisS
+                d_i = eps * self.ci + a_i
+                d_s = eps * self.cs + a_s
+                ln_q = (ln_e2 + 2.0 * np.log(np.abs(num)) - 2.0 * np.log(np.abs(d_i))
+                        - 2.0 * np.log(np.abs(d_s)))
+            two_s2 = 2.0 * s * s
+            u = self.tan2 / two_s2
+            log1p_u = np.log1p(u)
+            ln_d = math.log(q - 1.0) - math.log(math.pi * two_s2) + 2.0 * self.ln1p_tan2 \
+                - q * log1p_u
+            # rho = 0 (a bound rrfit may report) gives ln = -inf, which logaddexp handles.
+            ln_spec = _ln(rho_s) + ln_d + ln_q - LN_2 - self.ln_cos_sum2
+            ln_diff = _ln(rho_d) - LN_PI
+            ln_f = np.logaddexp(ln_spec, ln_diff)
+            if not want_jac:
+                return ln_f, None
+            ws = np.exp(ln_spec - ln_f)  # specular share of f
+            wd = np.exp(ln_diff - ln_f)
+            # d ln g / d eps, with Q = |g|^2 and g holomorphic in n~.
+            if self.channel == "ss":
+                dg = 1.0 / em1 - 0.5 / (a_i * d_i) - 0.5 / (a_s * d_s)
+            else:
+                dnum = 0.5 * self.cps * (a_s / a_i + a_i / a_s) - self.sisS
+                dg = (1.0 / em1 + dnum / num - (self.ci + 0.5 / a_i) / d_i
+                      - (self.cs + 0.5 / a_s) / d_s)
+            g = 2.0 * nt * dg  # d ln g / d n~
+            jac = np.empty((ln_f.size, 6))
+            jac[:, 0] = wd / rho_d
+            jac[:, 1] = ws / rho_s
+            jac[:, 2] = ws * (-2.0 / s + 2.0 * q * u / (s * (1.0 + u)))
+            jac[:, 3] = ws * (1.0 / (q - 1.0) - log1p_u)
+            jac[:, 4] = ws * 2.0 * g.real  # d ln|g|^2 / dn = 2 Re(g'/g)
+            jac[:, 5] = ws * (-2.0) * g.imag  # d/dkappa = 2 Re(i g'/g)
+        return ln_f, jac
+
+    def ln_f(self, p):
+        return self._eval(p, False)[0]
+
+    def f(self, p):
+        return np.exp(self.ln_f(p))
+
+    # -- least-squares interface (caches the shared work of fun and jac) ----------------------
+    def _cached(self, p):
+        key = p.tobytes()
+        if key != self._key:
+            ln_f, jac = self._eval(p, True)
+            r = ln_f - self.ln_x
+            bad = ~np.isfinite(r)
+            if bad.any():
+                r = np.where(bad, 1e3, r)
+                jac = np.where(bad[:, None], 0.0, jac)
+            jac = np.nan_to_num(jac, nan=0.0, posinf=0.0, neginf=0.0)
+            self._key, self._r, self._jac = key, r, jac
+        return self._r, self._jac
+
+    def resid(self, p):
+        return self._cached(p)[0]
+
+    def jac(self, p):
+        return self._cached(p)[1]
+
+    def resid_only(self, p):
+        r = self.ln_f(p) - self.ln_x
+        return np.where(np.isfinite(r), r, 1e3)
+
+    def delta(self, p):
+        e = np.abs(self.ln_f(p) - self.ln_x)
+        return float(np.mean(e)) if np.all(np.isfinite(e)) else math.inf
+
+
+# ---------------------------------------------------------------------------------------------
+# rrfit
+# ---------------------------------------------------------------------------------------------
+
+
+class Rrfit:
+    def __init__(self, path, backend, env):
+        self.path = path
+        self.backend = backend
+        self.env = env
+
+    def run(self, args, capture=True):
+        cmd = [self.path] + args
+        p = subprocess.run(cmd, cwd=REPO, env=self.env, capture_output=True, text=True)
+        if p.returncode != 0:
+            raise RuntimeError(f"{' '.join(cmd)} failed ({p.returncode}): {p.stderr.strip()}")
+        return p.stdout
+
+    def fit(self, scene: Scene, channel, seed, json_path, candidates=None):
+        a = ["fit", scene.file, "--polarization", channel, "--mode", "both",
+             "--seed", str(seed), "--json", json_path, "--quiet"]
+        if scene.material:
+            a += ["--material", scene.material]
+        if scene.wavelength is not None:
+            a += ["--wavelength", repr(scene.wavelength)]
+        if candidates:
+            a += ["--candidates", str(candidates)]
+        if self.backend:
+            a += ["--backend", self.backend]
+        t0 = time.perf_counter()
+        self.run(a)
+        wall = time.perf_counter() - t0
+        with open(json_path) as fh:
+            rep = json.load(fh)
+        return rep, wall
+
+    def eval_f(self, file, params, channel):
+        out = self.run(["eval", "--params", params_arg(params), "--polarization", channel, file])
+        lines = out.strip().splitlines()
+        hdr = lines[0].split(",")
+        k = hdr.index("f")
+        return np.array([float(l.split(",")[k]) for l in lines[1:]])
+
+
+def fit_key(theta_i_list):
+    return tuple(sorted(round(float(t), 9) for t in theta_i_list))
+
+
+# ---------------------------------------------------------------------------------------------
+# The peer
+# ---------------------------------------------------------------------------------------------
+
+
+def peer_fit(model: Model, starts, seed, jac_mode, x_scale, max_time=None):
+    rng = np.random.default_rng(seed)
+    x0s = rng.uniform(LOWER, UPPER, size=(starts, 6))
+    # Uniform draws land on a bound with probability 0, but keep them strictly inside.
+    span = UPPER - LOWER
+    x0s = np.clip(x0s, LOWER + 1e-12 * span, UPPER - 1e-12 * span)
+    best = (math.inf, None, None)
+    nfev = 0
+    done = 0
+    t0 = time.perf_counter()
+    for x0 in x0s:
+        if jac_mode == "analytic":
+            res = least_squares(model.resid, x0, jac=model.jac, bounds=(LOWER, UPPER),
+                                method="trf", x_scale=x_scale)
+        else:
+            res = least_squares(model.resid_only, x0, jac="2-point", bounds=(LOWER, UPPER),
+                                method="trf", x_scale=x_scale)
+        nfev += res.nfev
+        done += 1
+        d = model.delta(res.x)
+        if d < best[0]:
+            best = (d, res.x.copy(), res.status)
+        if max_time is not None and time.perf_counter() - t0 > max_time:
+            break
+    wall = time.perf_counter() - t0
+    return {"delta": best[0], "params": dict(zip(PARAM_NAMES, map(float, best[1]))),
+            "time_s": wall, "starts": done, "nfev": nfev, "status": int(best[2])}
+
+
+# ---------------------------------------------------------------------------------------------
+# Self-checks (before anything is timed)
+# ---------------------------------------------------------------------------------------------
+
+CHECK_PARAMS = [
+    (0.025, 0.4, 0.016, 1.5, 1.3, 0.28),
+    (0.009, 2.127, 0.302, 2.914, 1.388, 0.030),
+    (0.384, 0.063, 0.005, 10.0, 99.963, 100.0),
+    (0.004, 935.699, 0.001, 2.169, 1.577, 0.003),
+    (0.283, 0.725, 1.179, 1.5, 1.0, 0.069),
+    (1e-4, 3.0, 0.05, 4.0, 1.0 + 1e-7, 1e-6),
+]
+
+
+def check_model(rr: Rrfit, file, log):
+    ti, ts, ps = read_geometry(file)
+    worst = 0.0
+    for ch in ("ss", "pp"):
+        m = Model(ti, ts, ps, ch)
+        for p in CHECK_PARAMS:
+            ref = rr.eval_f(file, p, ch)
+            mine = m.f(np.array(p))
+            rel = np.max(np.abs(mine - ref) / np.abs(ref))
+            worst = max(worst, float(rel))
+            if not rel <= 1e-9:
+                i = int(np.argmax(np.abs(mine - ref) / np.abs(ref)))
+                raise SystemExit(
+                    f"model check FAILED: {ch} {params_arg(p)}: max rel diff {rel:.3e} at row {i} "
+                    f"(theta_i {ti[i]}, theta_s {ts[i]}): numpy {mine[i]!r} vs rrfit {ref[i]!r}")
+    log(f"model check: numpy vs `rrfit eval` on {os.path.relpath(file, REPO)}, ss and pp, "
+        f"{len(CHECK_PARAMS)} parameter sets x {len(ti)} rows: max rel diff {worst:.2e} "
+        f"(<= 1e-9) OK")
+    return worst
+
+
+def check_jacobian(file, log):
+    ti, ts, ps = read_geometry(file)
+    worst = 0.0
+    for ch in ("ss", "pp"):
+        m = Model(ti, ts, ps, ch, ln_x=np.zeros(len(ti)))
+        for p in CHECK_PARAMS:
+            p = np.array(p, dtype=float)
+            _, jac = m._eval(p, True)
+            num = np.empty_like(jac)
+            for j in range(6):
+                h = 1e-6 * max(abs(p[j]), 1e-3)
+                if p[j] > LOWER[j]:
+                    h = min(h, 0.01 * (p[j] - LOWER[j]))  # stay inside (n = 1 + 1e-7)
+                lo = p.copy()
+                hi = p.copy()
+                lo[j] -= h
+                hi[j] += h
+                num[:, j] = (m.ln_f(hi) - m.ln_f(lo)) / (hi[j] - lo[j])
+            scale = np.maximum(np.abs(num), 1.0 / np.maximum(np.abs(p), 1e-3))
+            err = float(np.max(np.abs(jac - num) / scale))
+            worst = max(worst, err)
+    if not worst < 1e-4:
+        raise SystemExit(f"Jacobian check FAILED: max scaled diff {worst:.2e}")
+    log(f"Jacobian check: analytic vs central differences, max scaled diff {worst:.1e} OK")
+
+
+# ---------------------------------------------------------------------------------------------
+# Main
+# ---------------------------------------------------------------------------------------------
+
+
+def sha256_file(path):
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def write_json_atomic(path, obj):
+    d = os.path.dirname(os.path.abspath(path))
+    os.makedirs(d, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=".compare_scipy.", suffix=".json", dir=d)
+    with os.fdopen(fd, "w") as fh:
+        json.dump(obj, fh, indent=1, allow_nan=True)
+        fh.write("\n")
+    os.chmod(tmp, 0o644)
+    os.replace(tmp, path)
+
+
+def fmt_d(d):
+    if d is None:
+        return "-"
+    if not math.isfinite(d):
+        return "inf"
+    return f"{d:.6f}"
+
+
+def fmt_t(t):
+    return "-" if t is None else f"{t:.3f}"
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true",
+                    help="smoke run: 1 data set, 2 synthetic scenes, 3 seeds")
+    ap.add_argument("--seeds", type=int, default=None,
+                    help="rrfit seeds 1..N (default 10; 3 with --quick)")
+    ap.add_argument("--rrfit", default=os.path.join(REPO, "target", "release", "rrfit"),
+                    help="rrfit binary (default target/release/rrfit)")
+    ap.add_argument("--backend", default=None, choices=("auto", "gpu", "cpu"),
+                    help="pass --backend to rrfit (default: rrfit's default, auto)")
+    ap.add_argument("--out", default=None, help="write all results here (JSON, atomically)")
+    ap.add_argument("--scenes", default=None,
+                    help="comma-separated scene names to run (default: all; see --list)")
+    ap.add_argument("--list", action="store_true", help="list the scenes and exit")
+    ap.add_argument("--no-10x", dest="ten_x", action="store_false",
+                    help="skip the rrfit run with 10x the candidates")
+    ap.add_argument("--candidates", type=int, default=262144,
+                    help="rrfit's default candidates per fit (the 10x run uses 10 times this)")
+    ap.add_argument("--peer-starts", type=int, default=None,
+                    help="random starts of the peer per fit (default 100; 30 with --quick)")
+    ap.add_argument("--peer-seed", type=int, default=1, help="base seed of the peer's starts")
+    ap.add_argument("--peer-jac", default="analytic", choices=("analytic", "2-point"),
+                    help="peer Jacobian (default analytic; 2-point: SciPy finite differences)")
+    ap.add_argument("--peer-x-scale", default="1", choices=("1", "jac"),
+                    help="least_squares x_scale (default 1, SciPy's default; 'jac': Jacobian columns)")
+    ap.add_argument("--peer-max-time", type=float, default=None,
+                    help="cap on the peer's time per fit in seconds (fewer starts; reported)")
+    ap.add_argument("--peer-per-angle", default="all", choices=("all", "none"),
+                    help="run the peer on per-angle fits too (default) or on 'all' fits only")
+    ap.add_argument("--workdir", default=None,
+                    help="folder for synthetic CSVs and rrfit JSON (default: a temporary one)")
+    ap.add_argument("--summarize", metavar="RESULTS.json", default=None,
+                    help="print the table and summary of an earlier run's --out file and exit")
+    args = ap.parse_args()
+    if args.summarize:
+        with open(args.summarize) as fh:
+            results = json.load(fh)
+        print_table(results["fits"])
+        summarize(results["fits"], results, results.get("quick", False), None)
+        return 0
+
+    seeds = args.seeds if args.seeds is not None else (3 if args.quick else 10)
+    starts = args.peer_starts if args.peer_starts is not None else 100
+    x_scale = "jac" if args.peer_x_scale == "jac" else 1.0
+
+    scenes = list(DATA_SCENES)
+    synth_scenes = []
+    for name, p, angles, note in SYNTH_SETS:
+        synth_scenes.append(Scene(name, "", ("ss", "pp"),
+                                  synth={"params": p, "theta_i": angles}, note=note))
+    scenes += synth_scenes
+    if args.list:
+        for s in scenes:
+            extra = (f"synthetic {params_arg(s.synth['params'])} theta_i {s.synth['theta_i']}"
+                     f" ({s.note})" if s.synth else s.file)
+            print(f"{s.name:32s} {extra}")
+        return 0
+    if args.scenes:
+        want = [w.strip() for w in args.scenes.split(",") if w.strip()]
+        unknown = [w for w in want if w not in {s.name for s in scenes}]
+        if unknown:
+            raise SystemExit(f"unknown scene(s): {', '.join(unknown)} (see --list)")
+        scenes = [s for s in scenes if s.name in want]
+    elif args.quick:
+        scenes = [s for s in scenes if s.name in QUICK_DATA + QUICK_SYNTH]
+
+    rr_path = os.path.abspath(args.rrfit)
+    if not os.access(rr_path, os.X_OK):
+        raise SystemExit(f"rrfit binary not found at {rr_path}: run `cargo build --release`")
+    env = dict(os.environ)
+    if not env.get("XDG_RUNTIME_DIR"):
+        xdg = "/tmp/xdg"
+        os.makedirs(xdg, mode=0o700, exist_ok=True)
+        os.chmod(xdg, 0o700)
+        env["XDG_RUNTIME_DIR"] = xdg
+    rr = Rrfit(rr_path, args.backend, env)
+
+    tmp_owner = None
+    if args.workdir:
+        work = os.path.abspath(args.workdir)
+        os.makedirs(work, exist_ok=True)
+    else:
+        tmp_owner = tempfile.TemporaryDirectory(prefix="rrfit_bench_")
+        work = tmp_owner.name
+
+    def log(msg):
+        print(msg, flush=True)
+
+    version = rr.run(["--version"]).strip()
+    log(f"compare_scipy: {version} ({rr_path}), Python {platform.python_version()}, "
+        f"numpy {np.__version__}, scipy {scipy.__version__}, {os.cpu_count()} CPUs")
+    log(f"rrfit: seeds 1..{seeds}, default candidates/top-k"
+        + (f"; reference run with --candidates {10 * args.candidates} (10x; rrfit rounds up to "
+           f"a power of two)" if args.ten_x else "; no 10x run")
+        + (f"; --backend {args.backend}" if args.backend else ""))
+    log(f"peer: scipy least_squares(method='trf', bounds=Table 2, x_scale={args.peer_x_scale!r}, "
+        f"jac={args.peer_jac!r}, default tolerances) from {starts} seeded uniform starts, "
+        f"best by delta; single process"
+        + (f"; capped at {args.peer_max_time:g} s per fit" if args.peer_max_time else "")
+        + ("; 'all' fits only" if args.peer_per_angle == "none" else ""))
+
+    # Synthesize.
+    for s in scenes:
+        if s.synth:
+            s.file = os.path.join(work, f"{s.name}.csv")
+            rr.run(["synth", "--params", params_arg(s.synth["params"]), "--theta-i",
+                    s.synth["theta_i"], "--theta-s", SYNTH_THETA_S, "--channels", "ss,pp",
+                    "--noise", repr(SYNTH_NOISE), "--floor", repr(SYNTH_FLOOR), "--seed", "1",
+                    "--material", s.name, "--out", s.file])
+
+    # Checks before timing.
+    first = scenes[0].file if os.path.isabs(scenes[0].file) else os.path.join(REPO, scenes[0].file)
+    model_check = check_model(rr, first, log)
+    check_jacobian(first, log)
+
+    results = {
+        "rrfit": version, "rrfit_path": rr_path, "rrfit_sha256": sha256_file(rr_path), "python": platform.python_version(),
+        "numpy": np.__version__, "scipy": scipy.__version__, "cpus": os.cpu_count(),
+        "seeds": seeds, "candidates": args.candidates,
+        "candidates_10x": 10 * args.candidates if args.ten_x else None,
+        "peer": {"starts": starts, "jac": args.peer_jac, "x_scale": args.peer_x_scale,
+                 "max_time": args.peer_max_time, "per_angle": args.peer_per_angle,
+                 "seed": args.peer_seed},
+        "quick": args.quick, "model_check_max_rel": model_check, "pass_factor": PASS_FACTOR,
+        "speed_target": SPEED_TARGET, "fits": [],
+    }
+    rows = []
+    t_start = time.perf_counter()
+    for s in scenes:
+        path = s.file if os.path.isabs(s.file) else os.path.join(REPO, s.file)
+        for ch in s.channels:
+            pts = load_channel(path, ch, s.material, s.wavelength)
+            tag = f"{s.name}:{ch}"
+            # rrfit, seeds 1..N.
+            runs = []
+            for seed in range(1, seeds + 1):
+                jp = os.path.join(work, f"{s.name}_{ch}_seed{seed}.json")
+                rep, wall = rr.fit(s, ch, seed, jp)
+                runs.append(rep)
+            ref10 = None
+            if args.ten_x:
+                jp = os.path.join(work, f"{s.name}_{ch}_10x.json")
+                ref10, _ = rr.fit(s, ch, 1, jp, candidates=10 * args.candidates)
+            for fi, fit0 in enumerate(runs[0]["fits"]):
+                label = fit0["label"]
+                key = fit_key(fit0["theta_i_deg"])
+                is_all = label == "all"
+                per_seed = []
+                for rep in runs:
+                    fr = next(f for f in rep["fits"] if f["label"] == label)
+                    per_seed.append(fr)
+                deltas = [f["log_error"] for f in per_seed]
+                times = [f["time_s"] for f in per_seed]
+                mask = np.isin(np.round(pts.ti, 9), key)
+                sub = pts.select(mask)
+                model = Model(sub.ti, sub.ts, sub.ps, ch, ln_x=np.log(sub.x))
+                # Independent check of rrfit's reported delta at its own parameters.
+                recheck = max(abs(model.delta(np.array([f["params"][k] for k in PARAM_NAMES]))
+                                  - f["log_error"]) / f["log_error"] for f in per_seed)
+                d10 = None
+                if ref10 is not None:
+                    d10 = next(f for f in ref10["fits"] if f["label"] == label)["log_error"]
+                peer = None
+                if is_all or args.peer_per_angle == "all":
+                    pseed = [args.peer_seed, zlib.crc32(f"{tag}:{label}".encode())]
+                    peer = peer_fit(model, starts, pseed, args.peer_jac, x_scale,
+                                    args.peer_max_time)
+                refs = [d for d in (peer["delta"] if peer else None, d10) if d is not None]
+                ref = min(refs) if refs else None
+                seed_pass = [d <= PASS_FACTOR * ref for d in deltas] if ref is not None else []
+                worst = max(deltas)
+                med_t = statistics.median(times)
+                row = {
+                    "scene": s.name, "channel": ch, "label": label, "theta_i_deg": list(key),
+                    "n_points": int(sub.x.size), "rrfit_n_points": fit0["n_points"],
+                    "rrfit_deltas": deltas, "rrfit_worst": worst, "rrfit_best": min(deltas),
+                    "rrfit_times": times, "rrfit_median_time": med_t,
+                    "rrfit_params_seed1": per_seed[0]["params"],
+                    "rrfit_delta_recheck_rel": recheck,
+                    "rrfit_10x_delta": d10,
+                    "rrfit_10x_candidates": (next(f for f in ref10["fits"] if f["label"] == label)
+                                             ["candidates"] if ref10 else None),
+                    "peer": peer, "reference": ref,
+                    "seeds_pass": int(sum(seed_pass)), "seeds": len(deltas),
+                    "pass": bool(seed_pass) and all(seed_pass),
+                    "excess": (worst / ref - 1.0) if ref else None,
+                    "ratio": (peer["time_s"] / med_t) if peer else None,
+                }
+                rows.append(row)
+                results["fits"].append(row)
+                log(f"  {tag:38s} {label:>8s}  peer {fmt_d(peer['delta'] if peer else None)} "
+                    f"({fmt_t(peer['time_s'] if peer else None)} s)  rrfit worst {fmt_d(worst)} "
+                    f"10x {fmt_d(d10)}  med {med_t:.3f} s  "
+                    f"{'pass' if row['pass'] else 'FAIL'} {row['seeds_pass']}/{len(deltas)}")
+            results["elapsed_s"] = time.perf_counter() - t_start
+            if args.out:
+                write_json_atomic(args.out, results)
+
+    print_table(rows)
+    summarize(rows, results, args.quick, args.out)
+    if tmp_owner is not None:
+        tmp_owner.cleanup()
+    return 0
+
+
+def print_table(rows):
+    print()
+    hdr = (f"{'scene':30s} {'ch':2s} {'fit':>6s} {'peer':>9s} {'rrfit':>9s} {'rrfit10x':>9s} "
+           f"{'pass':>6s} {'peer_s':>8s} {'rrfit_s':>8s} {'ratio':>7s}")
+    print(hdr)
+    print("-" * len(hdr))
+    for r in rows:
+        p = r["peer"]
+        ok = "yes" if r["pass"] else f"NO {r['seeds_pass']}/{r['seeds']}"
+        ratio = f"{r['ratio']:.1f}" if r["ratio"] else "-"
+        print(f"{r['scene']:30s} {r['channel']:2s} {r['label']:>6s} "
+              f"{fmt_d(p['delta'] if p else None):>9s} {fmt_d(r['rrfit_worst']):>9s} "
+              f"{fmt_d(r['rrfit_10x_delta']):>9s} {ok:>6s} "
+              f"{fmt_t(p['time_s'] if p else None):>8s} {r['rrfit_median_time']:8.3f} {ratio:>7s}")
+
+
+def summarize(rows, results, quick, out):
+    seeds = results["seeds"]
+    starts = results["peer"]["starts"]
+    n = len(rows)
+    npass = sum(r["pass"] for r in rows)
+    ratios = [r["ratio"] for r in rows if r["ratio"]]
+    med_ratio = statistics.median(ratios) if ratios else None
+    seed_total = sum(r["seeds"] for r in rows)
+    seed_pass = sum(r["seeds_pass"] for r in rows)
+    peer_better = [r for r in rows if r["peer"] and r["rrfit_worst"] > PASS_FACTOR * r["peer"]["delta"]]
+    ten_better = [r for r in rows if r["rrfit_10x_delta"] is not None
+                  and r["rrfit_worst"] > PASS_FACTOR * r["rrfit_10x_delta"]]
+    rrfit_better = [r for r in rows if r["peer"] and r["peer"]["delta"] > PASS_FACTOR * r["rrfit_worst"]]
+    recheck = max((r["rrfit_delta_recheck_rel"] for r in rows), default=0.0)
+    all_t = [t for r in rows for t in r["rrfit_times"]]
+    peer_t = [r["peer"]["time_s"] for r in rows if r["peer"]]
+    capped = [r for r in rows if r["peer"] and r["peer"]["starts"] < starts]
+    acc_ok = npass == n
+    speed_ok = med_ratio is not None and med_ratio >= SPEED_TARGET
+    print()
+    print("Summary")
+    print(f"  fits: {n} ({len({(r['scene'], r['channel']) for r in rows})} scene-channels), "
+          f"rrfit seeds 1..{seeds}, peer {starts} starts"
+          + (f" (capped: {len(capped)} fits ran fewer)" if capped else ""))
+    print(f"  accuracy: {npass}/{n} fits pass for all seeds "
+          f"(delta <= {PASS_FACTOR} x min(peer, rrfit 10x)); {seed_pass}/{seed_total} fit-seeds pass")
+    print(f"  fits where rrfit's worst seed is > 0.1 % above the peer: {len(peer_better)}; "
+          f"above rrfit 10x: {len(ten_better)}; fits where the peer is > 0.1 % above rrfit's "
+          f"worst: {len(rrfit_better)}")
+    if any(not r["pass"] for r in rows):
+        worst = sorted((r for r in rows if not r["pass"]), key=lambda r: -(r["excess"] or 0))
+        print("  failing fits (rrfit worst / reference - 1): " + ", ".join(
+            f"{r['scene']}:{r['channel']}:{r['label']} +{100 * r['excess']:.2f}% "
+            f"({r['seeds_pass']}/{r['seeds']} seeds)" for r in worst))
+    # Stricter, informational: the best delta anyone reached on the fit (peer, 10x, any seed).
+    best_known = []
+    for r in rows:
+        cands = [d for d in [r["peer"]["delta"] if r["peer"] else None, r["rrfit_10x_delta"]]
+                 + r["rrfit_deltas"] if d is not None]
+        b = min(cands)
+        if r["rrfit_worst"] > PASS_FACTOR * b:
+            best_known.append((r, b))
+    print(f"  against the best delta reached by anyone (peer, 10x or any rrfit seed): "
+          f"{len(best_known)} fits have a seed > 0.1 % above it"
+          + (": " + ", ".join(
+              f"{r['scene']}:{r['channel']}:{r['label']} +{100 * (r['rrfit_worst'] / b - 1):.2f}% "
+              f"({sum(d <= PASS_FACTOR * b for d in r['rrfit_deltas'])}/{r['seeds']} seeds within)"
+              for r, b in sorted(best_known, key=lambda x: -x[0]["rrfit_worst"] / x[1]))
+             if best_known else ""))
+    if med_ratio is not None:
+        print(f"  time: median peer/rrfit ratio {med_ratio:.1f} (target >= {SPEED_TARGET:g}); "
+              f"median rrfit time per fit {statistics.median(all_t):.3f} s, "
+              f"median peer time per fit {statistics.median(peer_t):.3f} s")
+    print(f"  check: numpy delta at rrfit's parameters agrees with rrfit's reported delta to "
+          f"{recheck:.1e} relative (worst fit)")
+    verdict = ("PASS" if acc_ok and speed_ok else "FAIL")
+    print(f"  verdict: {verdict} (accuracy {'met' if acc_ok else 'NOT met'}: {npass}/{n} fits at "
+          f"{seeds}/{seeds} seeds; speed {'met' if speed_ok else 'NOT met'}: median ratio "
+          f"{med_ratio:.1f} vs >= {SPEED_TARGET:g})" if med_ratio is not None else
+          f"  verdict: {verdict}")
+    if quick:
+        print(f"  (--quick: {seeds} seeds and a subset of the scenes: a smoke run, not the "
+              f"acceptance figures)")
+    results.update({"summary": {
+        "fits": n, "fits_pass": npass, "fit_seeds": seed_total, "fit_seeds_pass": seed_pass,
+        "median_time_ratio": med_ratio, "accuracy_met": acc_ok, "speed_met": speed_ok,
+        "verdict": verdict, "peer_better": len(peer_better), "ten_x_better": len(ten_better),
+        "rrfit_better_than_peer": len(rrfit_better), "delta_recheck_rel": recheck}})
+    if out:
+        write_json_atomic(out, results)
+        print(f"  results: {out}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

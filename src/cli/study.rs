@@ -1,0 +1,154 @@
+//! `rrfit study`: every material, wavelength, channel and cross term of the files in one run,
+//! on one GPU context, with report.md, report.json and figures (`crate::study`).
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use clap::Args;
+
+use super::InputError;
+use super::args::{ModelArgs, SearchSettings, backend, parse_channels};
+use super::fit::progress_bar;
+use crate::study::report::{Timing, write_study};
+use crate::study::tables::comparisons;
+use crate::study::{Progress, StudyOptions, Truncation, load_inputs, plan_study, run_study};
+
+#[derive(Args, Debug)]
+pub struct StudyArgs {
+    /// Data files; every material and wavelength in them is fitted
+    #[arg(required = true, value_name = "FILE")]
+    pub files: Vec<PathBuf>,
+    /// Channels to fit, each alone; several also give one joint fit over them (Mueller-consistent)
+    #[arg(long, value_name = "CH,CH,...", default_value = "ss,pp")]
+    pub channels: String,
+    #[command(flatten)]
+    pub model: ModelArgs,
+    /// Drop rows with theta_s <= 0 for these: MATERIAL:CHANNEL or MATERIAL (every channel),
+    /// comma-separated, e.g. "PNT 65 NIR:ss,PNT 65 VIS" (may be repeated)
+    #[arg(long, value_name = "MATERIAL:CHANNEL,...")]
+    pub truncate_backscatter: Vec<String>,
+    // The search and refinement of every fit (the same seed for every fit).
+    #[command(flatten)]
+    pub search: SearchSettings,
+    /// Output folder for report.md, report.json and figures/ (created if missing)
+    #[arg(long, value_name = "DIR", default_value = "rrfit-study")]
+    pub out: PathBuf,
+    /// No progress bar
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+pub fn run(a: StudyArgs) -> anyhow::Result<()> {
+    let started = Instant::now();
+    let fit = a.search.fit_options()?;
+    let mut truncate = Vec::new();
+    for t in &a.truncate_backscatter {
+        for x in Truncation::parse_list(t).map_err(|e| InputError(e.to_string()))? {
+            if !truncate.contains(&x) {
+                truncate.push(x);
+            }
+        }
+    }
+    let opts = StudyOptions {
+        channels: parse_channels(&a.channels)?,
+        spec: a.model.spec(),
+        space: a.model.space()?,
+        fit,
+        truncate,
+    };
+
+    let inputs = load_inputs(&a.files);
+    for f in &inputs.failures {
+        eprintln!("rrfit: warning: {}; going on without this file", f.message);
+    }
+    if inputs.datasets.is_empty() {
+        return Err(InputError("no data file could be loaded".into()).into());
+    }
+    let plan = plan_study(&inputs, &opts).map_err(|e| InputError(e.to_string()))?;
+    let load_s = started.elapsed().as_secs_f64();
+    let t_open = Instant::now();
+    let gpu = a.search.backend.open()?;
+    let open_s = t_open.elapsed().as_secs_f64();
+
+    let bar = progress_bar(plan.n_fits(), a.quiet);
+    let study = run_study(&backend(&gpu), plan, &opts, &mut |p| match p {
+        Progress::Fit { scene, fit } => {
+            bar.set_message(format!("{scene} {} delta {:.4}", fit.label, fit.log_error));
+            bar.inc(1);
+        }
+        Progress::Skipped { scene, fits } => {
+            bar.println(format!("rrfit: warning: a fit of {scene} failed"));
+            bar.inc(fits as u64);
+        }
+    });
+    bar.finish_and_clear();
+
+    std::fs::create_dir_all(&a.out).map_err(|e| crate::io::WriteError {
+        path: a.out.display().to_string(),
+        message: e.to_string(),
+    })?;
+    let timing = Timing {
+        started,
+        steps: vec![
+            ("loading".into(), load_s),
+            (
+                if gpu.is_some() {
+                    "opening the GPU"
+                } else {
+                    "CPU search"
+                }
+                .into(),
+                open_s,
+            ),
+        ],
+    };
+    let written = write_study(&a.out, &study, &timing)?;
+
+    println!(
+        "rrfit study: {} material(s) at one wavelength each, {} fits in {:.1} s ({:.3} s per fit; search on {})",
+        study.scenes.len(),
+        study.n_fits,
+        written.total_s,
+        if study.n_fits > 0 {
+            study.fit_time_s / study.n_fits as f64
+        } else {
+            0.0
+        },
+        study.search_on
+    );
+    for c in comparisons(&study) {
+        println!("\n{}\n  {}.", c.title, c.summary);
+        print!("{}", c.table.terminal());
+    }
+    eprintln!(
+        "wrote {}, {} and {} figures",
+        written.report_md.display(),
+        written.report_json.display(),
+        written.figures.len()
+    );
+    let failures: Vec<_> = study.failures.iter().chain(&written.failures).collect();
+    if failures.is_empty() {
+        return Ok(());
+    }
+    for f in &failures {
+        let what = match (&f.material, &f.what) {
+            (Some(m), Some(w)) => format!(
+                "{m} {} um {w}: ",
+                f.wavelength_um.map_or("-".into(), |x| x.to_string())
+            ),
+            _ => String::new(),
+        };
+        eprintln!("rrfit: failed: {what}{}", f.message);
+    }
+    let msg = format!(
+        "the study finished with {} failure{} (listed in {}); the rest is reported",
+        failures.len(),
+        if failures.len() == 1 { "" } else { "s" },
+        written.report_md.display()
+    );
+    if failures.iter().all(|f| f.input) {
+        Err(InputError(msg).into())
+    } else {
+        Err(anyhow::anyhow!(msg))
+    }
+}

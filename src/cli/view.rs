@@ -1,0 +1,40 @@
+//! `rrfit view`: the interactive fit viewer (see `crate::viewer`).
+
+use std::path::PathBuf;
+
+use anyhow::Context as _;
+use clap::Args;
+
+use super::args::BackendChoice;
+use crate::viewer::state::BackendPref;
+use crate::viewer::{ViewerOptions, run as run_viewer};
+
+#[derive(Args, Debug)]
+pub struct ViewArgs {
+    /// Data file (default: the bundled glossy paint example)
+    pub file: Option<PathBuf>,
+    /// A fit report (rrfit fit --json) to show; its data file is opened when FILE is left out
+    #[arg(long, value_name = "REPORT.json")]
+    pub report: Option<PathBuf>,
+    /// Where the Fit button searches: gpu, cpu, or auto (the window's GPU when it can)
+    #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
+    pub backend: BackendChoice,
+}
+
+pub fn run(a: ViewArgs) -> anyhow::Result<()> {
+    let backend = match a.backend {
+        BackendChoice::Auto => BackendPref::Auto,
+        BackendChoice::Gpu => BackendPref::Gpu,
+        BackendChoice::Cpu => BackendPref::Cpu,
+    };
+    run_viewer(ViewerOptions {
+        file: a.file,
+        report: a.report,
+        backend,
+    })
+    .map_err(|e| anyhow::anyhow!("{e}"))
+    .context(
+        "cannot open the viewer window (a desktop session is needed: DISPLAY for X11 or \
+         WAYLAND_DISPLAY for Wayland, and a Vulkan or GL driver; see the README)",
+    )
+}

@@ -1,0 +1,760 @@
+//! Whole-study mode (`rrfit study`): the protocol of the thesis' Chapter IV over every material,
+//! wavelength and channel of one or more data files.
+//!
+//! A *scene* here is one material at one wavelength (NIST PTFE at 0.351 um is one scene, at
+//! 0.532 um another; the thesis' "PNT 65 LWIR" and "PNT 65 MWIR" are two). For each scene the
+//! study runs, on one shared GPU context:
+//!
+//! - per-angle and 'all' fits of each channel asked for, each alone (`fit::fit_scene`, the same
+//!   call as `rrfit fit`, so a study's fit equals a single `rrfit fit` of that scene);
+//! - when several channels are asked for, one joint fit over them (per-angle and 'all'), in the
+//!   Mueller-consistent convention (MODEL.md);
+//! - the cross terms: the parameters fitted on channel X applied to the data of channel Y, for
+//!   Y = X, the other fitted channels and unpolarized data where the file has it (thesis
+//!   Tables 5-44), per incident angle, for the 'all' parameters at each angle, and over all
+//!   angles.
+//!
+//! Then `tables` compares the scenes (thesis Tables 45-48) and `report` writes report.md,
+//! report.json and the figures. A failure (a file the loader rejects, a fit that cannot start,
+//! a figure that cannot be drawn) is recorded as a [`Failure`] and the study goes on.
+
+pub mod report;
+pub mod tables;
+
+use std::collections::BTreeMap;
+use std::fmt;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use crate::data::{self, Dataset, Scene, SceneSelector, same_wavelength};
+use crate::fit::{FitError, FitMode, FitOptions, FitResult, SceneFits, fit_scene};
+use crate::model::{Channel, Convention, ModelSpec, ParamSpace, Params, log_error};
+use crate::report::cross::{SourceFits, targets};
+use crate::search::Backend;
+
+/// Two incident angles of fits are the same within this many degrees (as in
+/// `report::cross::cross_table`).
+const SAME_FIT_ANGLE_DEG: f64 = 1e-9;
+/// A target scene holds an incident angle within this many degrees (as in
+/// `report::cross::cross_table` and `data::ANGLE_TOL_DEG`).
+const SAME_DATA_ANGLE_DEG: f64 = 1e-6;
+
+/// Why a study cannot start (bad options); failures during a study are [`Failure`]s instead.
+#[derive(Debug, thiserror::Error)]
+pub enum StudyError {
+    #[error("--truncate-backscatter: {0}")]
+    Truncation(String),
+    #[error("--channels: no channel given")]
+    NoChannels,
+}
+
+/// One `--truncate-backscatter` entry: drop theta_s <= 0 for a material, in one channel or (no
+/// channel) in every channel, at every wavelength.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Truncation {
+    pub material: String,
+    pub channel: Option<Channel>,
+}
+
+impl Truncation {
+    /// Parses `MATERIAL:CHANNEL,MATERIAL,...`. The text after the last ':' is a channel when it
+    /// names one (ss, sp, ps, pp, unpolarized, unp); otherwise the whole entry is a material.
+    pub fn parse_list(text: &str) -> Result<Vec<Truncation>, StudyError> {
+        let mut out = Vec::new();
+        for part in text.split(',').map(str::trim).filter(|p| !p.is_empty()) {
+            let t = match part.rsplit_once(':') {
+                Some((m, c)) if c.trim().parse::<Channel>().is_ok() => Truncation {
+                    material: m.trim().to_string(),
+                    channel: c.trim().parse().ok(),
+                },
+                _ => Truncation {
+                    material: part.to_string(),
+                    channel: None,
+                },
+            };
+            if t.material.is_empty() {
+                return Err(StudyError::Truncation(format!(
+                    "'{part}' names no material (expected MATERIAL:CHANNEL or MATERIAL)"
+                )));
+            }
+            if !out.contains(&t) {
+                out.push(t);
+            }
+        }
+        Ok(out)
+    }
+
+    pub fn applies(&self, material: &str, channel: Channel) -> bool {
+        self.material == material && self.channel.is_none_or(|c| c == channel)
+    }
+}
+
+impl fmt::Display for Truncation {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.channel {
+            Some(c) => write!(f, "{}:{c}", self.material),
+            None => f.write_str(&self.material),
+        }
+    }
+}
+
+/// What a study fits, and how.
+#[derive(Clone, Debug)]
+pub struct StudyOptions {
+    /// Channels fitted each alone, in this order (the thesis: ss, pp); several also give a
+    /// joint fit over them.
+    pub channels: Vec<Channel>,
+    /// Model and convention of the single-channel fits and the cross terms.
+    pub spec: ModelSpec,
+    pub space: ParamSpace,
+    pub fit: FitOptions,
+    pub truncate: Vec<Truncation>,
+}
+
+impl StudyOptions {
+    /// The joint fit's model: the study's, in the Mueller-consistent convention (MODEL.md:
+    /// channels that share rho_s and rho_d need it).
+    pub fn joint_spec(&self) -> ModelSpec {
+        ModelSpec {
+            kind: self.spec.kind,
+            convention: Convention::Mueller,
+        }
+    }
+
+    fn truncated(&self, material: &str, channel: Channel) -> bool {
+        self.truncate.iter().any(|t| t.applies(material, channel))
+    }
+}
+
+/// Something of the study that failed; the rest went on.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct Failure {
+    pub data_file: String,
+    /// None when the whole file failed.
+    pub material: Option<String>,
+    pub wavelength_um: Option<f64>,
+    /// The fit ("ss", "ss+pp" for a joint fit) or step ("figures") that failed; None for a file.
+    pub what: Option<String>,
+    pub message: String,
+    /// Whether the input is at fault (bad rows, a fit that cannot start) rather than the
+    /// machine (GPU, disk).
+    pub input: bool,
+}
+
+/// The data files of a study, loaded; a file the loader rejects is a failure.
+#[derive(Clone, Debug, Default)]
+pub struct Inputs {
+    /// Every file as given, loaded or not.
+    pub files: Vec<String>,
+    pub datasets: Vec<Dataset>,
+    pub failures: Vec<Failure>,
+}
+
+/// Loads every file; a file with a bad row is rejected whole (the loader's rule) and recorded.
+pub fn load_inputs(paths: &[PathBuf]) -> Inputs {
+    let mut inputs = Inputs::default();
+    for p in paths {
+        let name = p.display().to_string();
+        match data::load_file(p) {
+            Ok(ds) => inputs.datasets.push(ds),
+            Err(e) => inputs.failures.push(Failure {
+                data_file: name.clone(),
+                material: None,
+                wavelength_um: None,
+                what: None,
+                message: e.to_string(),
+                input: true,
+            }),
+        }
+        inputs.files.push(name);
+    }
+    inputs
+}
+
+/// One scene and the fits it will run.
+#[derive(Clone, Debug)]
+pub struct ScenePlan {
+    pub data_file: String,
+    pub material: String,
+    pub wavelength_um: f64,
+    /// The data of every channel the fits or cross terms use, truncated where asked.
+    pub data: BTreeMap<Channel, Scene>,
+    /// The channels fitted alone, in the order asked.
+    pub fitted: Vec<Channel>,
+    /// The scene of the joint fit (several channels), when there is one.
+    pub joint: Option<Scene>,
+    pub notes: Vec<String>,
+}
+
+impl ScenePlan {
+    /// "NIST PTFE 0.351 um"
+    pub fn label(&self) -> String {
+        format!("{} {} um", self.material, self.wavelength_um)
+    }
+
+    /// Fits this scene will run (per-angle and 'all' of each fitted channel and the joint fit).
+    pub fn n_fits(&self) -> usize {
+        let per = |s: &Scene| s.theta_i_deg.len() + 1;
+        self.fitted
+            .iter()
+            .filter_map(|c| self.data.get(c))
+            .map(per)
+            .sum::<usize>()
+            + self.joint.as_ref().map_or(0, per)
+    }
+}
+
+/// Every scene of the study, before fitting.
+#[derive(Clone, Debug)]
+pub struct StudyPlan {
+    pub files: Vec<String>,
+    pub scenes: Vec<ScenePlan>,
+    pub failures: Vec<Failure>,
+    pub notes: Vec<String>,
+}
+
+impl StudyPlan {
+    pub fn n_fits(&self) -> usize {
+        self.scenes.iter().map(ScenePlan::n_fits).sum()
+    }
+}
+
+/// Channels named in order, without repeats.
+fn channel_names(chs: &[Channel]) -> String {
+    chs.iter().map(|c| c.name()).collect::<Vec<_>>().join("+")
+}
+
+/// Finds the scenes of every loaded file: materials in file order, wavelengths ascending.
+/// A truncation naming a material that no file holds is an error when every file loaded (a
+/// typo), and a note when some file failed (its material may be the one meant).
+pub fn plan_study(inputs: &Inputs, opts: &StudyOptions) -> Result<StudyPlan, StudyError> {
+    if opts.channels.is_empty() {
+        return Err(StudyError::NoChannels);
+    }
+    let mut notes = Vec::new();
+    let mut failures = inputs.failures.clone();
+    let all_materials: Vec<String> = inputs
+        .datasets
+        .iter()
+        .flat_map(Dataset::materials)
+        .collect();
+    for t in &opts.truncate {
+        if !all_materials.contains(&t.material) {
+            let msg = format!(
+                "no file holds material '{}' (materials: {})",
+                t.material,
+                all_materials
+                    .iter()
+                    .map(|m| format!("'{m}'"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            );
+            if inputs.failures.is_empty() {
+                return Err(StudyError::Truncation(msg));
+            }
+            notes.push(format!("--truncate-backscatter {t}: {msg}; ignored"));
+        }
+    }
+    // Every channel a fit or a cross term needs: the fitted ones and their targets.
+    let mut wanted: Vec<Channel> = opts.channels.clone();
+    for &c in &opts.channels {
+        for t in targets(c) {
+            if !wanted.contains(&t) {
+                wanted.push(t);
+            }
+        }
+    }
+    let mut scenes = Vec::new();
+    for ds in &inputs.datasets {
+        let summary = ds.summary();
+        for material in ds.materials() {
+            let mut wavelengths: Vec<f64> = Vec::new();
+            for s in summary.iter().filter(|s| s.material == material) {
+                if !wavelengths
+                    .iter()
+                    .any(|&w| same_wavelength(w, s.wavelength_um))
+                {
+                    wavelengths.push(s.wavelength_um);
+                }
+            }
+            for wl in wavelengths {
+                let available: Vec<Channel> = summary
+                    .iter()
+                    .filter(|s| s.material == material && same_wavelength(s.wavelength_um, wl))
+                    .map(|s| s.channel)
+                    .collect();
+                let mut plan = ScenePlan {
+                    data_file: ds.source.clone(),
+                    material: material.clone(),
+                    wavelength_um: wl,
+                    data: BTreeMap::new(),
+                    fitted: Vec::new(),
+                    joint: None,
+                    notes: Vec::new(),
+                };
+                for &c in &wanted {
+                    let asked = opts.channels.contains(&c);
+                    if !available.contains(&c) {
+                        if asked {
+                            plan.notes.push(format!("no {c} rows: {c} is not fitted"));
+                        }
+                        continue;
+                    }
+                    let sel = SceneSelector {
+                        material: Some(material.clone()),
+                        wavelength_um: Some(wl),
+                        channels: vec![c],
+                        theta_i_deg: None,
+                        truncate_backscatter: opts.truncated(&material, c),
+                    };
+                    match ds.select(&sel) {
+                        Ok(scene) => {
+                            plan.data.insert(c, scene);
+                        }
+                        Err(e) if asked => failures.push(Failure {
+                            data_file: ds.source.clone(),
+                            material: Some(material.clone()),
+                            wavelength_um: Some(wl),
+                            what: Some(c.name().to_string()),
+                            message: e.to_string(),
+                            input: true,
+                        }),
+                        Err(e) => plan
+                            .notes
+                            .push(format!("{c} data left out of the cross terms: {e}")),
+                    }
+                }
+                plan.fitted = opts
+                    .channels
+                    .iter()
+                    .copied()
+                    .filter(|c| plan.data.contains_key(c))
+                    .collect();
+                if opts.channels.len() > 1 {
+                    plan.joint = plan_joint(ds, &mut plan, opts, &mut failures);
+                }
+                scenes.push(plan);
+            }
+        }
+    }
+    Ok(StudyPlan {
+        files: inputs.files.clone(),
+        scenes,
+        failures,
+        notes,
+    })
+}
+
+fn plan_joint(
+    ds: &Dataset,
+    plan: &mut ScenePlan,
+    opts: &StudyOptions,
+    failures: &mut Vec<Failure>,
+) -> Option<Scene> {
+    let chs = plan.fitted.clone();
+    if chs.len() < 2 {
+        plan.notes.push(format!(
+            "no joint fit: {} of the channels {} have data",
+            chs.len(),
+            channel_names(&opts.channels)
+        ));
+        return None;
+    }
+    if chs.len() < opts.channels.len() {
+        plan.notes
+            .push(format!("the joint fit covers {} only", channel_names(&chs)));
+    }
+    let truncated: Vec<Channel> = chs
+        .iter()
+        .copied()
+        .filter(|&c| opts.truncated(&plan.material, c))
+        .collect();
+    // A scene has one truncation flag: the joint fit drops the backscatter of every channel
+    // when any of its channels is truncated.
+    if !truncated.is_empty() && truncated.len() < chs.len() {
+        plan.notes.push(format!(
+            "the joint fit drops theta_s <= 0 in every channel, as {} asks for {}",
+            "--truncate-backscatter",
+            channel_names(&truncated)
+        ));
+    }
+    let sel = SceneSelector {
+        material: Some(plan.material.clone()),
+        wavelength_um: Some(plan.wavelength_um),
+        channels: chs.clone(),
+        theta_i_deg: None,
+        truncate_backscatter: !truncated.is_empty(),
+    };
+    match ds.select(&sel) {
+        Ok(s) => Some(s),
+        Err(e) => {
+            failures.push(Failure {
+                data_file: plan.data_file.clone(),
+                material: Some(plan.material.clone()),
+                wavelength_um: Some(plan.wavelength_um),
+                what: Some(channel_names(&chs)),
+                message: e.to_string(),
+                input: true,
+            });
+            None
+        }
+    }
+}
+
+/// One column of a cross-term table: parameters fitted on `source` applied to `target` data.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct CrossColumn {
+    pub source: Channel,
+    pub target: Channel,
+    /// delta of the source's per-angle fit at each angle of [`CrossTerms::theta_i_deg`]
+    /// (None: no fit or no target data at that angle).
+    pub per_angle: Vec<Option<f64>>,
+    /// delta of the source's 'all' parameters at each angle (the thesis' "30 (All)" rows).
+    pub all_at_angle: Vec<Option<f64>>,
+    /// delta of the 'all' parameters over every angle of the target data.
+    pub all: Option<f64>,
+}
+
+impl CrossColumn {
+    /// "ss-unp"
+    pub fn label(&self) -> String {
+        cross_label(self.source, self.target)
+    }
+}
+
+/// "unp" for unpolarized, else the channel's name (the thesis' column names).
+pub fn short(c: Channel) -> &'static str {
+    match c {
+        Channel::Unpolarized => "unp",
+        other => other.name(),
+    }
+}
+
+/// "ss-pp": parameters fitted on ss applied to pp data.
+pub fn cross_label(source: Channel, target: Channel) -> String {
+    format!("{}-{}", short(source), short(target))
+}
+
+/// The cross terms of a scene (thesis Tables 5-44).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct CrossTerms {
+    pub convention: Convention,
+    /// The incident angles of the per-angle fits, ascending.
+    pub theta_i_deg: Vec<f64>,
+    /// In the thesis' order: per source, itself, the other of ss/pp, then unpolarized.
+    pub columns: Vec<CrossColumn>,
+}
+
+impl CrossTerms {
+    pub fn column(&self, source: Channel, target: Channel) -> Option<&CrossColumn> {
+        self.columns
+            .iter()
+            .find(|c| c.source == source && c.target == target)
+    }
+
+    /// The index of the incident angle closest to `deg` (the lower one on a tie).
+    pub fn angle_near(&self, deg: f64) -> Option<usize> {
+        self.theta_i_deg
+            .iter()
+            .enumerate()
+            .min_by(|a, b| (a.1 - deg).abs().total_cmp(&(b.1 - deg).abs()))
+            .map(|(i, _)| i)
+    }
+}
+
+/// A single-channel fit as a cross-term source (the per-angle and 'all' parameters).
+pub fn source_fits(sf: &SceneFits) -> Option<SourceFits> {
+    let [channel] = sf.channels.as_slice() else {
+        return None;
+    };
+    Some(SourceFits {
+        channel: *channel,
+        per_angle: sf
+            .fits
+            .iter()
+            .filter(|f| f.label != "all")
+            .filter_map(|f| f.theta_i_deg.first().map(|t| (*t, f.params)))
+            .collect(),
+        all: sf.fits.iter().find(|f| f.label == "all").map(|f| f.params),
+    })
+}
+
+/// The cross terms of `sources` on the data in `data` (targets without data are left out):
+/// the same numbers as `report::cross::cross_table`, as values.
+pub fn cross_terms(
+    spec: ModelSpec,
+    sources: &[SourceFits],
+    data: &BTreeMap<Channel, Scene>,
+) -> CrossTerms {
+    let mut angles: Vec<f64> = sources
+        .iter()
+        .flat_map(|s| s.per_angle.iter().map(|(t, _)| *t))
+        .collect();
+    angles.sort_by(f64::total_cmp);
+    angles.dedup_by(|a, b| (*a - *b).abs() < SAME_FIT_ANGLE_DEG);
+    if angles.is_empty() {
+        angles = data
+            .values()
+            .next()
+            .map(|s| s.theta_i_deg.clone())
+            .unwrap_or_default();
+    }
+    let delta = |p: &Params, scene: &Scene, ti: Option<f64>| -> Option<f64> {
+        match ti {
+            Some(t) => scene
+                .theta_i_deg
+                .iter()
+                .any(|x| (x - t).abs() < SAME_DATA_ANGLE_DEG)
+                .then(|| log_error(spec, p, &scene.at_incidence(t).eval_points())),
+            None => Some(log_error(spec, p, &scene.eval_points())),
+        }
+    };
+    let mut columns = Vec::new();
+    for s in sources {
+        for t in targets(s.channel) {
+            let Some(scene) = data.get(&t) else { continue };
+            let per_angle = angles
+                .iter()
+                .map(|&ti| {
+                    s.per_angle
+                        .iter()
+                        .find(|(a, _)| (a - ti).abs() < SAME_FIT_ANGLE_DEG)
+                        .and_then(|(_, p)| delta(p, scene, Some(ti)))
+                })
+                .collect();
+            let all_at_angle = angles
+                .iter()
+                .map(|&ti| s.all.as_ref().and_then(|p| delta(p, scene, Some(ti))))
+                .collect();
+            let all = s.all.as_ref().and_then(|p| delta(p, scene, None));
+            columns.push(CrossColumn {
+                source: s.channel,
+                target: t,
+                per_angle,
+                all_at_angle,
+                all,
+            });
+        }
+    }
+    CrossTerms {
+        convention: spec.convention,
+        theta_i_deg: angles,
+        columns,
+    }
+}
+
+/// The joint fit of a scene, with the error of its 'all' parameters on each channel alone.
+#[derive(Clone, Debug)]
+pub struct JointFits {
+    pub scene: Scene,
+    pub fits: SceneFits,
+    /// (channel, delta of the joint 'all' parameters on that channel's data).
+    pub all_by_channel: Vec<(Channel, f64)>,
+}
+
+/// The results of one scene.
+#[derive(Clone, Debug)]
+pub struct SceneStudy {
+    pub data_file: String,
+    pub material: String,
+    pub wavelength_um: f64,
+    /// The data of every channel used (fits and cross-term targets).
+    pub data: BTreeMap<Channel, Scene>,
+    /// The single-channel fits that succeeded, in the order asked.
+    pub fits: Vec<SceneFits>,
+    pub joint: Option<JointFits>,
+    pub cross: CrossTerms,
+    pub notes: Vec<String>,
+}
+
+impl SceneStudy {
+    /// "NIST PTFE 0.351 um"
+    pub fn label(&self) -> String {
+        format!("{} {} um", self.material, self.wavelength_um)
+    }
+
+    /// The single-channel fits of one channel.
+    pub fn channel_fits(&self, c: Channel) -> Option<&SceneFits> {
+        self.fits.iter().find(|f| f.channels == [c])
+    }
+}
+
+/// A whole study.
+#[derive(Clone, Debug)]
+pub struct Study {
+    pub files: Vec<String>,
+    pub options: StudyOptions,
+    pub scenes: Vec<SceneStudy>,
+    pub failures: Vec<Failure>,
+    pub notes: Vec<String>,
+    /// Where the searches ran: the GPU adapter's name, or "CPU".
+    pub search_on: String,
+    /// Fits made (successful).
+    pub n_fits: usize,
+    /// The sum of the fits' own times (search + refinement).
+    pub fit_time_s: f64,
+    /// The wall time of [`run_study`] (fits and cross terms).
+    pub run_time_s: f64,
+}
+
+impl Study {
+    pub fn fit_results(&self) -> impl Iterator<Item = &FitResult> {
+        self.scenes.iter().flat_map(|s| {
+            s.fits
+                .iter()
+                .chain(s.joint.as_ref().map(|j| &j.fits))
+                .flat_map(|sf| sf.fits.iter())
+        })
+    }
+}
+
+/// What [`run_study`] reports as it goes.
+pub enum Progress<'a> {
+    /// A fit finished.
+    Fit { scene: &'a str, fit: &'a FitResult },
+    /// A fit of `scene` failed: `fits` planned fits will not run.
+    Skipped { scene: &'a str, fits: usize },
+}
+
+/// Runs every fit of the plan on one backend (one GPU context for the whole study), then the
+/// cross terms. A fit that fails is recorded and the study goes on.
+pub fn run_study(
+    backend: &Backend<'_>,
+    plan: StudyPlan,
+    opts: &StudyOptions,
+    progress: &mut dyn FnMut(Progress<'_>),
+) -> Study {
+    let t0 = Instant::now();
+    let mut failures = plan.failures;
+    let mut scenes = Vec::new();
+    for p in plan.scenes {
+        let mut fits = Vec::new();
+        for &c in &p.fitted {
+            let Some(scene) = p.data.get(&c) else {
+                continue;
+            };
+            let label = format!("{} {c}", p.label());
+            if let Some(sf) = fit_one(
+                backend,
+                scene,
+                opts.spec,
+                opts,
+                &label,
+                &p,
+                &mut failures,
+                progress,
+            ) {
+                fits.push(sf);
+            }
+        }
+        let joint = p.joint.as_ref().and_then(|scene| {
+            let label = format!("{} {}", p.label(), channel_names(&scene.channels));
+            let spec = opts.joint_spec();
+            let sf = fit_one(
+                backend,
+                scene,
+                spec,
+                opts,
+                &label,
+                &p,
+                &mut failures,
+                progress,
+            )?;
+            let all = sf.fits.iter().find(|f| f.label == "all")?;
+            let all_by_channel = scene
+                .channels
+                .iter()
+                .filter_map(|&c| {
+                    let sub = scene.channel_subset(c)?;
+                    Some((c, log_error(spec, &all.params, &sub.eval_points())))
+                })
+                .collect();
+            Some(JointFits {
+                scene: scene.clone(),
+                fits: sf,
+                all_by_channel,
+            })
+        });
+        let sources: Vec<SourceFits> = fits.iter().filter_map(source_fits).collect();
+        let cross = cross_terms(opts.spec, &sources, &p.data);
+        scenes.push(SceneStudy {
+            data_file: p.data_file,
+            material: p.material,
+            wavelength_um: p.wavelength_um,
+            data: p.data,
+            fits,
+            joint,
+            cross,
+            notes: p.notes,
+        });
+    }
+    let search_on = match backend {
+        Backend::Gpu(g) => g.context().adapter_name(),
+        Backend::Cpu => "CPU".to_string(),
+    };
+    let mut study = Study {
+        files: plan.files,
+        options: opts.clone(),
+        scenes,
+        failures,
+        notes: plan.notes,
+        search_on,
+        n_fits: 0,
+        fit_time_s: 0.0,
+        run_time_s: 0.0,
+    };
+    study.n_fits = study.fit_results().count();
+    study.fit_time_s = study.fit_results().map(|f| f.time_s).sum();
+    study.run_time_s = t0.elapsed().as_secs_f64();
+    study
+}
+
+/// One `fit_scene` call (per-angle and 'all'); a failure is recorded and the progress bar
+/// skips the fits that will not run.
+#[allow(clippy::too_many_arguments)]
+fn fit_one(
+    backend: &Backend<'_>,
+    scene: &Scene,
+    spec: ModelSpec,
+    opts: &StudyOptions,
+    label: &str,
+    plan: &ScenePlan,
+    failures: &mut Vec<Failure>,
+    progress: &mut dyn FnMut(Progress<'_>),
+) -> Option<SceneFits> {
+    let planned = scene.theta_i_deg.len() + 1;
+    let mut done = 0;
+    let result = fit_scene(
+        backend,
+        scene,
+        spec,
+        &opts.space,
+        FitMode::Both,
+        &opts.fit,
+        &mut |f| {
+            done += 1;
+            progress(Progress::Fit {
+                scene: label,
+                fit: f,
+            });
+        },
+    );
+    match result {
+        Ok(sf) => Some(sf),
+        Err(e) => {
+            progress(Progress::Skipped {
+                scene: label,
+                fits: planned.saturating_sub(done),
+            });
+            failures.push(Failure {
+                data_file: plan.data_file.clone(),
+                material: Some(plan.material.clone()),
+                wavelength_um: Some(plan.wavelength_um),
+                what: Some(channel_names(&scene.channels)),
+                message: e.to_string(),
+                input: matches!(e, FitError::NoFiniteStart { .. }),
+            });
+            None
+        }
+    }
+}

@@ -1,0 +1,582 @@
+//! The files of a study: `report.md` (every table, the comparisons with their summaries, the
+//! run time), `report.json` (every fit as in `rrfit fit --json`, grouped by material and
+//! channel) and the PNG figures in `figures/`.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use rayon::prelude::*;
+use serde_json::{Value, json};
+
+use crate::fit::{FitResult, SceneFits, angle_label};
+use crate::io::{WriteError, write_atomic};
+use crate::model::{Channel, ModelSpec};
+use crate::report::figures::{model_curve, scene_figures, scene_stem};
+use crate::report::json::report_json;
+use crate::report::plot::{PlotError, Series, fit_plot};
+use crate::report::tables::{diagnostics_table, parameter_table};
+
+use super::tables::{comparisons, cross_terms_table};
+use super::{CrossColumn, Failure, SceneStudy, Study, short};
+
+/// The figures' folder inside the output folder.
+pub const FIGURES_DIR: &str = "figures";
+
+/// The steps around [`super::run_study`] that the report's run time names, measured by the
+/// caller (loading the files, opening the GPU), and when the whole run started.
+#[derive(Clone, Debug)]
+pub struct Timing {
+    pub started: Instant,
+    pub steps: Vec<(String, f64)>,
+}
+
+/// What [`write_study`] wrote.
+#[derive(Clone, Debug)]
+pub struct Written {
+    pub report_md: PathBuf,
+    pub report_json: PathBuf,
+    pub figures: Vec<PathBuf>,
+    /// Figures that could not be drawn (the rest were written).
+    pub failures: Vec<Failure>,
+    /// The run time from `Timing::started` to the report (figures included).
+    pub total_s: f64,
+}
+
+/// The figures of one scene, as paths relative to the output folder.
+#[derive(Clone, Debug, Default)]
+struct SceneFigures {
+    /// Per single-channel fit: `scene_figures`' fit, residual and trace plots.
+    channels: Vec<(Channel, Vec<PathBuf>)>,
+    joint: Vec<PathBuf>,
+    /// (caption, path) of each cross-term plot.
+    cross: Vec<(String, PathBuf)>,
+}
+
+/// Writes the figures, report.md and report.json into `dir` (created if missing).
+pub fn write_study(dir: &Path, study: &Study, timing: &Timing) -> Result<Written, WriteError> {
+    let write_err = |p: &Path, e: std::io::Error| WriteError {
+        path: p.display().to_string(),
+        message: e.to_string(),
+    };
+    let fig_dir = dir.join(FIGURES_DIR);
+    std::fs::create_dir_all(&fig_dir).map_err(|e| write_err(&fig_dir, e))?;
+
+    let t_fig = Instant::now();
+    let drawn: Vec<(SceneFigures, Vec<Failure>)> = study
+        .scenes
+        .par_iter()
+        .map(|s| draw_scene(&fig_dir, s, study))
+        .collect();
+    let figures_s = t_fig.elapsed().as_secs_f64();
+    let mut figures = Vec::new();
+    let mut failures = Vec::new();
+    let mut scene_figs = Vec::new();
+    for (f, fails) in drawn {
+        for (_, ps) in &f.channels {
+            figures.extend(ps.iter().cloned());
+        }
+        figures.extend(f.joint.iter().cloned());
+        figures.extend(f.cross.iter().map(|(_, p)| p.clone()));
+        failures.extend(fails);
+        scene_figs.push(f);
+    }
+    let mut steps = timing.steps.clone();
+    steps.push(("fits and cross terms".into(), study.run_time_s));
+    steps.push(("figures".into(), figures_s));
+    let total_s = timing.started.elapsed().as_secs_f64();
+
+    let md = markdown(study, &scene_figs, &failures, &steps, total_s);
+    let report_md = dir.join("report.md");
+    write_atomic(&report_md, md.as_bytes())?;
+    let js = json_report(study, &scene_figs, &failures, &steps, total_s);
+    let text = serde_json::to_string_pretty(&js).map_err(|e| WriteError {
+        path: dir.join("report.json").display().to_string(),
+        message: e.to_string(),
+    })?;
+    let report_json = dir.join("report.json");
+    write_atomic(&report_json, text.as_bytes())?;
+    Ok(Written {
+        report_md,
+        report_json,
+        figures: figures.iter().map(|p| dir.join(p)).collect(),
+        failures,
+        total_s,
+    })
+}
+
+fn relative(fig_dir: &Path, p: &Path) -> PathBuf {
+    let name = p.file_name().map(PathBuf::from).unwrap_or_default();
+    debug_assert!(p.starts_with(fig_dir));
+    Path::new(FIGURES_DIR).join(name)
+}
+
+fn figure_failure(s: &SceneStudy, what: &str, e: &PlotError) -> Failure {
+    Failure {
+        data_file: s.data_file.clone(),
+        material: Some(s.material.clone()),
+        wavelength_um: Some(s.wavelength_um),
+        what: Some(format!("figures ({what})")),
+        message: e.to_string(),
+        input: false,
+    }
+}
+
+/// Every figure of a scene; one that cannot be drawn is a failure, the others are still drawn.
+fn draw_scene(fig_dir: &Path, s: &SceneStudy, study: &Study) -> (SceneFigures, Vec<Failure>) {
+    let spec = study.options.spec;
+    let mut out = SceneFigures::default();
+    let mut failures = Vec::new();
+    for sf in &s.fits {
+        let Some(&c) = sf.channels.first() else {
+            continue;
+        };
+        let Some(scene) = s.data.get(&c) else {
+            continue;
+        };
+        match scene_figures(fig_dir, scene, sf, spec) {
+            Ok(ps) => out
+                .channels
+                .push((c, ps.iter().map(|p| relative(fig_dir, p)).collect())),
+            Err(e) => failures.push(figure_failure(s, c.name(), &e)),
+        }
+    }
+    if let Some(j) = &s.joint {
+        match scene_figures(fig_dir, &j.scene, &j.fits, study.options.joint_spec()) {
+            Ok(ps) => out.joint = ps.iter().map(|p| relative(fig_dir, p)).collect(),
+            Err(e) => failures.push(figure_failure(s, "joint", &e)),
+        }
+    }
+    for col in s.cross.columns.iter().filter(|c| c.source != c.target) {
+        let Some(sf) = s.channel_fits(col.source) else {
+            continue;
+        };
+        let caption = format!("{} on {} data", col.source, col.target);
+        match cross_plot(fig_dir, s, sf, col, spec) {
+            Ok(Some(p)) => out.cross.push((caption, relative(fig_dir, &p))),
+            Ok(None) => {}
+            Err(e) => failures.push(figure_failure(s, &caption, &e)),
+        }
+    }
+    (out, failures)
+}
+
+/// The data of the target channel with the model curves of the source's parameters: per-angle
+/// fits solid, the 'all' fit dashed (the thesis' Figures 4-30).
+fn cross_plot(
+    fig_dir: &Path,
+    s: &SceneStudy,
+    sf: &SceneFits,
+    col: &CrossColumn,
+    spec: ModelSpec,
+) -> Result<Option<PathBuf>, PlotError> {
+    let Some(scene) = s.data.get(&col.target) else {
+        return Ok(None);
+    };
+    let all = sf.fits.iter().find(|f| f.label == "all");
+    let (mut data, mut solid, mut dashed) = (Vec::new(), Vec::new(), Vec::new());
+    for &ti in &scene.theta_i_deg {
+        let a = angle_label(ti);
+        data.push(Series {
+            label: format!("{} data θi = {a}°", col.target),
+            theta_i_deg: ti,
+            points: scene
+                .at_incidence(ti)
+                .points
+                .iter()
+                .map(|p| (p.theta_s_deg, p.brdf))
+                .collect(),
+        });
+        let per_angle = sf.fits.iter().find(|f| {
+            f.label != "all" && f.theta_i_deg.first().is_some_and(|t| (t - ti).abs() < 1e-9)
+        });
+        if let Some(f) = per_angle {
+            solid.push(model_curve(
+                spec,
+                &f.params,
+                col.target,
+                ti,
+                format!("{} fit {a}°", col.source),
+            ));
+        }
+        if let Some(f) = all {
+            dashed.push(model_curve(
+                spec,
+                &f.params,
+                col.target,
+                ti,
+                format!("{} 'all' fit {a}°", col.source),
+            ));
+        }
+    }
+    let title = format!(
+        "{} {} um: {} parameters on {} data",
+        s.material, s.wavelength_um, col.source, col.target
+    );
+    let path = fig_dir.join(format!("{}_on_{}.png", scene_stem(sf), short(col.target)));
+    fit_plot(&path, &title, &data, &solid, &dashed)?;
+    Ok(Some(path))
+}
+
+/// "2^18": the candidates of a search, rounded up to a power of two as the search does.
+fn candidates_text(n: u64) -> String {
+    let n = n.next_power_of_two();
+    format!("2^{}", n.trailing_zeros())
+}
+
+fn mean(v: &[f64]) -> Option<f64> {
+    (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
+}
+
+/// The run-time paragraph: total, steps, time per fit.
+fn run_time_text(study: &Study, steps: &[(String, f64)], total_s: f64) -> String {
+    let fits: Vec<&FitResult> = study.fit_results().collect();
+    let times: Vec<f64> = fits.iter().map(|f| f.time_s).collect();
+    let per_angle: Vec<f64> = fits
+        .iter()
+        .filter(|f| f.label != "all")
+        .map(|f| f.time_s)
+        .collect();
+    let all: Vec<f64> = fits
+        .iter()
+        .filter(|f| f.label == "all")
+        .map(|f| f.time_s)
+        .collect();
+    let steps = steps
+        .iter()
+        .map(|(n, t)| format!("{n} {t:.2} s"))
+        .collect::<Vec<_>>()
+        .join(", ");
+    let mut s = format!("Run time: {total_s:.1} s in total ({steps}).");
+    if let Some(m) = mean(&times) {
+        let lo = times.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = times.iter().copied().fold(0.0, f64::max);
+        s.push_str(&format!(
+            " {} fits took {:.1} s: {m:.3} s per fit on average (min {lo:.3} s, max {hi:.3} s",
+            fits.len(),
+            study.fit_time_s
+        ));
+        if let (Some(a), Some(b)) = (mean(&per_angle), mean(&all)) {
+            s.push_str(&format!("; per-angle fits {a:.3} s, 'all' fits {b:.3} s"));
+        }
+        s.push_str(").");
+    }
+    s
+}
+
+fn md_escape(s: &str) -> String {
+    s.replace('|', "\\|")
+}
+
+fn image(md: &mut String, caption: &str, p: &Path) {
+    md.push_str(&format!("![{caption}]({})\n\n", p.display()));
+}
+
+fn links(md: &mut String, ps: &[PathBuf]) {
+    let l: Vec<String> = ps
+        .iter()
+        .filter(|p| !p.to_string_lossy().ends_with("_fit.png"))
+        .map(|p| {
+            let name = p
+                .file_name()
+                .map(|n| n.to_string_lossy())
+                .unwrap_or_default();
+            let kind = if name.ends_with("_trace.png") {
+                "error against run time"
+            } else {
+                "residuals"
+            };
+            format!("[{kind}]({})", p.display())
+        })
+        .collect();
+    if !l.is_empty() {
+        md.push_str(&format!("Also: {}.\n\n", l.join(", ")));
+    }
+}
+
+fn fits_section(md: &mut String, sf: &SceneFits, figs: &[PathBuf], what: &str) {
+    md.push_str(&parameter_table(sf).markdown());
+    md.push_str("\nStandard errors and diagnostics:\n\n");
+    md.push_str(&diagnostics_table(sf).markdown());
+    md.push('\n');
+    for p in figs
+        .iter()
+        .filter(|p| p.to_string_lossy().ends_with("_fit.png"))
+    {
+        image(md, what, p);
+    }
+    links(md, figs);
+}
+
+fn markdown(
+    study: &Study,
+    figs: &[SceneFigures],
+    figure_failures: &[Failure],
+    steps: &[(String, f64)],
+    total_s: f64,
+) -> String {
+    let o = &study.options;
+    let mut md = String::from("# rrfit study\n\n");
+    let files = study
+        .files
+        .iter()
+        .map(|f| format!("`{f}`"))
+        .collect::<Vec<_>>()
+        .join(", ");
+    md.push_str(&format!("Data: {files}.\n\n"));
+    let chs = o.channels.iter().map(|c| c.name()).collect::<Vec<_>>();
+    md.push_str(&format!(
+        "Model {}; single-channel fits and cross terms in the {} convention{}. Channels \
+         fitted: {}, each alone{}; per-angle and 'all' fits. Each fit: {} candidates \
+         (seed {}), Levenberg-Marquardt from the top {}; search on {}.\n\n",
+        o.spec.kind,
+        o.spec.convention,
+        if o.channels.len() > 1 {
+            ", joint fits in the Mueller-consistent convention"
+        } else {
+            ""
+        },
+        chs.join(", "),
+        if o.channels.len() > 1 {
+            format!(" and jointly ({})", chs.join("+"))
+        } else {
+            String::new()
+        },
+        candidates_text(o.fit.candidates),
+        o.fit.seed,
+        o.fit.top_k,
+        study.search_on
+    ));
+    if o.truncate.is_empty() {
+        md.push_str("Backscatter kept in every fit (no `--truncate-backscatter`).\n\n");
+    } else {
+        md.push_str(&format!(
+            "Backscatter (theta_s <= 0) dropped for: {}.\n\n",
+            o.truncate
+                .iter()
+                .map(|t| format!("`{t}`"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+    }
+    md.push_str(&format!(
+        "{} {}; a material at one wavelength counts as one material, as in the thesis \
+         (PNT 65 LWIR and PNT 65 MWIR are two).\n\n",
+        study.scenes.len(),
+        if study.scenes.len() == 1 {
+            "material"
+        } else {
+            "materials"
+        }
+    ));
+    md.push_str(&run_time_text(study, steps, total_s));
+    md.push_str("\n\n");
+
+    let failures: Vec<&Failure> = study.failures.iter().chain(figure_failures).collect();
+    if !failures.is_empty() {
+        md.push_str(&format!("## Failures ({})\n\n", failures.len()));
+        md.push_str("The rest of the study went on without these.\n\n");
+        md.push_str(
+            "| file | material | λ (um) | fit | error |\n| --- | --- | --- | --- | --- |\n",
+        );
+        for f in failures {
+            md.push_str(&format!(
+                "| `{}` | {} | {} | {} | {} |\n",
+                f.data_file,
+                f.material.as_deref().map_or("-".into(), md_escape),
+                f.wavelength_um.map_or("-".into(), |w| w.to_string()),
+                f.what.as_deref().unwrap_or("whole file"),
+                md_escape(&f.message)
+            ));
+        }
+        md.push('\n');
+    }
+    if !study.notes.is_empty() {
+        md.push_str("## Notes\n\n");
+        for n in &study.notes {
+            md.push_str(&format!("- {n}\n"));
+        }
+        md.push('\n');
+    }
+
+    md.push_str("## Comparison across materials\n\n");
+    let comps = comparisons(study);
+    if comps.is_empty() {
+        md.push_str("No fit succeeded: nothing to compare.\n\n");
+    }
+    for c in &comps {
+        md.push_str(&format!("### {}\n\n**{}.**\n\n", c.title, c.summary));
+        md.push_str(&c.table.markdown());
+        md.push('\n');
+    }
+
+    for (s, f) in study.scenes.iter().zip(figs) {
+        md.push_str(&format!(
+            "## {}, {} um\n\nData: `{}`; channels with data: {}.\n\n",
+            md_escape(&s.material),
+            s.wavelength_um,
+            s.data_file,
+            s.data
+                .iter()
+                .map(|(c, sc)| {
+                    let mut t = format!("{c} (theta_i {})", angle_list(&sc.theta_i_deg));
+                    if sc.truncate_backscatter {
+                        t.push_str(", theta_s > 0 only");
+                    }
+                    t
+                })
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+        for n in &s.notes {
+            md.push_str(&format!("- {n}\n"));
+        }
+        if !s.notes.is_empty() {
+            md.push('\n');
+        }
+        for sf in &s.fits {
+            let Some(&c) = sf.channels.first() else {
+                continue;
+            };
+            md.push_str(&format!("### {c} parameters\n\n"));
+            let ps = f
+                .channels
+                .iter()
+                .find(|(x, _)| *x == c)
+                .map(|(_, p)| p.as_slice())
+                .unwrap_or_default();
+            fits_section(&mut md, sf, ps, &format!("{} {c} fits", s.label()));
+        }
+        if !s.cross.columns.is_empty() {
+            md.push_str("### Cross terms\n\n");
+            md.push_str(&cross_terms_table(&s.cross).markdown());
+            md.push('\n');
+            for (caption, p) in &f.cross {
+                image(&mut md, &format!("{}: {caption}", s.label()), p);
+            }
+        }
+        if let Some(j) = &s.joint {
+            let names = j
+                .fits
+                .channels
+                .iter()
+                .map(|c| c.name())
+                .collect::<Vec<_>>()
+                .join("+");
+            md.push_str(&format!(
+                "### Joint fit {names} (Mueller-consistent convention)\n\n"
+            ));
+            let per: Vec<String> = j
+                .all_by_channel
+                .iter()
+                .map(|(c, d)| format!("{c} {d:.4}"))
+                .collect();
+            if !per.is_empty() {
+                md.push_str(&format!(
+                    "The 'all' parameters on each channel alone: {}.\n\n",
+                    per.join(", ")
+                ));
+            }
+            fits_section(
+                &mut md,
+                &j.fits,
+                &f.joint,
+                &format!("{} joint fit", s.label()),
+            );
+        }
+    }
+    md
+}
+
+fn angle_list(a: &[f64]) -> String {
+    a.iter()
+        .map(|t| angle_label(*t))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn json_report(
+    study: &Study,
+    figs: &[SceneFigures],
+    figure_failures: &[Failure],
+    steps: &[(String, f64)],
+    total_s: f64,
+) -> Value {
+    let o = &study.options;
+    let scenes: Vec<Value> = study
+        .scenes
+        .iter()
+        .zip(figs)
+        .map(|(s, f)| {
+            let channels: serde_json::Map<String, Value> = s
+                .fits
+                .iter()
+                .filter_map(|sf| {
+                    let c = sf.channels.first()?;
+                    Some((c.name().to_string(), report_json(&s.data_file, o.spec, sf)))
+                })
+                .collect();
+            let joint = s
+                .joint
+                .as_ref()
+                .map(|j| report_json(&s.data_file, o.joint_spec(), &j.fits));
+            let joint_by_channel: serde_json::Map<String, Value> = s
+                .joint
+                .iter()
+                .flat_map(|j| j.all_by_channel.iter())
+                .map(|(c, d)| (c.name().to_string(), json!(d)))
+                .collect();
+            let mut paths: Vec<String> = f
+                .channels
+                .iter()
+                .flat_map(|(_, p)| p.iter())
+                .chain(&f.joint)
+                .chain(f.cross.iter().map(|(_, p)| p))
+                .map(|p| p.display().to_string())
+                .collect();
+            paths.sort();
+            json!({
+                "data_file": s.data_file,
+                "material": s.material,
+                "wavelength_um": s.wavelength_um,
+                "channels": channels,
+                "joint": joint,
+                "joint_all_log_error_by_channel": joint_by_channel,
+                "cross_terms": s.cross,
+                "notes": s.notes,
+                "figures": paths,
+            })
+        })
+        .collect();
+    let failures: Vec<&Failure> = study.failures.iter().chain(figure_failures).collect();
+    let comparisons: Vec<Value> = comparisons(study)
+        .iter()
+        .map(|c| json!({"title": c.title, "summary": c.summary}))
+        .collect();
+    let fits: Vec<&FitResult> = study.fit_results().collect();
+    let times: Vec<f64> = fits.iter().map(|f| f.time_s).collect();
+    json!({
+        "rrfit_version": env!("CARGO_PKG_VERSION"),
+        "command": "study",
+        "files": study.files,
+        "model": o.spec.kind,
+        "convention": o.spec.convention,
+        "joint_convention": o.joint_spec().convention,
+        "channels": o.channels,
+        "candidates": o.fit.candidates,
+        "top_k": o.fit.top_k,
+        "seed": o.fit.seed,
+        "search_on": study.search_on,
+        "truncate_backscatter": o.truncate.iter().map(|t| t.to_string()).collect::<Vec<_>>(),
+        "time": {
+            "total_s": total_s,
+            "steps_s": steps.iter().map(|(n, t)| (n.clone(), json!(t))).collect::<serde_json::Map<_, _>>(),
+            "n_fits": fits.len(),
+            "fit_time_s": study.fit_time_s,
+            "mean_fit_s": mean(&times),
+        },
+        "comparisons": comparisons,
+        "scenes": scenes,
+        "failures": failures,
+        "notes": study.notes,
+    })
+}

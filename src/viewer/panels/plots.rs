@@ -1,0 +1,333 @@
+//! The plots (egui_plot): log BRDF against signed theta_s with the data as markers and the
+//! model curves (current parameters solid and wider, per-angle fits solid, 'all' fit dashed,
+//! one colour per incident angle, as in the CLI's figures); the residuals ln x - ln f; the
+//! error against time of the last fit. The BRDF axis shows log10 values labelled as powers of
+//! ten.
+
+use egui_plot::{
+    GridInput, GridMark, HoverPosition, Legend, Line, LineStyle, Plot, PlotPoints, Points,
+    uniform_grid_spacer,
+};
+
+use crate::report::plot::Series;
+use crate::viewer::panels::{angle_color, angle_marker};
+use crate::viewer::state::{Show, ViewerState};
+use crate::viewer::views::AngleView;
+
+/// "1e-3" at whole decades, else three significant digits.
+fn power_label(log10: f64) -> String {
+    if (log10 - log10.round()).abs() < 1e-9 {
+        format!("1e{}", log10.round() as i64)
+    } else {
+        format!("{:.2e}", 10f64.powf(log10))
+    }
+}
+
+/// Grid marks of a log10 axis: whole decades (every second one beyond 12 decades), and the
+/// 2..9 multiples as thin lines when at most 8 decades are on show.
+fn decade_marks(input: GridInput) -> Vec<GridMark> {
+    let (lo, hi) = input.bounds;
+    let span = hi - lo;
+    if !span.is_finite() || span <= 0.0 || span > 400.0 {
+        return Vec::new();
+    }
+    let step = if span <= 12.0 {
+        1.0
+    } else {
+        (span / 12.0).ceil()
+    };
+    let mut out = Vec::new();
+    let (k0, k1) = ((lo / step).floor() as i64, (hi / step).ceil() as i64);
+    for k in k0..=k1 {
+        let v = k as f64 * step;
+        out.push(GridMark {
+            value: v,
+            step_size: step,
+        });
+        if step == 1.0 && span <= 8.0 {
+            for m in 2..=9 {
+                let x = v + f64::from(m).log10();
+                if x > lo && x < hi {
+                    out.push(GridMark {
+                        value: x,
+                        step_size: 0.1,
+                    });
+                }
+            }
+        }
+    }
+    out
+}
+
+/// The label of a log10 axis mark: decades as powers of ten; the thin marks only when less
+/// than two decades are on show.
+fn decade_label(mark: GridMark, range: &std::ops::RangeInclusive<f64>) -> String {
+    let span = range.end() - range.start();
+    if mark.step_size >= 1.0 || span < 2.0 {
+        power_label(mark.value)
+    } else {
+        String::new()
+    }
+}
+
+/// Grid marks of the theta_s axis: 30 degrees labelled, 10 and 5 degrees as lines.
+fn angle_marks(input: GridInput) -> [f64; 3] {
+    let span = input.bounds.1 - input.bounds.0;
+    if span > 60.0 {
+        [5.0, 10.0, 30.0]
+    } else if span > 12.0 {
+        [1.0, 5.0, 10.0]
+    } else {
+        [0.1, 0.5, 1.0]
+    }
+}
+
+/// (theta_s, log10 y) of the points that can be drawn on a log axis.
+fn log_points(s: &Series) -> PlotPoints<'static> {
+    s.points
+        .iter()
+        .filter(|&&(x, y)| x.is_finite() && y > 0.0 && y.is_finite())
+        .map(|&(x, y)| [x, y.log10()])
+        .collect()
+}
+
+/// Below this height a plot has no legend (it would cover the data).
+const LEGEND_MIN_HEIGHT: f32 = 280.0;
+
+fn brdf_plot<'a>(
+    ui: &egui::Ui,
+    id: impl egui::AsIdSalt,
+    log_range: Option<(f64, f64)>,
+) -> Plot<'a> {
+    let (lo, hi) = log_range.unwrap_or((-3.0, 1.0));
+    let lo = (lo - 0.5).floor().max(hi - 14.0);
+    let hi = (hi + 0.5).ceil();
+    let mut plot = Plot::new(id);
+    if ui.available_height() >= LEGEND_MIN_HEIGHT {
+        plot = plot.legend(
+            Legend::default()
+                .position(egui_plot::Corner::LeftTop)
+                .follow_insertion_order(true),
+        );
+    }
+    plot.x_axis_label("theta_s (deg)")
+        .y_axis_label("BRDF (1/sr)")
+        .default_x_bounds(-90.0, 90.0)
+        .default_y_bounds(lo, hi)
+        .x_grid_spacer(uniform_grid_spacer(angle_marks))
+        .y_grid_spacer(decade_marks)
+        .y_axis_formatter(decade_label)
+        .label_formatter(|h| {
+            let (name, p) = match h {
+                HoverPosition::NearDataPoint {
+                    plot_name,
+                    position,
+                    ..
+                } => (format!("{plot_name}\n"), position),
+                HoverPosition::Elsewhere { position } => (String::new(), position),
+            };
+            Some(format!(
+                "{name}theta_s = {:.1} deg\nBRDF = {:.3e}",
+                p.x,
+                10f64.powf(p.y)
+            ))
+        })
+}
+
+/// Draws data markers and curves of some incident angles into a BRDF plot.
+fn draw_angles(plot_ui: &mut egui_plot::PlotUi<'_>, angles: &[AngleView], show: Show, dark: bool) {
+    for (i, a) in angles.iter().enumerate() {
+        let c = angle_color(i, dark);
+        if show.per_angle
+            && let Some(s) = &a.per_angle
+        {
+            plot_ui.line(
+                Line::new(s.label.clone(), log_points(s))
+                    .color(c)
+                    .width(1.5),
+            );
+        }
+        if show.all
+            && let Some(s) = &a.all
+        {
+            plot_ui.line(
+                Line::new(s.label.clone(), log_points(s))
+                    .color(c)
+                    .width(1.5)
+                    .style(LineStyle::dashed_loose()),
+            );
+        }
+        if show.current {
+            plot_ui.line(
+                Line::new(a.current.label.clone(), log_points(&a.current))
+                    .color(c.gamma_multiply(0.8))
+                    .width(2.5),
+            );
+        }
+        plot_ui.points(
+            Points::new(a.data.label.clone(), log_points(&a.data))
+                .color(c)
+                .shape(angle_marker(i))
+                .radius(2.2)
+                .filled(true),
+        );
+    }
+}
+
+/// The curve toggles and the PNG export above the main plot.
+fn plot_header(ui: &mut egui::Ui, st: &mut ViewerState) {
+    ui.horizontal_wrapped(|ui| {
+        ui.checkbox(&mut st.show.current, "model (current parameters)");
+        let has_fits = st.results_match_scene();
+        ui.add_enabled_ui(has_fits, |ui| {
+            ui.checkbox(&mut st.show.per_angle, "per-angle fits");
+            ui.checkbox(&mut st.show.all, "'all' fit (dashed)");
+        });
+        ui.separator();
+        ui.add(egui::TextEdit::singleline(&mut st.paths.png).desired_width(120.0))
+            .accessible_name("PNG file");
+        if ui
+            .button("Export PNG")
+            .on_hover_text("Write the plot as a 1000x700 PNG (the figure of rrfit fit --out)")
+            .clicked()
+        {
+            let p = st.paths.png.clone();
+            st.export_png_file(&p);
+        }
+    });
+    let title = match &st.scene {
+        Some(s) => s.label(),
+        None => st
+            .scene_error
+            .clone()
+            .unwrap_or_else(|| "no scene selected".into()),
+    };
+    ui.horizontal_wrapped(|ui| {
+        ui.label(egui::RichText::new(title).strong());
+        if st.results.is_some() && !st.results_match_scene() {
+            ui.weak("(the results on show were fitted on another scene)");
+        }
+        ui.weak("drag to pan, scroll to zoom, double-click to reset");
+    });
+}
+
+/// The main plot: data, current model, fits.
+pub fn main_plot(ui: &mut egui::Ui, st: &mut ViewerState) {
+    plot_header(ui, st);
+    let dark = ui.visuals().dark_mode;
+    let show = st.show;
+    brdf_plot(ui, ("brdf", st.scene_rev), st.views.log_range).show(ui, |plot_ui| {
+        draw_angles(plot_ui, &st.views.angles, show, dark);
+    });
+}
+
+/// The residuals ln x - ln f of the chosen source against theta_s, one colour per angle.
+pub fn residual_plot(ui: &mut egui::Ui, st: &mut ViewerState) {
+    ui.horizontal(|ui| {
+        let l = ui.label("Residuals ln x - ln f of");
+        egui::ComboBox::from_id_salt("residual_source")
+            .selected_text(st.residual_source.name())
+            .show_ui(ui, |ui| {
+                for r in crate::viewer::state::ResidualSource::ALL {
+                    ui.selectable_value(&mut st.residual_source, r, r.name());
+                }
+            })
+            .response
+            .labelled_by(l.id);
+    });
+    let dark = ui.visuals().dark_mode;
+    let empty = st.views.angles.iter().all(|a| a.residuals.is_empty());
+    if empty {
+        ui.weak("no fit of this kind on show for the selected scene");
+    }
+    Plot::new(("residuals", st.scene_rev))
+        .legend(Legend::default())
+        .x_axis_label("theta_s (deg)")
+        .y_axis_label("ln x - ln f")
+        .default_x_bounds(-90.0, 90.0)
+        .x_grid_spacer(uniform_grid_spacer(angle_marks))
+        .show(ui, |plot_ui| {
+            plot_ui.hline(
+                egui_plot::HLine::new("", 0.0)
+                    .color(ui_gray(dark))
+                    .width(1.0),
+            );
+            for (i, a) in st.views.angles.iter().enumerate() {
+                if a.residuals.is_empty() {
+                    continue;
+                }
+                let pts: PlotPoints<'_> = a
+                    .residuals
+                    .iter()
+                    .copied()
+                    .filter(|p| p[1].is_finite())
+                    .collect();
+                plot_ui.points(
+                    Points::new(format!("{}°", a.label), pts)
+                        .color(angle_color(i, dark))
+                        .shape(angle_marker(i))
+                        .radius(2.0)
+                        .filled(true),
+                );
+            }
+        });
+}
+
+fn ui_gray(dark: bool) -> egui::Color32 {
+    if dark {
+        egui::Color32::from_gray(160)
+    } else {
+        egui::Color32::from_gray(90)
+    }
+}
+
+/// The best log error against run time of each fit on show (log10 axis).
+pub fn trace_plot(ui: &mut egui::Ui, st: &ViewerState) {
+    if st.views.traces.is_empty() {
+        ui.weak("Run a fit (or load a report) to see its error against time.");
+        return;
+    }
+    ui.label("Best log error so far against time since the start of each fit (search, then each Levenberg-Marquardt iteration)");
+    let dark = ui.visuals().dark_mode;
+    Plot::new(("trace", st.results_rev))
+        .legend(Legend::default())
+        .x_axis_label("time (s)")
+        .y_axis_label("log error delta")
+        .y_grid_spacer(decade_marks)
+        .y_axis_formatter(decade_label)
+        .show(ui, |plot_ui| {
+            for (i, (label, pts)) in st.views.traces.iter().enumerate() {
+                let pts: PlotPoints<'_> = pts
+                    .iter()
+                    .filter(|p| p[0].is_finite() && p[1] > 0.0 && p[1].is_finite())
+                    .map(|p| [p[0], p[1].log10()])
+                    .collect();
+                plot_ui.line(
+                    Line::new(label.clone(), pts)
+                        .color(angle_color(i, dark))
+                        .width(1.5),
+                );
+            }
+        });
+}
+
+/// The cross-term channel: its data and the current model in that channel.
+pub fn cross_plot(ui: &mut egui::Ui, st: &ViewerState) {
+    let Some(cross) = &st.views.cross else {
+        return;
+    };
+    let dark = ui.visuals().dark_mode;
+    let show = Show {
+        current: true,
+        per_angle: false,
+        all: false,
+    };
+    brdf_plot(
+        ui,
+        ("cross", st.scene_rev, cross.channel),
+        st.views.log_range,
+    )
+    .show(ui, |plot_ui| {
+        draw_angles(plot_ui, &cross.angles, show, dark);
+    });
+}

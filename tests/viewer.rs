@@ -1,0 +1,544 @@
+//! The viewer (`rrfit view`) driven through its widgets with egui_kittest: widgets are found by
+//! role and label, and the tests assert on the state (the UI only reads it). Three small image
+//! snapshots (tests/snapshots/viewer_*.png) are rendered with wgpu, on lavapipe in CI; they and
+//! the fit on the window's device need a GPU adapter and are skipped without one unless
+//! RRFIT_REQUIRE_GPU=1.
+
+use std::collections::BTreeMap;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use egui::accesskit::Role;
+use egui_kittest::kittest::Queryable;
+use egui_kittest::{Harness, SnapshotOptions, SnapshotResults};
+use rrfit::fit::{FitMode, FitResult, SceneFits};
+use rrfit::gpu::{GpuContext, GpuError};
+use rrfit::model::{Channel, Convention, ModelSpec, Params};
+use rrfit::refine::StopReason;
+use rrfit::viewer::state::{BackendPref, FitRun, Tab};
+use rrfit::viewer::{ViewerApp, ViewerOptions, gpu as viewer_gpu};
+
+/// The longest a small fit may take here (CPU, 2^10 candidates, two refinements per fit).
+const FIT_TIMEOUT: Duration = Duration::from_secs(60);
+
+/// Per-pixel colour tolerance of the snapshots: anti-aliasing differs between lavapipe and
+/// hardware rasterizers; text is rasterized on the CPU and does not.
+const SNAPSHOT_THRESHOLD: f32 = 2.0;
+/// Pixels that may exceed it (about 0.1 % of an 860x560 snapshot).
+const SNAPSHOT_MAX_FAILED_PIXELS: usize = 500;
+
+const SNAPSHOT_SIZE: [f32; 2] = [860.0, 560.0];
+
+fn example_app() -> ViewerApp {
+    ViewerApp::open(&ViewerOptions::default())
+}
+
+/// A harness without a renderer (no GPU needed).
+fn harness(app: ViewerApp, size: [f32; 2]) -> Harness<'static, ViewerApp> {
+    let mut h = Harness::builder()
+        .with_size(size)
+        .build_ui_state(|ui, app: &mut ViewerApp| app.show(ui), app);
+    h.run_steps(2);
+    h
+}
+
+/// Quick fits: 2^10 candidates, two refinements each, on the CPU.
+fn quick_settings(app: &mut ViewerApp, mode: FitMode) {
+    let s = &mut app.state.settings;
+    s.candidates_log2 = 10;
+    s.top_k = 2;
+    s.mode = mode;
+    s.backend = BackendPref::Cpu;
+}
+
+/// Steps the harness until the run has ended, within FIT_TIMEOUT.
+fn step_until_fitted(h: &mut Harness<'_, ViewerApp>) {
+    let t0 = Instant::now();
+    h.step();
+    while h.state().is_fitting() {
+        assert!(
+            t0.elapsed() < FIT_TIMEOUT,
+            "the fit did not end within {FIT_TIMEOUT:?}"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+        h.step();
+    }
+    h.run_steps(2);
+}
+
+/// Whether a GPU adapter is there: false skips the test, unless RRFIT_REQUIRE_GPU=1.
+fn have_gpu() -> bool {
+    match GpuContext::new() {
+        Ok(ctx) => {
+            eprintln!("GPU adapter: {}", ctx.adapter_name());
+            true
+        }
+        Err(e @ GpuError::NoAdapter(_)) => {
+            assert!(
+                std::env::var("RRFIT_REQUIRE_GPU").as_deref() != Ok("1"),
+                "RRFIT_REQUIRE_GPU=1 but no GPU adapter: {e}"
+            );
+            eprintln!("skipping the rendered test: {e}");
+            false
+        }
+        Err(e) => panic!("GPU initialisation failed: {e}"),
+    }
+}
+
+/// The window's render state, opened as eframe opens it (with the search's limits).
+fn render_state() -> eframe::egui_wgpu::RenderState {
+    let mut setup = egui_kittest::wgpu::default_wgpu_setup();
+    viewer_gpu::with_search_limits(&mut setup);
+    egui_kittest::wgpu::create_render_state(setup, eframe::egui_wgpu::RendererOptions::PREDICTABLE)
+}
+
+fn snapshot_harness(app: ViewerApp) -> Harness<'static, ViewerApp> {
+    let renderer = egui_kittest::wgpu::WgpuTestRenderer::from_render_state(render_state());
+    let mut h = Harness::builder()
+        .with_size(SNAPSHOT_SIZE)
+        .with_theme(egui::Theme::Light)
+        .renderer(renderer)
+        .build_ui_state(|ui, app: &mut ViewerApp| app.show(ui), app);
+    h.run_steps(3);
+    h
+}
+
+fn snapshot_options() -> SnapshotOptions {
+    SnapshotOptions::new()
+        .threshold(SNAPSHOT_THRESHOLD)
+        .max_failed_pixels(SNAPSHOT_MAX_FAILED_PIXELS)
+}
+
+/// A fit result with fixed numbers (no timings from a real run), for the snapshot.
+fn fixed_fit(label: &str, theta_i: Vec<f64>, params: Params, delta: f64) -> FitResult {
+    let names = ["rho_d", "rho_s", "s", "q", "n", "kappa"];
+    let stderr: BTreeMap<String, Option<f64>> = names
+        .iter()
+        .zip([1e-4, 2e-2, 3e-3, 4e-2, 5e-3, 1e-3])
+        .map(|(n, v)| (n.to_string(), Some(v)))
+        .collect();
+    FitResult {
+        label: label.into(),
+        theta_i_deg: theta_i.clone(),
+        channels: vec![Channel::Pp],
+        n_points: 171 * theta_i.len(),
+        params,
+        log_error: delta,
+        at_bounds: if label == "all" {
+            vec!["q=lo".into()]
+        } else {
+            Vec::new()
+        },
+        stderr,
+        correlations: Vec::new(),
+        warnings: Vec::new(),
+        condition_jtj: 1.5e6,
+        basin_count: 3,
+        refinements: 4,
+        candidates: 1024,
+        top_k: 4,
+        stop_reason: StopReason::Converged,
+        iterations: 12,
+        search_log_error: delta * 3.0,
+        time_s: 0.5,
+        trace: vec![(0.1, delta * 3.0), (0.3, delta * 1.5), (0.5, delta)],
+        log_error_by_angle: theta_i.iter().map(|&t| (t, delta)).collect(),
+    }
+}
+
+fn fixed_run() -> FitRun {
+    let p = |rho_s: f64, s: f64| Params {
+        rho_d: 0.024,
+        rho_s,
+        s,
+        q: 1.6,
+        n: 1.45,
+        kappa: 0.02,
+    };
+    let mut fits: Vec<FitResult> = [20.0, 40.0, 60.0, 80.0]
+        .iter()
+        .enumerate()
+        .map(|(i, &t)| {
+            fixed_fit(
+                &format!("{t}"),
+                vec![t],
+                p(0.5 + 0.1 * i as f64, 0.05),
+                0.02,
+            )
+        })
+        .collect();
+    fits.push(fixed_fit(
+        "all",
+        vec![20.0, 40.0, 60.0, 80.0],
+        p(0.6, 0.06),
+        0.05,
+    ));
+    FitRun {
+        fits: SceneFits {
+            material: "glossy_paint_rr_abc".into(),
+            wavelength_um: 0.6328,
+            channels: vec![Channel::Pp],
+            convention: Convention::Thesis,
+            truncate_backscatter: false,
+            fits,
+        },
+        spec: ModelSpec::default(),
+        data_file: "examples/data/glossy_paint_rr_abc.csv".into(),
+        origin: "fixed results of the test".into(),
+        note: None,
+    }
+}
+
+#[test]
+fn opens_the_bundled_example_with_channel_pp() {
+    let h = harness(example_app(), [1200.0, 800.0]);
+    let st = &h.state().state;
+    let scene = st.scene.as_ref().expect("the example gives a scene");
+    assert_eq!(scene.channels, vec![Channel::Pp]);
+    assert_eq!(scene.theta_i_deg, vec![20.0, 40.0, 60.0, 80.0]);
+    assert_eq!(scene.points.len(), 684);
+    assert!(st.delta().is_finite());
+    assert!(st.error.is_none());
+}
+
+#[test]
+fn moving_a_parameter_changes_the_curve_and_delta() {
+    let mut h = harness(example_app(), [1200.0, 800.0]);
+    let d0 = h.state().state.delta();
+    let curve0 = h.state().state.views.angles[0].current.points.clone();
+    h.get_by_role_and_label(Role::Slider, "rho_s")
+        .set_value_accesskit(40.0);
+    h.run();
+    let st = &h.state().state;
+    assert_eq!(st.params.rho_s, 40.0);
+    assert!(
+        (st.delta() - d0).abs() > 1e-3,
+        "delta {d0} -> {}",
+        st.delta()
+    );
+    assert_ne!(st.views.angles[0].current.points, curve0);
+
+    // A value beyond the bounds is kept within them.
+    h.get_by_role_and_label(Role::Slider, "q")
+        .set_value_accesskit(50.0);
+    h.run();
+    assert_eq!(h.state().state.params.q, 10.0);
+}
+
+#[test]
+fn a_lock_fixes_the_parameter_in_the_next_fit() {
+    let mut h = harness(example_app(), [1200.0, 800.0]);
+    h.get_by_role_and_label(Role::CheckBox, "lock kappa")
+        .click();
+    h.run();
+    let st = &h.state().state;
+    assert!(st.locked[5]);
+    assert_eq!(st.fit_space().fixed[5], Some(st.params.kappa));
+    assert_eq!(st.fit_space().fixed[0], None);
+}
+
+#[test]
+fn the_scene_picker_changes_the_scene() {
+    let mut h = harness(example_app(), [1200.0, 800.0]);
+    h.get_by_role_and_label(Role::CheckBox, "40°").click();
+    h.run();
+    assert_eq!(
+        h.state()
+            .state
+            .scene
+            .as_ref()
+            .map(|s| s.theta_i_deg.clone()),
+        Some(vec![20.0, 60.0, 80.0])
+    );
+    h.get_by_role_and_label(Role::CheckBox, "Drop the backscatter side (theta_s <= 0)")
+        .click();
+    h.run();
+    let scene = h.state().state.scene.clone().expect("a scene");
+    assert!(scene.truncate_backscatter);
+    assert!(scene.points.iter().all(|p| p.theta_s_deg > 0.0));
+
+    // Another bundled data set from the Examples menu: its first wavelength, channel pp.
+    h.get_by_role_and_label(Role::Button, "Examples").click();
+    h.run();
+    h.get_by_role_and_label(Role::Button, "NIST PTFE (measured)")
+        .click();
+    h.run();
+    let scene = h.state().state.scene.clone().expect("a scene");
+    assert_eq!(scene.material, "NIST PTFE");
+    assert_eq!(scene.wavelength_um, 0.351);
+    assert_eq!(scene.channels, vec![Channel::Pp]);
+    assert!(!scene.truncate_backscatter);
+}
+
+#[test]
+fn the_fit_button_produces_results_and_cancel_stops_between_fits() {
+    let mut app = example_app();
+    quick_settings(&mut app, FitMode::Both);
+    let mut h = harness(app, [1200.0, 800.0]);
+    h.get_by_role_and_label(Role::Button, "Fit").click();
+    h.step();
+    assert!(h.state().is_fitting(), "the Fit button started a run");
+    step_until_fitted(&mut h);
+    let st = &h.state().state;
+    assert!(st.error.is_none(), "{:?}", st.error);
+    let run = st.results.as_ref().expect("results after the fit");
+    let labels: Vec<&str> = run.fits.fits.iter().map(|f| f.label.as_str()).collect();
+    assert_eq!(labels, ["20", "40", "60", "80", "all"]);
+    assert!(run.fits.fits.iter().all(|f| f.log_error.is_finite()));
+    // The controls took the 'all' parameters; the results table offers each fit's.
+    assert_eq!(st.params, run.fits.fits[4].params);
+    assert!(st.results_match_scene());
+    assert!(
+        st.views
+            .angles
+            .iter()
+            .all(|a| a.per_angle.is_some() && a.all.is_some())
+    );
+    assert_eq!(st.views.traces.len(), 5);
+    h.get_by_role_and_label(Role::Button, "use fit 20").click();
+    h.run();
+    assert_eq!(
+        h.state().state.params,
+        h.state()
+            .state
+            .results
+            .as_ref()
+            .map(|r| r.fits.fits[0].params)
+            .unwrap()
+    );
+
+    // Cancel right after starting (with fits long enough not to end first): the run stops
+    // between fits, before its last.
+    h.state_mut().state.settings.candidates_log2 = 16;
+    h.get_by_role_and_label(Role::Button, "Fit").click();
+    h.run_steps(2);
+    assert!(h.state().is_fitting());
+    h.get_by_role_and_label(Role::Button, "Cancel").click();
+    step_until_fitted(&mut h);
+    let st = &h.state().state;
+    assert!(st.error.is_none(), "{:?}", st.error);
+    if let Some(run) = &st.results
+        && run.note.is_some()
+    {
+        assert!(run.fits.fits.len() < 5);
+        assert!(run.note.as_deref().unwrap_or("").contains("cancelled"));
+    } else {
+        assert!(st.notice.as_deref().unwrap_or("").contains("cancelled"));
+    }
+}
+
+#[test]
+fn a_bad_file_gives_an_error_panel_and_the_window_keeps_working() {
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.csv");
+    std::fs::write(
+        &bad,
+        "material,wavelength_um,polarization,theta_i_deg,theta_s_deg,phi_s_deg,brdf\n\
+         paint,0.6,pp,20,10,0,0.1\n\
+         paint,0.6,pp,20,11,0,-1\n",
+    )
+    .unwrap();
+    let mut h = harness(example_app(), [1200.0, 800.0]);
+    h.state_mut().state.paths.data = bad.display().to_string();
+    h.get_by_role_and_label(Role::Button, "Open").click();
+    h.run();
+    let st = &h.state().state;
+    let err = st.error.as_ref().expect("an error panel");
+    assert!(err.message.contains("bad.csv:3"), "{}", err.message);
+    assert!(err.message.contains("brdf"), "{}", err.message);
+    // The example stays on show and the controls still work.
+    assert_eq!(st.scene.as_ref().map(|s| s.points.len()), Some(684));
+    h.get_by_role_and_label(Role::Slider, "s")
+        .set_value_accesskit(0.05);
+    h.run();
+    assert_eq!(h.state().state.params.s, 0.05);
+
+    // A missing file and a file that is no report are errors too.
+    h.state_mut().state.paths.data = dir.path().join("missing.csv").display().to_string();
+    h.get_by_role_and_label(Role::Button, "Open").click();
+    h.run();
+    assert!(
+        h.state()
+            .state
+            .error
+            .as_ref()
+            .unwrap()
+            .message
+            .contains("missing.csv")
+    );
+    h.state_mut().state.paths.report = bad.display().to_string();
+    h.get_by_role_and_label(Role::Button, "Load report").click();
+    h.run();
+    assert!(h.state().state.error.is_some());
+    h.get_by_role_and_label(Role::Button, "Dismiss").click();
+    h.run();
+    assert!(h.state().state.error.is_none());
+}
+
+#[test]
+fn reports_parameter_sets_and_png_round_trip() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut app = example_app();
+    app.state.set_results(fixed_run());
+    app.state.locked[2] = true;
+    let mut h = harness(app, [1400.0, 800.0]);
+    let path = |n: &str| dir.path().join(n).display().to_string();
+
+    h.state_mut().state.paths.report = path("r.json");
+    h.get_by_role_and_label(Role::Button, "Save report").click();
+    h.state_mut().state.paths.params = path("p.json");
+    h.get_by_role_and_label(Role::Button, "Save").click();
+    h.state_mut().state.paths.png = path("plot.png");
+    h.get_by_role_and_label(Role::Button, "Export PNG").click();
+    h.run();
+    assert!(
+        h.state().state.error.is_none(),
+        "{:?}",
+        h.state().state.error
+    );
+    let png = std::fs::read(dir.path().join("plot.png")).unwrap();
+    assert!(png.starts_with(b"\x89PNG"));
+
+    // The report reads back as the CLI writes it: rrfit cross accepts it.
+    let text = std::fs::read_to_string(dir.path().join("r.json")).unwrap();
+    let rep: rrfit::report::json::ReportIn = serde_json::from_str(&text).unwrap();
+    assert_eq!(rep.fits.len(), 5);
+
+    let saved = h.state().state.results.clone().unwrap();
+    h.state_mut().state.clear_results();
+    h.state_mut()
+        .state
+        .set_params(rrfit::viewer::state::START_PARAMS);
+    h.state_mut().state.locked = [false; 6];
+    h.get_by_role_and_label(Role::Button, "Load report").click();
+    h.run();
+    let st = &h.state().state;
+    assert!(st.error.is_none(), "{:?}", st.error);
+    let loaded = st.results.as_ref().expect("the report loads");
+    assert_eq!(loaded.fits.fits, saved.fits.fits);
+
+    h.get_by_role_and_label(Role::Button, "Load").click();
+    h.run();
+    let st = &h.state().state;
+    assert_eq!(st.params, saved.fits.fits[4].params);
+    assert_eq!(st.locked, [false, false, true, false, false, false]);
+
+    // The CLI's name=value text is a parameter set too.
+    std::fs::write(
+        dir.path().join("p.txt"),
+        "rho_d=0.1,rho_s=2,s=0.3,q=3,n=1.6,kappa=0.05",
+    )
+    .unwrap();
+    h.state_mut().state.paths.params = path("p.txt");
+    h.get_by_role_and_label(Role::Button, "Load").click();
+    h.run();
+    assert_eq!(h.state().state.params.rho_s, 2.0);
+}
+
+#[test]
+fn rrfit_view_report_opens_the_report_and_its_data_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let report = dir.path().join("r.json");
+    let mut st = rrfit::viewer::ViewerState::new();
+    st.set_results(fixed_run());
+    st.save_report_file(&report.display().to_string());
+    assert!(st.error.is_none(), "{:?}", st.error);
+
+    // As `rrfit view --report r.json`: no FILE, the report names the bundled example.
+    let app = ViewerApp::open(&ViewerOptions {
+        report: Some(report),
+        ..Default::default()
+    });
+    let st = &app.state;
+    assert!(st.error.is_none(), "{:?}", st.error);
+    assert_eq!(
+        st.data.as_ref().map(|d| d.dataset.source.as_str()),
+        Some("examples/data/glossy_paint_rr_abc.csv")
+    );
+    assert!(st.results_match_scene());
+    assert_eq!(st.params, fixed_run().fits.fits[4].params);
+    assert_eq!(st.tab, Tab::Results);
+}
+
+#[test]
+fn the_cross_view_applies_the_parameters_to_another_channel() {
+    let mut h = harness(example_app(), [1200.0, 800.0]);
+    h.get_by_role_and_label(Role::Button, "Cross terms").click();
+    h.run();
+    let st = &h.state().state;
+    assert_eq!(st.tab, Tab::Cross);
+    let cross = st.views.cross.as_ref().expect("a cross view");
+    assert_eq!(cross.channel, Channel::Ss);
+    assert_eq!(cross.n_points, 684);
+    let d0 = cross.delta;
+    assert!(d0.is_finite());
+    h.get_by_role_and_label(Role::Slider, "n")
+        .set_value_accesskit(3.0);
+    h.run();
+    let d1 = h.state().state.views.cross.as_ref().unwrap().delta;
+    assert!((d1 - d0).abs() > 1e-4, "{d0} -> {d1}");
+}
+
+#[test]
+fn a_fit_on_the_window_device() {
+    if !have_gpu() {
+        return;
+    }
+    let rs = render_state();
+    let mut app = example_app();
+    app.set_gpu(Arc::new(
+        viewer_gpu::shared_searcher(&rs).expect("the search builds on the window's device"),
+    ));
+    quick_settings(&mut app, FitMode::All);
+    app.state.settings.backend = BackendPref::Gpu;
+    let renderer = egui_kittest::wgpu::WgpuTestRenderer::from_render_state(rs);
+    let mut h = Harness::builder()
+        .with_size([900.0, 600.0])
+        .renderer(renderer)
+        .build_ui_state(|ui, app: &mut ViewerApp| app.show(ui), app);
+    h.run_steps(2);
+    // The Fit button is below the fold of this small window: click it through AccessKit.
+    h.get_by_role_and_label(Role::Button, "Fit")
+        .click_accesskit();
+    h.step();
+    assert!(h.state().is_fitting(), "the Fit button started a run");
+    step_until_fitted(&mut h);
+    h.render()
+        .expect("the window renders on the device the search used");
+    let st = &h.state().state;
+    assert!(st.error.is_none(), "{:?}", st.error);
+    let run = st.results.as_ref().expect("results");
+    assert_eq!(run.fits.fits.len(), 1);
+    assert!(run.fits.fits[0].log_error < 0.5);
+    assert!(h.state().gpu_note().contains("window's device"));
+}
+
+#[test]
+fn snapshots_of_the_main_views() {
+    if !have_gpu() {
+        return;
+    }
+    let opts = snapshot_options();
+    // One result set for the three harnesses, so that UPDATE_SNAPSHOTS=1 updates all three.
+    let mut results = SnapshotResults::new();
+
+    let mut h = snapshot_harness(example_app());
+    h.snapshot_options("viewer_main", &opts);
+    results.extend_harness(&mut h);
+
+    let mut app = example_app();
+    app.state.set_results(fixed_run());
+    let mut h = snapshot_harness(app);
+    h.snapshot_options("viewer_results", &opts);
+    results.extend_harness(&mut h);
+
+    let mut h = snapshot_harness(example_app());
+    h.state_mut().state.paths.data = "no/such/file.csv".into();
+    h.get_by_role_and_label(Role::Button, "Open").click();
+    h.run();
+    h.get_by_role_and_label(Role::Button, "Cross terms").click();
+    h.run();
+    h.snapshot_options("viewer_error_cross", &opts);
+    results.extend_harness(&mut h);
+    results.unwrap();
+}
