@@ -28,8 +28,16 @@ pub fn run(a: CrossArgs) -> anyhow::Result<()> {
     let mut scene = None;
     let mut model = ModelKind::Rr;
     for r in reports {
-        let text = std::fs::read_to_string(r)
+        let bytes = std::fs::read(r)
             .map_err(|e| InputError(format!("cannot read report {}: {e}", r.display())))?;
+        let text = String::from_utf8(bytes).map_err(|e| {
+            let good = &e.as_bytes()[..e.utf8_error().valid_up_to()];
+            let line = good.iter().filter(|&&b| b == b'\n').count() + 1;
+            InputError(format!(
+                "{}: line {line}: bytes that are not UTF-8 (a report is UTF-8 JSON)",
+                r.display()
+            ))
+        })?;
         let rep: ReportIn = serde_json::from_str(&text).map_err(|e| {
             InputError(format!(
                 "{}: line {}: not an rrfit fit report ({e})",

@@ -24,7 +24,7 @@ pub enum GpuError {
     OutOfMemory { what: String },
     #[error("GPU device lost: {0} (try again, or use --backend cpu)")]
     DeviceLost(String),
-    #[error("the scene is too big for this GPU: {0}")]
+    #[error("the scene is too big for this GPU: {0} (or use --backend cpu)")]
     TooBig(String),
     #[error("GPU readback failed: {0} (try --backend cpu)")]
     Readback(String),

@@ -224,8 +224,10 @@ fn root(em1: Dd, cos_t: f64) -> (Dd, Dd) {
     (a, a.scale(2.0).inv())
 }
 
-/// h of Q_ab (Eq. 27), factor for factor as `model::q::q_all`; the unpolarized sum takes the
-/// Q-weighted mean of the four.
+/// h of Q_ab (Eq. 27), from the factors of the printed (textbook) form. `model::q::ln_q_all`
+/// forms Q_pp's numerator differently (`x_pp`, free of f32 cancellation); the two are equal
+/// algebraically and, in f64, to rounding, which is all a derivative needs. The unpolarized
+/// sum takes the Q-weighted mean of the four.
 fn q_log_derivative(channel: Channel, em1: C64, pt: &PointTerms) -> Option<Dd> {
     let q = q_all(em1, pt);
     let e = Dd { v: em1, dd: 1.0 };
