@@ -128,7 +128,9 @@ pub fn ln_f_derivatives(
 /// A function of eps that is real on the real axis (f(conj eps) = conj f(eps)), carried with
 /// its divided difference across the real axis,
 ///
-///     dd = (f(eps) - f(conj eps)) / (eps - conj eps) = Im f / Im eps   (a real number),
+/// ```text
+/// dd = (f(eps) - f(conj eps)) / (eps - conj eps) = Im f / Im eps   (a real number),
+/// ```
 ///
 /// which tends to Re f'(eps) as Im eps -> 0. The arithmetic is exact (no division by Im eps):
 /// dd(f + g) = dd f + dd g, dd(f g) = Re f dd g + dd f Re g, dd(1/g) = -dd g / |g|^2,

@@ -9,7 +9,9 @@
 //! most of them (exactly so in ln rho_s where the specular term dominates). So each of rho_d,
 //! rho_s, s, n and kappa moves in an offset log coordinate
 //!
-//!     u = ln(x - lo + c),    x = lo + e^u - c,    dx/du = x - lo + c,
+//! ```text
+//! u = ln(x - lo + c),    x = lo + e^u - c,    dx/du = x - lo + c,
+//! ```
 //!
 //! with a fixed offset c per parameter (`LOG_OFFSET`): the coordinate is logarithmic above
 //! lo + c and linear below it, so the lower bound itself (rho_d = 0, n = 1) is an ordinary
@@ -22,7 +24,9 @@
 //! (observed: an ss fit from kappa = 0.1 stuck at kappa = 0 with delta 5e-5 instead of 1e-15).
 //! The model is smooth in kappa^2 with a nonzero derivative at 0, so kappa moves in
 //!
-//!     u = ln(kappa^2 - lo^2 + c^2),    d kappa^2 / du = kappa^2 - lo^2 + c^2,
+//! ```text
+//! u = ln(kappa^2 - lo^2 + c^2),    d kappa^2 / du = kappa^2 - lo^2 + c^2,
+//! ```
 //!
 //! with d ln f / d kappa^2 from `jacobian::ln_f_derivatives` (exact at kappa = 0 too).
 //!
