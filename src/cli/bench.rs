@@ -88,6 +88,12 @@ pub fn run(mut a: BenchArgs) -> anyhow::Result<()> {
         println!("ratio gpu/cpu: {:.1}", gpu_rate / cpu_rate);
         (Some(cpu_rate), Some(gpu_rate / cpu_rate))
     };
+    // For scale: the f64 model evaluated directly (Q and D formed anew for every candidate and
+    // point, no tables), on the first DIRECT_CANDIDATES candidates of the same sequence.
+    let direct_rate = (!a.gpu_only).then(|| direct_rate(&problem, &warm.plan));
+    if let Some(r) = direct_rate {
+        println!("cpu  f64 direct model (no tables), {threads} threads: {r:.3e} evaluations/s");
+    }
     if let Some(path) = &a.json {
         let doc = json!({
             "scene": scene.label(),
@@ -95,9 +101,26 @@ pub fn run(mut a: BenchArgs) -> anyhow::Result<()> {
             "n_points": np,
             "gpu": {"adapter": adapter, "evals_per_s": gpu_rate},
             "cpu": {"threads": threads, "evals_per_s": cpu_rate},
+            "cpu_direct": {"threads": threads, "evals_per_s": direct_rate},
             "ratio": ratio,
         });
         write_atomic(path, serde_json::to_string_pretty(&doc)?.as_bytes())?;
     }
     Ok(())
+}
+
+/// Candidates of the direct f64 measurement: enough for a stable rate, few enough to be quick.
+const DIRECT_CANDIDATES: u64 = 1 << 14;
+
+/// Evaluations per second of `model::log_error` itself over the plan's first candidates.
+fn direct_rate(problem: &SearchProblem, plan: &crate::search::SearchPlan) -> f64 {
+    use rayon::prelude::*;
+    let n = DIRECT_CANDIDATES.min(plan.candidates());
+    let t = std::time::Instant::now();
+    let best = (0..n)
+        .into_par_iter()
+        .map(|c| crate::model::log_error(problem.spec, &plan.candidate(c).params, &problem.points))
+        .reduce(|| f64::INFINITY, f64::min);
+    std::hint::black_box(best);
+    n as f64 * problem.points.len() as f64 / t.elapsed().as_secs_f64()
 }
