@@ -99,28 +99,7 @@ impl GpuContext {
                 adapter: adapter_info.name.clone(),
                 message: e.to_string(),
             })?;
-        let lost = Arc::new(Mutex::new(None));
-        let lost_cb = lost.clone();
-        device.set_device_lost_callback(move |reason, message| {
-            if let Ok(mut l) = lost_cb.lock() {
-                *l = Some(format!("{reason:?}: {message}"));
-            }
-        });
-        let uncaptured = Arc::new(Mutex::new(Vec::new()));
-        let uncaptured_cb = uncaptured.clone();
-        device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
-            if let Ok(mut u) = uncaptured_cb.lock() {
-                u.push(e.to_string());
-            }
-        }));
-        Ok(Self {
-            device,
-            queue,
-            adapter_info,
-            limits,
-            lost,
-            uncaptured,
-        })
+        Ok(Self::wrap(device, queue, adapter_info, limits))
     }
 
     /// Wraps a device that someone else opened, e.g. the one eframe renders the viewer with, so
@@ -131,6 +110,18 @@ impl GpuContext {
         device: wgpu::Device,
         queue: wgpu::Queue,
         adapter_info: wgpu::AdapterInfo,
+    ) -> Self {
+        let limits = device.limits();
+        Self::wrap(device, queue, adapter_info, limits)
+    }
+
+    /// Records device loss and uncaptured errors (instead of wgpu's default handler, which
+    /// panics) for `check` to report.
+    fn wrap(
+        device: wgpu::Device,
+        queue: wgpu::Queue,
+        adapter_info: wgpu::AdapterInfo,
+        limits: wgpu::Limits,
     ) -> Self {
         let lost = Arc::new(Mutex::new(None));
         let lost_cb = lost.clone();
@@ -146,7 +137,6 @@ impl GpuContext {
                 u.push(e.to_string());
             }
         }));
-        let limits = device.limits();
         Self {
             device,
             queue,
@@ -204,11 +194,88 @@ impl GpuContext {
         Ok(())
     }
 
+    /// Splits a workgroup count into a 2-D grid within the per-dimension limit.
+    pub fn grid(&self, workgroups: u64) -> (u32, u32) {
+        let max = self.limits.max_compute_workgroups_per_dimension.max(1) as u64;
+        let x = workgroups.clamp(1, max);
+        (x as u32, workgroups.div_ceil(x) as u32)
+    }
+
+    /// A bind group layout over `entries` and the pipeline layout of that one group.
+    pub fn layouts(
+        &self,
+        label: &str,
+        entries: &[wgpu::BindGroupLayoutEntry],
+    ) -> Result<(wgpu::BindGroupLayout, wgpu::PipelineLayout), GpuError> {
+        self.scoped(&format!("{label} bind group layout"), || {
+            let bind = self
+                .device
+                .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+                    label: Some(label),
+                    entries,
+                });
+            let pipeline = self
+                .device
+                .create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+                    label: Some(label),
+                    bind_group_layouts: &[Some(&bind)],
+                    immediate_size: 0,
+                });
+            (bind, pipeline)
+        })
+    }
+
+    /// Maps the first `bytes` of a MAP_READ buffer whose copy was submitted, appends them to
+    /// `out` and unmaps it.
+    pub fn read_mapped<T: bytemuck::Pod>(
+        &self,
+        staging: &wgpu::Buffer,
+        bytes: u64,
+        out: &mut Vec<T>,
+    ) -> Result<(), GpuError> {
+        let (tx, rx) = std::sync::mpsc::channel();
+        staging.map_async(wgpu::MapMode::Read, ..bytes, move |r| {
+            let _ = tx.send(r);
+        });
+        self.wait("readback")?;
+        match rx.recv() {
+            Ok(Ok(())) => {}
+            Ok(Err(e)) => return Err(GpuError::Readback(e.to_string())),
+            Err(e) => return Err(GpuError::Readback(e.to_string())),
+        }
+        {
+            let data = staging
+                .get_mapped_range(..bytes)
+                .map_err(|e| GpuError::Readback(e.to_string()))?;
+            out.extend_from_slice(bytemuck::cast_slice::<u8, T>(&data));
+        }
+        staging.unmap();
+        Ok(())
+    }
+
     /// Blocks until the queue is idle.
     pub fn wait(&self, what: &str) -> Result<(), GpuError> {
         self.device
             .poll(wgpu::PollType::wait_indefinitely())
             .map_err(|e| GpuError::DeviceLost(format!("{what}: {e}")))?;
         self.check(what)
+    }
+}
+
+/// A compute-stage buffer binding of a bind group layout; `min` 0 for no minimum size.
+pub fn layout_entry(
+    binding: u32,
+    ty: wgpu::BufferBindingType,
+    min: u64,
+) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty,
+            has_dynamic_offset: false,
+            min_binding_size: wgpu::BufferSize::new(min),
+        },
+        count: None,
     }
 }

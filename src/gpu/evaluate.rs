@@ -16,7 +16,7 @@ use std::sync::{Arc, Mutex};
 use bytemuck::{Pod, Zeroable};
 use wgpu::util::DeviceExt;
 
-use super::context::{GpuContext, GpuError};
+use super::context::{GpuContext, GpuError, layout_entry};
 use super::layout::{CHANNEL_PER_POINT, GpuPoint, WORKGROUP_SIZE};
 use super::shaders;
 use crate::model::{Channel, EvalPoint, ModelSpec, Params};
@@ -132,19 +132,6 @@ pub struct Evaluator<'c> {
     chunk_pairs: u64,
 }
 
-fn layout_entry(binding: u32, ty: wgpu::BufferBindingType, min: u64) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty,
-            has_dynamic_offset: false,
-            min_binding_size: wgpu::BufferSize::new(min),
-        },
-        count: None,
-    }
-}
-
 impl<'c> Evaluator<'c> {
     /// Builds the shader module and the layouts on `ctx`.
     pub fn new(ctx: &'c GpuContext) -> Result<Self, GpuError> {
@@ -170,22 +157,7 @@ impl<'c> Evaluator<'c> {
                 0,
             )
         }));
-        let (bind_layout, pipeline_layout) = ctx.scoped("evaluator bind group layout", || {
-            let bind_layout =
-                ctx.device
-                    .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                        label: Some("evaluate"),
-                        entries: &entries,
-                    });
-            let pipeline_layout =
-                ctx.device
-                    .create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                        label: Some("evaluate"),
-                        bind_group_layouts: &[Some(&bind_layout)],
-                        immediate_size: 0,
-                    });
-            (bind_layout, pipeline_layout)
-        })?;
+        let (bind_layout, pipeline_layout) = ctx.layouts("evaluate", &entries)?;
         Ok(Self {
             ctx,
             module,
@@ -335,7 +307,7 @@ impl<'c> Evaluator<'c> {
         for chunk in params.chunks(per_chunk) {
             let gpu_params: Vec<GpuEvalParams> = chunk.iter().map(GpuEvalParams::new).collect();
             let pairs = chunk.len() as u64 * np;
-            let grid = self.grid(pairs.div_ceil(WORKGROUP_SIZE as u64));
+            let grid = self.ctx.grid(pairs.div_ceil(WORKGROUP_SIZE as u64));
             let config = GpuEvalConfig {
                 n_params: chunk.len() as u32,
                 n_points: np as u32,
@@ -360,42 +332,8 @@ impl<'c> Evaluator<'c> {
                 enc.copy_buffer_to_buffer(&results_buf, 0, &staging, 0, bytes);
                 self.ctx.queue.submit([enc.finish()]);
             })?;
-            self.read_into(&staging, bytes, &mut out)?;
+            self.ctx.read_mapped(&staging, bytes, &mut out)?;
         }
         Ok(out)
-    }
-
-    /// Splits a workgroup count into a 2-D grid within the per-dimension limit.
-    fn grid(&self, workgroups: u64) -> (u32, u32) {
-        let max = self.ctx.limits.max_compute_workgroups_per_dimension.max(1) as u64;
-        let x = workgroups.clamp(1, max);
-        (x as u32, workgroups.div_ceil(x) as u32)
-    }
-
-    /// Maps the first `bytes` of `staging` and appends them to `out`.
-    fn read_into(
-        &self,
-        staging: &wgpu::Buffer,
-        bytes: u64,
-        out: &mut Vec<GpuEvalOut>,
-    ) -> Result<(), GpuError> {
-        let (tx, rx) = std::sync::mpsc::channel();
-        staging.map_async(wgpu::MapMode::Read, ..bytes, move |r| {
-            let _ = tx.send(r);
-        });
-        self.ctx.wait("evaluator readback")?;
-        match rx.recv() {
-            Ok(Ok(())) => {}
-            Ok(Err(e)) => return Err(GpuError::Readback(e.to_string())),
-            Err(e) => return Err(GpuError::Readback(e.to_string())),
-        }
-        {
-            let data = staging
-                .get_mapped_range(..bytes)
-                .map_err(|e| GpuError::Readback(e.to_string()))?;
-            out.extend_from_slice(bytemuck::cast_slice::<u8, GpuEvalOut>(&data));
-        }
-        staging.unmap();
-        Ok(())
     }
 }

@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use wgpu::util::DeviceExt;
 
-use super::context::{GpuContext, GpuError};
+use super::context::{GpuContext, GpuError, layout_entry};
 use super::layout::*;
 use super::shaders;
 use crate::model::params::RHO_D;
@@ -86,21 +86,6 @@ pub struct GpuSearcher {
     device_seconds: f64,
 }
 
-fn storage_entry(binding: u32, writable: bool) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Storage {
-                read_only: !writable,
-            },
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    }
-}
-
 impl GpuSearcher {
     /// Opens the default adapter and prepares the search.
     pub fn new() -> Result<Self, GpuError> {
@@ -121,33 +106,21 @@ impl GpuSearcher {
                     source: wgpu::ShaderSource::Wgsl(source.into()),
                 })
         })?;
-        let mut entries = vec![wgpu::BindGroupLayoutEntry {
-            binding: BINDING_CONFIG,
-            visibility: wgpu::ShaderStages::COMPUTE,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Uniform,
-                has_dynamic_offset: false,
-                min_binding_size: wgpu::BufferSize::new(std::mem::size_of::<GpuConfig>() as u64),
-            },
-            count: None,
-        }];
-        entries.extend(STORAGE_BINDINGS.iter().map(|&(b, w)| storage_entry(b, w)));
-        let (bind_layout, pipeline_layout) = ctx.scoped("bind group layout", || {
-            let bind_layout =
-                ctx.device
-                    .create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-                        label: Some("search"),
-                        entries: &entries,
-                    });
-            let pipeline_layout =
-                ctx.device
-                    .create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-                        label: Some("search"),
-                        bind_group_layouts: &[Some(&bind_layout)],
-                        immediate_size: 0,
-                    });
-            (bind_layout, pipeline_layout)
-        })?;
+        let mut entries = vec![layout_entry(
+            BINDING_CONFIG,
+            wgpu::BufferBindingType::Uniform,
+            std::mem::size_of::<GpuConfig>() as u64,
+        )];
+        entries.extend(STORAGE_BINDINGS.iter().map(|&(b, writable)| {
+            layout_entry(
+                b,
+                wgpu::BufferBindingType::Storage {
+                    read_only: !writable,
+                },
+                0,
+            )
+        }));
+        let (bind_layout, pipeline_layout) = ctx.layouts("search", &entries)?;
         Ok(Self {
             ctx,
             module,
@@ -194,13 +167,6 @@ impl GpuSearcher {
             c.insert(spec, p.clone());
         }
         Ok(p)
-    }
-
-    /// Splits a workgroup count into a 2-D grid within the per-dimension limit.
-    fn grid(&self, workgroups: u64) -> (u32, u32) {
-        let max = self.ctx.limits.max_compute_workgroups_per_dimension.max(1) as u64;
-        let x = workgroups.clamp(1, max);
-        (x as u32, workgroups.div_ceil(x) as u32)
     }
 
     fn storage(&self, label: &str, bytes: u64) -> Result<wgpu::Buffer, GpuError> {
@@ -353,7 +319,7 @@ impl GpuSearcher {
             (&pipelines.index_table, n_index),
             (&pipelines.shape_table, n_shape),
         ] {
-            let grid = self.grid((rows * np).div_ceil(WORKGROUP));
+            let grid = self.ctx.grid((rows * np).div_ceil(WORKGROUP));
             dispatch(
                 pipeline,
                 GpuConfig {
@@ -368,7 +334,9 @@ impl GpuSearcher {
         while base < count {
             let n = CHUNK_CANDIDATES.min(count - base);
             // One invocation per group of WORKGROUP candidates.
-            let grid = self.grid(n.div_ceil(WORKGROUP).div_ceil(WORKGROUP_SIZE as u64));
+            let grid = self
+                .ctx
+                .grid(n.div_ceil(WORKGROUP).div_ceil(WORKGROUP_SIZE as u64));
             let config = GpuConfig {
                 base: base as u32,
                 wg_x: grid.0,
@@ -439,22 +407,8 @@ impl GpuSearcher {
             enc.copy_buffer_to_buffer(buf, 0, &staging, 0, bytes);
             self.ctx.queue.submit([enc.finish()]);
         })?;
-        let (tx, rx) = std::sync::mpsc::channel();
-        staging.map_async(wgpu::MapMode::Read, .., move |r| {
-            let _ = tx.send(r);
-        });
-        self.ctx.wait("readback")?;
-        match rx.recv() {
-            Ok(Ok(())) => {}
-            Ok(Err(e)) => return Err(GpuError::Readback(e.to_string())),
-            Err(e) => return Err(GpuError::Readback(e.to_string())),
-        }
-        let data = staging
-            .get_mapped_range(..)
-            .map_err(|e| GpuError::Readback(e.to_string()))?;
-        let out = bytemuck::cast_slice::<u8, T>(&data).to_vec();
-        drop(data);
-        staging.unmap();
+        let mut out = Vec::new();
+        self.ctx.read_mapped(&staging, bytes, &mut out)?;
         Ok(out)
     }
 }
