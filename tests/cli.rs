@@ -14,13 +14,6 @@ mod common;
 use common::{Vector, load_vectors};
 use tempfile::TempDir;
 
-/// SCATMECH and rrfit compute the same closed forms in f64, and `eval` prints 17 significant
-/// digits (a lossless round trip), so only rounding separates the two.
-const SCATMECH_REL_TOL: f64 = 1e-12;
-/// A reference value below this fraction of its channel scale is SCATMECH's rounding noise next
-/// to zero (e.g. Q_sp at an azimuth of 180 deg); it is compared absolutely against the scale, as
-/// `tests/model_reference.rs` does.
-const NEAR_ZERO_REL: f64 = 1e-14;
 /// `eval` forms f as a log-sum-exp of ln(specular) and ln(diffuse); rebuilding f from its
 /// printed q and d columns by products differs from it by a few ulps of ln f.
 const RECOMPOSE_REL_TOL: f64 = 1e-12;
@@ -285,32 +278,15 @@ fn eval_reproduces_the_scatmech_q_vectors() {
                 (v.theta_i_deg, v.theta_s_deg, v.phi_s_deg),
                 "n={n} k={kappa}: rows out of order"
             );
-            let scale = v.Q_ss.abs().max(v.Q_pp.abs());
             for (name, got, want) in [
                 ("ss", row.q[0], v.Q_ss),
                 ("sp", row.q[1], v.Q_sp),
                 ("ps", row.q[2], v.Q_ps),
                 ("pp", row.q[3], v.Q_pp),
             ] {
-                let err = if want.abs() < NEAR_ZERO_REL * scale {
-                    (got - want).abs() / scale
-                } else {
-                    rel_err(got, want)
-                };
-                // Near a zero of Q_pp SCATMECH's printed form cancels (tests/common).
-                let tol = if name == "pp" {
-                    SCATMECH_REL_TOL.max(4.0 * f64::EPSILON * common::printed_pp_cancellation(v))
-                } else {
-                    SCATMECH_REL_TOL
-                };
-                assert!(
-                    err <= tol,
-                    "Q_{name} n={n} k={kappa} ti={} ts={} ps={}: got {got:e}, want {want:e}, \
-                     err {err:e}",
-                    v.theta_i_deg,
-                    v.theta_s_deg,
-                    v.phi_s_deg
-                );
+                if let Err(msg) = common::check_scatmech(v, name, got, want) {
+                    panic!("{msg}");
+                }
             }
             checked += 1;
         }

@@ -10,8 +10,6 @@ use rrfit::model::{Channel, Convention, Geometry, Params, PointTerms};
 mod common;
 use common::{extreme_grid, load_vectors};
 
-/// SCATMECH and rrfit compute the same closed forms in f64: only rounding separates them.
-const SCATMECH_REL_TOL: f64 = 1e-12;
 /// The simple quadrature below is accurate to ~1e-9; the spec asks for 1e-6.
 const NORMALIZATION_TOL: f64 = 1e-6;
 /// Two f64 implementations of the Fresnel formulas (textbook vs cancellation-free). The
@@ -46,28 +44,9 @@ fn scatmech_vectors_agree_to_1e12() {
             ("pp", q[3], v.Q_pp),
             ("M00", m00, v.Q_M00),
         ] {
-            // Values that SCATMECH gives as rounding noise next to zero (out-of-plane
-            // azimuths of 180 deg) are compared in absolute terms against the channel scale.
-            let scale = v.Q_ss.abs().max(v.Q_pp.abs());
-            let err = if want.abs() < 1e-14 * scale {
-                (got - want).abs() / scale
-            } else {
-                rel_err(got, want)
-            };
-            let tol = if name == "pp" {
-                SCATMECH_REL_TOL.max(4.0 * f64::EPSILON * common::printed_pp_cancellation(v))
-            } else {
-                SCATMECH_REL_TOL
-            };
-            assert!(
-                err <= tol,
-                "Q_{name} n={} k={} ti={} ts={} ps={}: got {got:e}, want {want:e}, rel err {err:e}",
-                v.n,
-                v.kappa,
-                v.theta_i_deg,
-                v.theta_s_deg,
-                v.phi_s_deg
-            );
+            if let Err(msg) = common::check_scatmech(v, name, got, want) {
+                panic!("{msg}");
+            }
         }
     }
 }

@@ -279,3 +279,27 @@ pub fn layout_entry(
         count: None,
     }
 }
+
+/// The entries of a pipeline's bind group: a uniform config of `config_size` bytes at
+/// `config_binding`, then storage buffers as (binding, writable).
+pub fn layout_entries(
+    config_binding: u32,
+    config_size: u64,
+    storage: &[(u32, bool)],
+) -> Vec<wgpu::BindGroupLayoutEntry> {
+    let mut entries = vec![layout_entry(
+        config_binding,
+        wgpu::BufferBindingType::Uniform,
+        config_size,
+    )];
+    entries.extend(storage.iter().map(|&(b, writable)| {
+        layout_entry(
+            b,
+            wgpu::BufferBindingType::Storage {
+                read_only: !writable,
+            },
+            0,
+        )
+    }));
+    entries
+}

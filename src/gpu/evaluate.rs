@@ -16,7 +16,7 @@ use std::sync::{Arc, Mutex};
 use bytemuck::{Pod, Zeroable};
 use wgpu::util::DeviceExt;
 
-use super::context::{GpuContext, GpuError, layout_entry};
+use super::context::{GpuContext, GpuError, layout_entries};
 use super::layout::{CHANNEL_PER_POINT, GpuPoint, WORKGROUP_SIZE};
 use super::shaders;
 use crate::model::{Channel, EvalPoint, ModelSpec, Params};
@@ -143,20 +143,11 @@ impl<'c> Evaluator<'c> {
                     source: wgpu::ShaderSource::Wgsl(source.into()),
                 })
         })?;
-        let mut entries = vec![layout_entry(
+        let entries = layout_entries(
             EVAL_BINDING_CONFIG,
-            wgpu::BufferBindingType::Uniform,
             std::mem::size_of::<GpuEvalConfig>() as u64,
-        )];
-        entries.extend(EVAL_STORAGE_BINDINGS.iter().map(|&(b, writable)| {
-            layout_entry(
-                b,
-                wgpu::BufferBindingType::Storage {
-                    read_only: !writable,
-                },
-                0,
-            )
-        }));
+            &EVAL_STORAGE_BINDINGS,
+        );
         let (bind_layout, pipeline_layout) = ctx.layouts("evaluate", &entries)?;
         Ok(Self {
             ctx,

@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use wgpu::util::DeviceExt;
 
-use super::context::{GpuContext, GpuError, layout_entry};
+use super::context::{GpuContext, GpuError, layout_entries};
 use super::layout::*;
 use super::shaders;
 use crate::model::params::RHO_D;
@@ -106,20 +106,11 @@ impl GpuSearcher {
                     source: wgpu::ShaderSource::Wgsl(source.into()),
                 })
         })?;
-        let mut entries = vec![layout_entry(
+        let entries = layout_entries(
             BINDING_CONFIG,
-            wgpu::BufferBindingType::Uniform,
             std::mem::size_of::<GpuConfig>() as u64,
-        )];
-        entries.extend(STORAGE_BINDINGS.iter().map(|&(b, writable)| {
-            layout_entry(
-                b,
-                wgpu::BufferBindingType::Storage {
-                    read_only: !writable,
-                },
-                0,
-            )
-        }));
+            &STORAGE_BINDINGS,
+        );
         let (bind_layout, pipeline_layout) = ctx.layouts("search", &entries)?;
         Ok(Self {
             ctx,

@@ -152,3 +152,37 @@ pub fn printed_pp_cancellation(v: &Vector) -> f64 {
     let cross = c_scale(eps, -pt.sin_ti * pt.sin_ts);
     (c_abs2(prod).sqrt() + c_abs2(cross).sqrt()) / c_abs2(c_add(prod, cross)).sqrt()
 }
+
+/// SCATMECH and rrfit compute the same closed forms in f64: only rounding separates them.
+pub const SCATMECH_REL_TOL: f64 = 1e-12;
+/// A reference value below this fraction of its channel scale is SCATMECH's rounding noise next
+/// to zero (e.g. Q_sp at an azimuth of 180 deg); it is compared absolutely against the scale.
+pub const NEAR_ZERO_REL: f64 = 1e-14;
+
+/// Checks one Q value against a SCATMECH vector: relative error within `SCATMECH_REL_TOL`
+/// (near-zero references absolutely against the channel scale; near a zero of Q_pp the
+/// printed form that SCATMECH evaluates cancels, so its tolerance grows with that
+/// cancellation, see `printed_pp_cancellation`). Returns the error, or a message.
+pub fn check_scatmech(v: &Vector, channel: &str, got: f64, want: f64) -> Result<f64, String> {
+    let scale = v.Q_ss.abs().max(v.Q_pp.abs());
+    let err = if want.abs() < NEAR_ZERO_REL * scale {
+        (got - want).abs() / scale
+    } else if want == 0.0 {
+        got.abs()
+    } else {
+        ((got - want) / want).abs()
+    };
+    let tol = if channel == "pp" {
+        SCATMECH_REL_TOL.max(4.0 * f64::EPSILON * printed_pp_cancellation(v))
+    } else {
+        SCATMECH_REL_TOL
+    };
+    if err <= tol {
+        Ok(err)
+    } else {
+        Err(format!(
+            "Q_{channel} n={} k={} ti={} ts={} ps={}: got {got:e}, want {want:e}, err {err:e}",
+            v.n, v.kappa, v.theta_i_deg, v.theta_s_deg, v.phi_s_deg
+        ))
+    }
+}
