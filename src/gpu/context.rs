@@ -263,7 +263,7 @@ impl GpuContext {
 }
 
 /// A compute-stage buffer binding of a bind group layout; `min` 0 for no minimum size.
-pub fn layout_entry(
+fn layout_entry(
     binding: u32,
     ty: wgpu::BufferBindingType,
     min: u64,
