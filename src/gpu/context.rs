@@ -263,11 +263,7 @@ impl GpuContext {
 }
 
 /// A compute-stage buffer binding of a bind group layout; `min` 0 for no minimum size.
-fn layout_entry(
-    binding: u32,
-    ty: wgpu::BufferBindingType,
-    min: u64,
-) -> wgpu::BindGroupLayoutEntry {
+fn layout_entry(binding: u32, ty: wgpu::BufferBindingType, min: u64) -> wgpu::BindGroupLayoutEntry {
     wgpu::BindGroupLayoutEntry {
         binding,
         visibility: wgpu::ShaderStages::COMPUTE,
