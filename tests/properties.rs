@@ -184,7 +184,13 @@ fn check_result<T>(
     r: Result<T, rrfit::data::DataError>,
 ) -> Result<(), TestCaseError> {
     if let Err(e) = r {
-        let lines = bytes.split(|&b| b == b'\n').count() as u64;
+        // Lines end at \n, \r\n or a lone \r (old Mac files; the csv crate and editors agree).
+        let breaks = bytes
+            .iter()
+            .enumerate()
+            .filter(|&(i, &b)| b == b'\n' || (b == b'\r' && bytes.get(i + 1) != Some(&b'\n')))
+            .count();
+        let lines = breaks as u64 + 1;
         if let Some(line) = e.line() {
             prop_assert!(
                 line >= 1 && line <= lines + 1,
