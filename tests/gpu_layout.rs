@@ -113,45 +113,12 @@ fn bindings_match_wgsl() {
         ("best", BINDING_BEST, Some(true)),
         ("deltas", BINDING_DELTAS, Some(true)),
     ];
-    let mut seen = 0;
-    for (_, var) in module.global_variables.iter() {
-        let Some(binding) = &var.binding else {
-            continue;
-        };
-        let name = var.name.as_deref().unwrap_or("");
-        let (_, number, writable) = expect
-            .iter()
-            .find(|(n, _, _)| *n == name)
-            .unwrap_or_else(|| panic!("unexpected binding {name}"));
-        assert_eq!(binding.group, 0, "{name}");
-        assert_eq!(binding.binding, *number, "{name}");
-        match (var.space, writable) {
-            (naga::AddressSpace::Uniform, None) => {}
-            (naga::AddressSpace::Storage { access }, Some(w)) => {
-                assert_eq!(access.contains(naga::StorageAccess::STORE), *w, "{name}");
-                assert!(STORAGE_BINDINGS.contains(&(*number, *w)), "{name}");
-            }
-            other => panic!("{name}: unexpected address space {other:?}"),
-        }
-        seen += 1;
-    }
-    assert_eq!(seen, expect.len());
-    assert_eq!(STORAGE_BINDINGS.len() + 1, expect.len());
+    check_bindings(&module, &expect, &STORAGE_BINDINGS);
 }
 
 #[test]
 fn overrides_have_the_ids_rust_uses() {
     let module = search_module();
-    let ids: Vec<(String, u16)> = module
-        .overrides
-        .iter()
-        .map(|(_, o)| {
-            (
-                o.name.clone().unwrap_or_default(),
-                o.id.expect("every override has an @id"),
-            )
-        })
-        .collect();
     let expect = [
         ("CHANNEL", OVERRIDE_CHANNEL),
         ("MODEL", OVERRIDE_MODEL),
@@ -160,11 +127,7 @@ fn overrides_have_the_ids_rust_uses() {
         ("WRITE_ALL", OVERRIDE_WRITE_ALL),
         ("MAP_CODES", OVERRIDE_MAP_CODES),
     ];
-    assert_eq!(ids.len(), expect.len());
-    for (name, key) in expect {
-        let id = ids.iter().find(|(n, _)| n == name).map(|(_, i)| *i);
-        assert_eq!(id.map(|i| i.to_string()).as_deref(), Some(key), "{name}");
-    }
+    check_overrides(&module, &expect);
 }
 
 #[test]
@@ -207,6 +170,23 @@ fn evaluator_structs_bindings_and_overrides_match_wgsl() {
         ("params", EVAL_BINDING_PARAMS, Some(false)),
         ("results", EVAL_BINDING_RESULTS, Some(true)),
     ];
+    check_bindings(&module, &expect, &EVAL_STORAGE_BINDINGS);
+
+    let expect = [
+        ("CHANNEL", EVAL_OVERRIDE_CHANNEL),
+        ("MODEL", EVAL_OVERRIDE_MODEL),
+        ("CONVENTION", EVAL_OVERRIDE_CONVENTION),
+    ];
+    check_overrides(&module, &expect);
+}
+
+/// Every binding of `module` is one of `expect` (name, number, writable; None for the
+/// uniform config), in group 0, with the access that `storage` (the Rust bind layout) gives.
+fn check_bindings(
+    module: &naga::Module,
+    expect: &[(&str, u32, Option<bool>)],
+    storage: &[(u32, bool)],
+) {
     let mut seen = 0;
     for (_, var) in module.global_variables.iter() {
         let Some(binding) = &var.binding else {
@@ -223,27 +203,30 @@ fn evaluator_structs_bindings_and_overrides_match_wgsl() {
             (naga::AddressSpace::Uniform, None) => {}
             (naga::AddressSpace::Storage { access }, Some(w)) => {
                 assert_eq!(access.contains(naga::StorageAccess::STORE), *w, "{name}");
-                assert!(EVAL_STORAGE_BINDINGS.contains(&(*number, *w)), "{name}");
+                assert!(storage.contains(&(*number, *w)), "{name}");
             }
             other => panic!("{name}: unexpected address space {other:?}"),
         }
         seen += 1;
     }
     assert_eq!(seen, expect.len());
-    assert_eq!(EVAL_STORAGE_BINDINGS.len() + 1, expect.len());
+    assert_eq!(storage.len() + 1, expect.len());
+}
 
+/// The module's overrides are exactly `expect` (name, the key Rust passes, i.e. the @id).
+fn check_overrides(module: &naga::Module, expect: &[(&str, &str)]) {
     let ids: Vec<(String, u16)> = module
         .overrides
         .iter()
-        .map(|(_, o)| (o.name.clone().unwrap_or_default(), o.id.expect("@id")))
+        .map(|(_, o)| {
+            (
+                o.name.clone().unwrap_or_default(),
+                o.id.expect("every override has an @id"),
+            )
+        })
         .collect();
-    let expect = [
-        ("CHANNEL", EVAL_OVERRIDE_CHANNEL),
-        ("MODEL", EVAL_OVERRIDE_MODEL),
-        ("CONVENTION", EVAL_OVERRIDE_CONVENTION),
-    ];
     assert_eq!(ids.len(), expect.len());
-    for (name, key) in expect {
+    for &(name, key) in expect {
         let id = ids.iter().find(|(n, _)| n == name).map(|(_, i)| *i);
         assert_eq!(id.map(|i| i.to_string()).as_deref(), Some(key), "{name}");
     }

@@ -194,6 +194,21 @@ impl GpuContext {
         Ok(())
     }
 
+    /// A shader module from composed WGSL, inside error scopes.
+    pub fn shader_module(
+        &self,
+        name: &str,
+        source: String,
+    ) -> Result<wgpu::ShaderModule, GpuError> {
+        self.scoped(&format!("shader module {name}"), || {
+            self.device
+                .create_shader_module(wgpu::ShaderModuleDescriptor {
+                    label: Some(name),
+                    source: wgpu::ShaderSource::Wgsl(source.into()),
+                })
+        })
+    }
+
     /// Splits a workgroup count into a 2-D grid within the per-dimension limit.
     pub fn grid(&self, workgroups: u64) -> (u32, u32) {
         let max = self.limits.max_compute_workgroups_per_dimension.max(1) as u64;

@@ -135,14 +135,7 @@ pub struct Evaluator<'c> {
 impl<'c> Evaluator<'c> {
     /// Builds the shader module and the layouts on `ctx`.
     pub fn new(ctx: &'c GpuContext) -> Result<Self, GpuError> {
-        let source = shaders::evaluate_source();
-        let module = ctx.scoped("shader module evaluate.wgsl", || {
-            ctx.device
-                .create_shader_module(wgpu::ShaderModuleDescriptor {
-                    label: Some("evaluate.wgsl"),
-                    source: wgpu::ShaderSource::Wgsl(source.into()),
-                })
-        })?;
+        let module = ctx.shader_module("evaluate.wgsl", shaders::evaluate_source())?;
         let entries = layout_entries(
             EVAL_BINDING_CONFIG,
             std::mem::size_of::<GpuEvalConfig>() as u64,

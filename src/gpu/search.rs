@@ -98,14 +98,7 @@ impl GpuSearcher {
 
     /// Prepares the search on a context the caller owns (tests, the viewer).
     pub fn with_context(ctx: GpuContext) -> Result<Self, GpuError> {
-        let source = shaders::search_source();
-        let module = ctx.scoped("shader module search.wgsl", || {
-            ctx.device
-                .create_shader_module(wgpu::ShaderModuleDescriptor {
-                    label: Some("search.wgsl"),
-                    source: wgpu::ShaderSource::Wgsl(source.into()),
-                })
-        })?;
+        let module = ctx.shader_module("search.wgsl", shaders::search_source())?;
         let entries = layout_entries(
             BINDING_CONFIG,
             std::mem::size_of::<GpuConfig>() as u64,
