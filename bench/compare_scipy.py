@@ -478,7 +478,7 @@ def main():
     ap.add_argument("--list", action="store_true", help="list the scenes and exit")
     ap.add_argument("--no-10x", dest="ten_x", action="store_false",
                     help="skip the rrfit run with 10x the candidates")
-    ap.add_argument("--candidates", type=int, default=262144,
+    ap.add_argument("--candidates", type=int, default=4096,
                     help="rrfit's default candidates per fit (the 10x run uses 10 times this)")
     ap.add_argument("--peer-starts", type=int, default=None,
                     help="random starts of the peer per fit (default 100; 30 with --quick)")

@@ -1,8 +1,9 @@
 // The candidate search: three entry points over one bind group.
 //   index_table: T_index[j, p] = ln_index_term for index sample j (n - 1, kappa) at point p
 //   shape_table: T_shape[m, p] = ln D for shape sample m (s, q) at point p
-//   search:      one invocation per group of 64 candidates (j, m, l..l+63): loop over
-//                points, deltas out, and the best candidate of the group.
+//   search:      one invocation per candidate (index sample j, shape sample m): the best
+//                scale (rho_s, rho_d) of that row and its delta (solve_scale), and the best
+//                candidate of each workgroup.
 // Needs shared/complex.wgsl, shared/model.wgsl and shared/sequence.wgsl before it.
 // Twin: src/search/cpu.rs. Bindings and Config: keep in sync with src/gpu/layout.rs.
 
@@ -24,10 +25,10 @@ struct Config {
     base: u32,          // first candidate of this dispatch
     count: u32,         // candidates in the whole search
     seed: u32,
-    bits_scale: u32,
     bits_shape: u32,
     bits_index: u32,
     wg_x: u32,          // workgroups per row of the dispatch grid
+    pad0: u32,
     sampled: vec4<u32>, // x: bit mask of parameters that are sampled, per group (see group_units)
     map_a: array<vec4<f32>, 2>,
     map_b: array<vec4<f32>, 2>,
@@ -36,6 +37,8 @@ struct Config {
 struct Best {
     delta: f32,
     index: u32,
+    rho_d: f32,
+    rho_s: f32,
 }
 
 @group(0) @binding(0) var<uniform> config: Config;
@@ -44,7 +47,7 @@ struct Best {
 @group(0) @binding(3) var<storage, read_write> t_index: array<f32>;
 @group(0) @binding(4) var<storage, read_write> t_shape: array<f32>;
 @group(0) @binding(5) var<storage, read_write> best: array<Best>;
-@group(0) @binding(6) var<storage, read_write> deltas: array<f32>;
+@group(0) @binding(6) var<storage, read_write> scored: array<Best>; // every candidate (WRITE_ALL)
 
 fn map_a(p: u32) -> f32 {
     return config.map_a[p / 4u][p % 4u];
@@ -54,7 +57,7 @@ fn map_b(p: u32) -> f32 {
     return config.map_b[p / 4u][p % 4u];
 }
 
-// Rust: ParamMap::value
+// Rust twin: ParamMap::value
 fn map_value(p: u32, u: f32) -> f32 {
     let code = (MAP_CODES >> (2u * p)) & 3u;
     if code == 0u {
@@ -66,7 +69,7 @@ fn map_value(p: u32, u: f32) -> f32 {
     return exp(map_a(p) + u * map_b(p));
 }
 
-// Rust: ParamMap::ln_value
+// Rust twin: ParamMap::ln_value
 fn map_ln_value(p: u32, u: f32) -> f32 {
     let code = (MAP_CODES >> (2u * p)) & 3u;
     if code == 2u {
@@ -75,7 +78,7 @@ fn map_ln_value(p: u32, u: f32) -> f32 {
     return safe_ln(map_value(p, u));
 }
 
-// Rust: SearchPlan::group_units. Bit 2g of config.sampled.x: the group's first parameter is
+// Rust twin: SearchPlan::group_units. Bit 2g of config.sampled.x: the group's first parameter is
 // sampled, bit 2g+1: its second one. A group with only its second parameter sampled gives it
 // the first dimension.
 fn group_units(group: u32, sample: u32) -> vec2<f32> {
@@ -96,6 +99,7 @@ fn linear_id(wid: vec3<u32>, lid: u32) -> u32 {
     return (wid.y * config.wg_x + wid.x) * WG + lid;
 }
 
+// Rust: index_table
 @compute @workgroup_size(64)
 fn index_table(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
     let id = linear_id(wid, lid);
@@ -111,6 +115,8 @@ fn index_table(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_
     t_index[id] = ln_index_term(MODEL, CONVENTION, point_channel(pt), em1, pt);
 }
 
+// Rust: shape_table. Stored point-major (t_shape[p * n_shape + m]): the 64 candidates of a
+// workgroup read 64 consecutive entries.
 @compute @workgroup_size(64)
 fn shape_table(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
     let id = linear_id(wid, lid);
@@ -124,81 +130,128 @@ fn shape_table(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_
     let s = map_value(2u, u.x);
     let q = map_value(3u, u.y);
     let pt = points[p];
-    t_shape[id] = ln_d_point(ln_d_consts(s, q), q, pt.tan2_th, pt.ln_1p_tan2);
+    t_shape[p * n_shape + m] = ln_d_point(ln_d_consts(s, q), q, pt.tan2_th, pt.ln_1p_tan2);
 }
 
-// Candidates per invocation: one invocation scores 64 consecutive candidates and reports their
-// best (one GroupBest). Keep in sync with search::WORKGROUP.
-const GROUP: u32 = 64u;
-
-// Rust: cpu::row_delta, for a group whose candidates lie in different (index, shape) rows
-// (fewer than 64 scale samples): the mean of |ln x - ln f| of one candidate.
-fn row_delta(row_i: u32, row_s: u32, rho_s: f32, rho_d: f32) -> f32 {
-    let n = config.n_points;
-    var sum = 0.0;
-    for (var p = 0u; p < n; p++) {
-        let x = fit[p];
-        let a = t_shape[row_s + p] + t_index[row_i + p];
-        let b = select(neg_inf(), x.y, HAS_DIFFUSE);
-        sum += abs(ln_f_combine(ln_f_split(a, b), rho_s, rho_d) - x.x);
+// Rust twin: ParamMap::ln_range. ln bounds of rho_s (p = 1) or rho_d (p = 0): solved (map
+// code 3) between map_a and map_b, otherwise the fixed value.
+fn scale_range(p: u32) -> vec2<f32> {
+    let code = (MAP_CODES >> (2u * p)) & 3u;
+    if code == 3u {
+        return vec2<f32>(map_a(p), map_b(p));
     }
-    return sum;
+    let v = safe_ln(map_a(p));
+    return vec2<f32>(v, v);
 }
 
-// One invocation per group of 64 candidates. With at least 64 scale samples per (index,
-// shape) row (bits_scale >= 6, the usual case) the group shares one row: each point's table
-// entries are loaded and split (ln_f_split) once for all 64 candidates, which then cost one
-// fused multiply-add and one log each (Rust twin: cpu::run with cpu::row_split).
+struct Pass {
+    l1: f32,
+    h: vec3<f32>,
+    g: vec2<f32>,
+}
+
+// Rust: scale_pass. One pass over a candidate (row_i: offset of its index row, m: its shape
+// sample) at
+// (u, v) = (ln rho_s, ln rho_d).
+fn scale_pass(row_i: u32, m: u32, u: f32, v: f32, eta: f32) -> Pass {
+    let n_shape = 1u << config.bits_shape;
+    var out = Pass(0.0, vec3<f32>(0.0), vec2<f32>(0.0));
+    for (var p = 0u; p < config.n_points; p++) {
+        let x = fit[p];
+        let a = t_shape[p * n_shape + m] + t_index[row_i + p];
+        let b = select(neg_inf(), x.y, HAS_DIFFUSE);
+        let fw = ln_f_weight(a + u, b + v);
+        let r = fw.x - x.x;
+        out.l1 += abs(r);
+        let w = select(1.0, 1.0 / max(abs(r), eta), eta > 0.0);
+        let ws = fw.y;
+        let wd = 1.0 - ws;
+        out.h += w * vec3<f32>(ws * ws, ws * wd, wd * wd);
+        out.g += (w * r) * vec2<f32>(ws, wd);
+    }
+    return out;
+}
+
+// Rust: solve_scale. Returns (delta, ln rho_s, ln rho_d).
+fn solve_scale(row_i: u32, m: u32) -> vec3<f32> {
+    let n_shape = 1u << config.bits_shape;
+    let ur = scale_range(1u);
+    let vr = scale_range(0u);
+    let free = vec2<bool>(ur.y > ur.x, vr.y > vr.x);
+    var u_env = pos_inf();
+    var v_env = pos_inf();
+    for (var p = 0u; p < config.n_points; p++) {
+        let x = fit[p];
+        let a = t_shape[p * n_shape + m] + t_index[row_i + p];
+        let b = select(neg_inf(), x.y, HAS_DIFFUSE);
+        u_env = min(u_env, x.x - a);
+        v_env = min(v_env, x.x - b);
+    }
+    var u = clamp(u_env, ur.x, ur.y);
+    var v = clamp(v_env, vr.x, vr.y);
+    var best = vec3<f32>(pos_inf(), u, v);
+    var step = vec2<f32>(0.0);
+    var eta = 0.0;
+    let passes = select(0u, SCALE_PASSES, free.x || free.y);
+    let n = f32(config.n_points);
+    for (var k = 0u; k <= passes; k++) {
+        let ps = scale_pass(row_i, m, u, v, eta);
+        if ps.l1 < best.x {
+            best = vec3<f32>(ps.l1, u, v);
+            step = scale_step(ps.h, ps.g, free);
+            eta = SCALE_IRLS_FLOOR * ps.l1 / n;
+        } else {
+            step = 0.5 * step;
+        }
+        u = clamp(best.y + step.x, ur.x, ur.y);
+        v = clamp(best.z + step.y, vr.x, vr.y);
+    }
+    // NaN or inf in a sum (the model was not finite and positive somewhere): +inf.
+    let delta = select(pos_inf(), best.x / n, best.x <= F32_MAX);
+    return vec3<f32>(delta, best.y, best.z);
+}
+
+// Keep in sync with search::cpu::{SCALE_PASSES, SCALE_IRLS_FLOOR}.
+const SCALE_PASSES: u32 = 6u;
+const SCALE_IRLS_FLOOR: f32 = 0.1;
+
+var<workgroup> group_best: array<Best, 64>;
+
+// Rust: run
+// One invocation per candidate; workgroup g holds candidates 64 g .. 64 g + 63 and reports
+// their best (ties to the lower index, as on the CPU). Consecutive candidates share their
+// index row (the shape sample is the low part of the index), so a workgroup reads one index
+// row and 64 shape rows.
 @compute @workgroup_size(64)
 fn search(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
-    let g = config.base / GROUP + (wid.y * config.wg_x + wid.x) * WG + lid;
-    let first = g * GROUP;
-    if first >= config.count {
-        return;
+    let g = config.base / WG + wid.y * config.wg_x + wid.x;
+    let c = g * WG + lid;
+    var mine = Best(pos_inf(), c, 0.0, 0.0);
+    if c < config.count {
+        let n = config.n_points;
+        let m = c & ((1u << config.bits_shape) - 1u);
+        // With 64 or more shape samples the workgroup shares one index row: computed from the
+        // workgroup id alone, its loads are uniform (one load for all lanes on SIMD devices).
+        var fit_c: vec3<f32>;
+        if config.bits_shape >= 6u {
+            fit_c = solve_scale(((g * WG) >> config.bits_shape) * n, m);
+        } else {
+            fit_c = solve_scale((c >> config.bits_shape) * n, m);
+        }
+        mine = Best(fit_c.x, c, exp(fit_c.z), exp(fit_c.y));
+        if WRITE_ALL {
+            scored[c] = mine;
+        }
     }
-    let k = min(GROUP, config.count - first);
-    let bs = config.bits_scale;
-    let bd = config.bits_shape;
-    let n = config.n_points;
-    var rho_s: array<f32, 64>;
-    var rho_d: array<f32, 64>;
-    var acc: array<f32, 64>;
-    for (var l = 0u; l < k; l++) {
-        let u = group_units(0u, (first + l) & ((1u << bs) - 1u));
-        rho_d[l] = map_value(0u, u.x);
-        rho_s[l] = map_value(1u, u.y);
-        acc[l] = 0.0;
-    }
-    if bs >= 6u {
-        let row_i = (first >> (bs + bd)) * n;
-        let row_s = ((first >> bs) & ((1u << bd) - 1u)) * n;
-        for (var p = 0u; p < n; p++) {
-            let x = fit[p];
-            let a = t_shape[row_s + p] + t_index[row_i + p];
-            let split = ln_f_split(a, select(neg_inf(), x.y, HAS_DIFFUSE));
-            for (var l = 0u; l < GROUP; l++) {
-                acc[l] += abs(ln_f_combine(split, rho_s[l], rho_d[l]) - x.x);
+    group_best[lid] = mine;
+    workgroupBarrier();
+    if lid == 0u && g * WG < config.count {
+        var b = group_best[0];
+        for (var l = 1u; l < WG; l++) {
+            if group_best[l].delta < b.delta {
+                b = group_best[l];
             }
         }
-    } else {
-        for (var l = 0u; l < k; l++) {
-            let c = first + l;
-            acc[l] = row_delta((c >> (bs + bd)) * n, ((c >> bs) & ((1u << bd) - 1u)) * n, rho_s[l], rho_d[l]);
-        }
+        best[g] = b;
     }
-    // The best of the group; ties go to the lower index, as on the CPU. NaN or inf in a sum
-    // (the model was not finite and positive somewhere) fails `sum <= F32_MAX`: +inf.
-    var best_delta = pos_inf();
-    var best_index = first;
-    for (var l = 0u; l < k; l++) {
-        let delta = select(pos_inf(), acc[l] / f32(n), acc[l] <= F32_MAX);
-        if WRITE_ALL {
-            deltas[first + l] = delta;
-        }
-        if delta < best_delta {
-            best_delta = delta;
-            best_index = first + l;
-        }
-    }
-    best[g] = Best(best_delta, best_index);
 }

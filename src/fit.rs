@@ -106,8 +106,8 @@ pub struct FitOptions {
 impl Default for FitOptions {
     fn default() -> Self {
         Self {
-            candidates: 1 << 18,
-            top_k: 32,
+            candidates: 1 << 12,
+            top_k: 8,
             seed: 1,
             lm: LmConfig::default(),
         }

@@ -92,13 +92,13 @@ fn config_and_best_match_wgsl() {
     assert_eq!(
         fields,
         rust_fields!(
-            GpuConfig, n_points, base, count, seed, bits_scale, bits_shape, bits_index, wg_x,
-            sampled, map_a, map_b
+            GpuConfig, n_points, base, count, seed, bits_shape, bits_index, wg_x, pad0, sampled,
+            map_a, map_b
         )
     );
     let (size, fields) = wgsl_struct(&module, "Best");
     assert_eq!(size as usize, size_of::<GpuBest>());
-    assert_eq!(fields, rust_fields!(GpuBest, delta, index));
+    assert_eq!(fields, rust_fields!(GpuBest, delta, index, rho_d, rho_s));
 }
 
 #[test]
@@ -111,7 +111,7 @@ fn bindings_match_wgsl() {
         ("t_index", BINDING_T_INDEX, Some(true)),
         ("t_shape", BINDING_T_SHAPE, Some(true)),
         ("best", BINDING_BEST, Some(true)),
-        ("deltas", BINDING_DELTAS, Some(true)),
+        ("scored", BINDING_SCORED, Some(true)),
     ];
     check_bindings(&module, &expect, &STORAGE_BINDINGS);
 }

@@ -4,15 +4,30 @@
 mod common;
 
 use rrfit::model::brdf::ModelKind;
-use rrfit::model::{Channel, Convention, EvalPoint, ModelSpec, ParamSpace, PointTerms, log_error};
+use rrfit::model::{
+    Channel, Convention, EvalPoint, ModelSpec, ParamSpace, Params, PointTerms, log_error,
+};
 use rrfit::search::{self, Backend, SearchOptions, SearchProblem};
 
 /// f32 evaluation of ln f carries ~1e-6 absolute error per point (values up to ~30 in
 /// magnitude, f32 epsilon 6e-8); delta is a mean of such terms, so 1e-4 relative holds for
 /// every delta above ~0.01 with a wide margin.
 const DELTA_REL_TOL: f64 = 1e-4;
+/// ... and near delta = 0 (cross-polarized in-plane scenes are the diffuse term alone, fitted
+/// exactly) the same ~1e-6 per point is an absolute error.
+const DELTA_ABS_TOL: f64 = 1e-5;
 /// Candidates compared per scene (the issue asks for 65,536).
 const CANDIDATES: u64 = 1 << 16;
+/// Each candidate's scale is solved iteratively, and each step is accepted when it lowers
+/// delta: where a trial's delta equals the current one to within f32 rounding, f32 and f64 can
+/// branch differently and then follow different (equally valid) paths. Measured on the 35
+/// bundled scenes: at most 7 of 65,536 candidates per scene, 19 of 2.3 million in all. Those
+/// may differ by more than DELTA_REL_TOL from the CPU, but the GPU's own result must be exact
+/// (its delta is what f64 says of its parameters).
+const PATH_DIVERGENCE_MAX_FRACTION: f64 = 1e-3;
+/// Every this many candidates, the GPU's reported delta is checked against the f64 model at the
+/// GPU's own parameters (index, shape and the solved scale).
+const EXACT_CHECK_STRIDE: usize = 256;
 
 fn spec(kind: ModelKind, convention: Convention) -> ModelSpec {
     ModelSpec { kind, convention }
@@ -41,16 +56,32 @@ fn gpu_matches_cpu_on_every_data_set_and_channel() {
         let (ga, ca) = (g.all.as_ref().unwrap(), c.all.as_ref().unwrap());
         assert_eq!(ga.len() as u64, CANDIDATES);
         assert_eq!(ca.len() as u64, CANDIDATES);
-        for (i, (gd, cd)) in ga.iter().zip(ca).enumerate() {
+        let mut off = 0usize;
+        let mut scene_worst = 0.0f64;
+        for (i, (gs, cs)) in ga.iter().zip(ca).enumerate() {
+            let (gd, cd) = (gs.delta, cs.delta);
+            assert_eq!(gs.index, i as u64);
             if cd.is_finite() {
                 let rel = ((gd - cd) / cd).abs();
-                worst = worst.max(rel);
-                assert!(
-                    rel <= DELTA_REL_TOL,
-                    "{}: candidate {i} ({}) GPU {gd} CPU {cd} rel {rel:e}",
-                    scene.label(),
-                    g.plan.candidate(i as u64).params
-                );
+                let diverged = rel > DELTA_REL_TOL;
+                if diverged {
+                    off += 1;
+                } else {
+                    scene_worst = scene_worst.max(rel);
+                }
+                if diverged || i % EXACT_CHECK_STRIDE == 0 {
+                    let params = Params {
+                        rho_d: gs.rho_d,
+                        rho_s: gs.rho_s,
+                        ..g.plan.candidate(i as u64).params
+                    };
+                    let exact = log_error(problem.spec, &params, &problem.points);
+                    assert!(
+                        (gd - exact).abs() <= DELTA_REL_TOL * exact + DELTA_ABS_TOL,
+                        "{}: candidate {i} ({params}): GPU delta {gd}, f64 at the same parameters {exact}",
+                        scene.label()
+                    );
+                }
             } else {
                 assert!(
                     !gd.is_finite(),
@@ -59,6 +90,12 @@ fn gpu_matches_cpu_on_every_data_set_and_channel() {
                 );
             }
         }
+        assert!(
+            off as f64 <= PATH_DIVERGENCE_MAX_FRACTION * CANDIDATES as f64,
+            "{}: {off} candidates differ from the CPU by more than {DELTA_REL_TOL}",
+            scene.label()
+        );
+        worst = worst.max(scene_worst);
         assert_eq!(
             g.top[0].index,
             c.top[0].index,
@@ -68,7 +105,7 @@ fn gpu_matches_cpu_on_every_data_set_and_channel() {
             c.top[0]
         );
     }
-    eprintln!("largest relative delta difference GPU vs CPU: {worst:e}");
+    eprintln!("largest relative delta difference GPU vs CPU (same path): {worst:e}");
 }
 
 #[test]
@@ -101,7 +138,7 @@ fn extreme_grid_is_finite_on_the_gpu_where_it_is_on_the_cpu() {
                 let s = spec(kind, Convention::Thesis);
                 let problem = SearchProblem::new(s, points.clone(), space);
                 let out = search::run(&Backend::Gpu(&gpu), &problem, &opts).expect("GPU search");
-                let gd = out.all.as_ref().unwrap()[0];
+                let gd = out.all.as_ref().unwrap()[0].delta;
                 let cd = log_error(s, p, &points);
                 if cd.is_finite() {
                     assert!(gd.is_finite(), "{kind:?} {channel} {p}: GPU {gd}, CPU {cd}");

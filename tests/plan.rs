@@ -3,23 +3,28 @@
 
 use rrfit::model::ParamSpace;
 use rrfit::model::params::{KAPPA, N, Q, RHO_D, RHO_S, S};
-use rrfit::search::plan::{ParamMap, SCALE_FIRST_BITS, SearchPlan};
+use rrfit::search::plan::{ParamMap, SearchPlan};
 
 #[test]
-fn the_scale_group_gets_its_64_samples_first_then_the_shape_and_index_parameters() {
-    for bits in [6u32, 14, 16, 18, 24] {
+fn every_bit_goes_to_the_shape_and_index_parameters_and_the_scales_are_solved() {
+    for bits in [4u32, 12, 14, 16, 18, 24] {
         let plan = SearchPlan::new(&ParamSpace::default(), 1 << bits, 1);
         assert_eq!(plan.candidates(), 1 << bits);
         assert_eq!(plan.group_bits.iter().sum::<u32>(), bits);
-        assert_eq!(plan.group_bits[0], SCALE_FIRST_BITS, "2^{bits}");
-        assert!(plan.param_bits[RHO_S] > 0 && plan.param_bits[RHO_D] > 0);
-        if bits >= 10 {
-            for p in [S, N, Q, KAPPA] {
-                assert!(
-                    plan.param_bits[p] > 0,
-                    "2^{bits}: parameter {p} has no samples"
-                );
-            }
+        assert_eq!(plan.group_bits[0], 0, "2^{bits}");
+        for p in [RHO_D, RHO_S] {
+            assert_eq!(plan.param_bits[p], 0);
+            assert!(
+                matches!(plan.maps[p], ParamMap::Solved { .. }),
+                "2^{bits}: {p}"
+            );
+        }
+        for p in [S, N, Q, KAPPA] {
+            assert!(
+                plan.param_bits[p] >= bits / 4,
+                "2^{bits}: parameter {p} has {} bits",
+                plan.param_bits[p]
+            );
         }
         // Sampled parameters are never constants.
         for p in 0..6 {
@@ -28,6 +33,10 @@ fn the_scale_group_gets_its_64_samples_first_then_the_shape_and_index_parameters
             }
         }
     }
+    // The solved range of rho_s: Table 2's upper bound, the log floor below.
+    let plan = SearchPlan::new(&ParamSpace::default(), 1 << 12, 1);
+    let (lo, hi) = plan.maps[RHO_S].ln_range();
+    assert!((hi - 1000f64.ln()).abs() < 1e-12 && (lo - 1e-4f64.ln()).abs() < 1e-12);
 }
 
 #[test]
@@ -39,12 +48,15 @@ fn fixed_parameters_are_constants_and_their_bits_go_elsewhere() {
     assert_eq!(plan.group_bits[0], 0);
     assert_eq!(plan.group_bits[1] + plan.group_bits[2], 12);
     assert_eq!(plan.maps[RHO_D], ParamMap::Fixed(0.01));
+    assert_eq!(plan.maps[RHO_S].ln_range(), (2f64.ln(), 2f64.ln()));
+    // Only the scales free: nothing to sample, one candidate whose scale is solved.
     let only_scale = ParamSpace::default()
         .with_fixed("s=0.2,q=2,n=1.5,kappa=0")
         .expect("fix");
     let plan = SearchPlan::new(&only_scale, 1 << 12, 1);
-    assert_eq!(plan.group_bits, [12, 0, 0]);
-    let c = plan.candidate(77);
+    assert_eq!(plan.group_bits, [0, 0, 0]);
+    assert_eq!(plan.candidates(), 1);
+    let c = plan.candidate(0);
     assert_eq!((c.params.s, c.params.q, c.params.kappa), (0.2, 2.0, 0.0));
     assert!((c.params.n - 1.5).abs() < 1e-15);
 }

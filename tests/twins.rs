@@ -39,7 +39,7 @@ fn announced(src: &str, marker: &str) -> Vec<String> {
         .collect()
 }
 
-const PAIRS: [(&str, &[&str]); 3] = [
+const PAIRS: [(&str, &[&str]); 4] = [
     ("shaders/shared/complex.wgsl", &["src/model/complex.rs"]),
     (
         "shaders/shared/model.wgsl",
@@ -50,6 +50,7 @@ const PAIRS: [(&str, &[&str]); 3] = [
         ],
     ),
     ("shaders/shared/sequence.wgsl", &["src/search/sequence.rs"]),
+    ("shaders/search.wgsl", &["src/search/cpu.rs"]),
 ];
 
 #[test]

@@ -182,19 +182,39 @@ fn ln_f_parts(ln_rho_s: f32, ln_d: f32, ln_index: f32, ln_diffuse: f32) -> f32 {
     return log_sum_exp(ln_rho_s + ln_d + ln_index, ln_diffuse);
 }
 
-// Rust: ln_f_split. Returns (shift, w, spec_first as 0/1).
-fn ln_f_split(a: f32, b: f32) -> vec3<f32> {
-    let spec_first = a >= b;
-    let shift = select(b, a, spec_first);
-    return vec3<f32>(shift, exp(-min(abs(a - b), 88.0)), select(0.0, 1.0, spec_first));
+const SCALE_DAMPING: f32 = 1e-3;
+const SCALE_TINY: f32 = 1e-30;
+const SCALE_STEP_MAX: f32 = 4.0;
+
+// Rust: ln_f_weight. Returns (ln f, specular share w).
+fn ln_f_weight(s: f32, t: f32) -> vec2<f32> {
+    let e = exp(-min(abs(s - t), 88.0));
+    let inv = 1.0 / (1.0 + e);
+    if s >= t {
+        return vec2<f32>(s + log(1.0 + e), inv);
+    }
+    return vec2<f32>(t + log(1.0 + e), e * inv);
 }
 
-// Rust: ln_f_combine
-fn ln_f_combine(split: vec3<f32>, rho_s: f32, rho_d: f32) -> f32 {
-    let spec_first = split.z != 0.0;
-    let hi = select(rho_d, rho_s, spec_first);
-    let lo = select(rho_s, rho_d, spec_first);
-    return split.x + log(fma(lo, split.y, hi));
+// Rust: scale_step. h = (hss, hsd, hdd), g = (gs, gd), free = (ln rho_s, ln rho_d) free.
+fn scale_step(h: vec3<f32>, g: vec2<f32>, free: vec2<bool>) -> vec2<f32> {
+    let h00 = h.x * (1.0 + SCALE_DAMPING) + SCALE_TINY;
+    let h11 = h.z * (1.0 + SCALE_DAMPING) + SCALE_TINY;
+    var d = vec2<f32>(0.0, 0.0);
+    if free.x && free.y {
+        let det = h00 * h11 - h.y * h.y;
+        d = vec2<f32>((h.y * g.y - h11 * g.x) / det, (h.y * g.x - h00 * g.y) / det);
+    } else if free.x {
+        d = vec2<f32>(-g.x / h00, 0.0);
+    } else if free.y {
+        d = vec2<f32>(0.0, -g.y / h11);
+    }
+    return vec2<f32>(clamp_step(d.x), clamp_step(d.y));
+}
+
+// Rust: clamp_step
+fn clamp_step(x: f32) -> f32 {
+    return select(0.0, clamp(x, -SCALE_STEP_MAX, SCALE_STEP_MAX), abs(x) <= F32_MAX);
 }
 
 // Rust: ln_diffuse_level

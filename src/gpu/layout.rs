@@ -13,7 +13,7 @@ pub const BINDING_FIT: u32 = 2;
 pub const BINDING_T_INDEX: u32 = 3;
 pub const BINDING_T_SHAPE: u32 = 4;
 pub const BINDING_BEST: u32 = 5;
-pub const BINDING_DELTAS: u32 = 6;
+pub const BINDING_SCORED: u32 = 6;
 
 /// Workgroup size of every entry point of the search shader.
 pub const WORKGROUP_SIZE: u32 = 64;
@@ -82,21 +82,34 @@ pub struct GpuConfig {
     pub base: u32,
     pub count: u32,
     pub seed: u32,
-    pub bits_scale: u32,
     pub bits_shape: u32,
     pub bits_index: u32,
     pub wg_x: u32,
+    pub pad0: u32,
     pub sampled: [u32; 4],
     pub map_a: [f32; 8],
     pub map_b: [f32; 8],
 }
 
-/// The best candidate of one workgroup.
+/// A scored candidate: the best of one workgroup, or any candidate (WRITE_ALL).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct GpuBest {
     pub delta: f32,
     pub index: u32,
+    pub rho_d: f32,
+    pub rho_s: f32,
+}
+
+impl GpuBest {
+    pub fn scored(&self) -> crate::search::Scored {
+        crate::search::Scored {
+            delta: self.delta as f64,
+            index: self.index as u64,
+            rho_d: self.rho_d as f64,
+            rho_s: self.rho_s as f64,
+        }
+    }
 }
 
 /// The storage bindings and whether the shader writes them, in binding order: bind layouts as
@@ -107,5 +120,5 @@ pub const STORAGE_BINDINGS: [(u32, bool); 6] = [
     (BINDING_T_INDEX, true),
     (BINDING_T_SHAPE, true),
     (BINDING_BEST, true),
-    (BINDING_DELTAS, true),
+    (BINDING_SCORED, true),
 ];

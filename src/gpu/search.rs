@@ -13,7 +13,7 @@ use super::layout::*;
 use super::shaders;
 use crate::model::params::RHO_D;
 use crate::search::plan::SearchPlan;
-use crate::search::{GroupBest, SearchProblem, SearchTimes, WORKGROUP};
+use crate::search::{Scored, SearchProblem, SearchTimes, WORKGROUP};
 
 /// Candidates per dispatch: small enough for progress and a time trace, large enough to keep
 /// a big GPU busy.
@@ -70,8 +70,8 @@ pub struct SearchPipelines {
 
 /// What a GPU search returns to `search::run`.
 pub struct GpuRun {
-    pub bests: Vec<GroupBest>,
-    pub all: Option<Vec<f64>>,
+    pub bests: Vec<Scored>,
+    pub all: Option<Vec<Scored>>,
     pub times: SearchTimes,
     pub trace: Vec<(f64, f64)>,
 }
@@ -198,7 +198,11 @@ impl GpuSearcher {
         // big for this device is one clear error.
         let groups = count.div_ceil(WORKGROUP);
         let best_bytes = groups * std::mem::size_of::<GpuBest>() as u64;
-        let deltas_bytes = if write_all { count * 4 } else { 4 };
+        let scored_bytes = if write_all {
+            count * std::mem::size_of::<GpuBest>() as u64
+        } else {
+            16
+        };
         let sizes = [
             (
                 np * std::mem::size_of::<GpuPoint>() as u64,
@@ -207,7 +211,7 @@ impl GpuSearcher {
             (n_index * np * 4, "the index table".to_string()),
             (n_shape * np * 4, "the shape table".to_string()),
             (best_bytes, "the per-group results".to_string()),
-            (deltas_bytes, "every candidate's delta".to_string()),
+            (scored_bytes, "every candidate's result".to_string()),
         ];
         let max = self.ctx.limits.max_storage_buffer_binding_size;
         if let Some((bytes, what)) = sizes.iter().find(|(b, _)| *b > max) {
@@ -232,17 +236,17 @@ impl GpuSearcher {
         let t_index = self.storage("t_index", n_index * np * 4)?;
         let t_shape = self.storage("t_shape", n_shape * np * 4)?;
         let best_buf = self.storage("best", best_bytes)?;
-        let deltas_buf = self.storage("deltas", deltas_bytes)?;
+        let scored_buf = self.storage("scored", scored_bytes)?;
 
         let mut base_config = GpuConfig {
             n_points: np as u32,
             base: 0,
             count: count as u32,
             seed: plan.seed,
-            bits_scale: plan.group_bits[0],
             bits_shape: plan.group_bits[1],
             bits_index: plan.group_bits[2],
             wg_x: 1,
+            pad0: 0,
             sampled: [0; 4],
             map_a: [0.0; 8],
             map_b: [0.0; 8],
@@ -269,7 +273,7 @@ impl GpuSearcher {
                 (BINDING_T_INDEX, &t_index),
                 (BINDING_T_SHAPE, &t_shape),
                 (BINDING_BEST, &best_buf),
-                (BINDING_DELTAS, &deltas_buf),
+                (BINDING_SCORED, &scored_buf),
             ];
             let entries: Vec<wgpu::BindGroupEntry> = buffers
                 .iter()
@@ -317,10 +321,8 @@ impl GpuSearcher {
         let mut base = 0u64;
         while base < count {
             let n = CHUNK_CANDIDATES.min(count - base);
-            // One invocation per group of WORKGROUP candidates.
-            let grid = self
-                .ctx
-                .grid(n.div_ceil(WORKGROUP).div_ceil(WORKGROUP_SIZE as u64));
+            // One invocation per candidate, one workgroup per group of WORKGROUP candidates.
+            let grid = self.ctx.grid(n.div_ceil(WORKGROUP_SIZE as u64));
             let config = GpuConfig {
                 base: base as u32,
                 wg_x: grid.0,
@@ -336,19 +338,13 @@ impl GpuSearcher {
         let t_read = Instant::now();
         let raw_best: Vec<GpuBest> = self.read(&best_buf, best_bytes)?;
         let all = if write_all {
-            let d: Vec<f32> = self.read(&deltas_buf, deltas_bytes)?;
-            Some(d.into_iter().map(f64::from).collect())
+            let d: Vec<GpuBest> = self.read(&scored_buf, scored_bytes)?;
+            Some(d.iter().map(GpuBest::scored).collect())
         } else {
             None
         };
         let readback_s = t_read.elapsed().as_secs_f64();
-        let bests: Vec<GroupBest> = raw_best
-            .iter()
-            .map(|b| GroupBest {
-                delta: b.delta as f64,
-                index: b.index as u64,
-            })
-            .collect();
+        let bests: Vec<Scored> = raw_best.iter().map(GpuBest::scored).collect();
         let mut trace = Vec::with_capacity(chunk_ends.len());
         let mut best = f64::INFINITY;
         let mut done = 0usize;

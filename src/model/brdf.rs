@@ -107,27 +107,58 @@ pub fn ln_f_parts(ln_rho_s: f64, ln_d: f64, ln_index: f64, ln_diffuse: f64) -> f
     log_sum_exp(ln_rho_s + ln_d + ln_index, ln_diffuse)
 }
 
-/// The candidate-independent half of ln f at a point, for a search whose candidates share
-/// A = ln D + ln_index_term and B = ln(c_d / pi) and differ in rho_s, rho_d:
-/// f = rho_s e^A + rho_d e^B = e^shift (hi + lo w), with (hi, lo) = (rho_s, rho_d) when
-/// `spec_first` (A >= B) and (rho_d, rho_s) otherwise, and w = e^-|A - B| <= 1, so that
-/// neither factor can overflow. Returns (shift, w, spec_first). WGSL: `ln_f_split`.
-pub fn ln_f_split(a: f64, b: f64) -> (f64, f64, bool) {
-    let spec_first = a >= b;
-    let shift = if spec_first { a } else { b };
-    (shift, (-(a - b).abs().min(88.0)).exp(), spec_first)
+/// Damping of the scale solve's Gauss-Newton steps (Marquardt, relative to the diagonal).
+pub const SCALE_DAMPING: f64 = 1e-3;
+/// Added to the diagonal so that a term that contributes nothing anywhere gives a zero step.
+pub const SCALE_TINY: f64 = 1e-30;
+/// Largest move of ln rho_s or ln rho_d in one step of the scale solve.
+pub const SCALE_STEP_MAX: f64 = 4.0;
+
+/// ln f and the specular share of f at a point, from s = ln(rho_s e^A) and t = ln(rho_d e^B)
+/// (A = ln D + ln_index_term, B = ln(c_d / pi)): ln f = max(s, t) + ln(1 + e^-|s - t|) and
+/// w = e^s / (e^s + e^t), which is d ln f / d ln rho_s (1 - w is d ln f / d ln rho_d).
+/// WGSL: `ln_f_weight`.
+pub fn ln_f_weight(s: f64, t: f64) -> (f64, f64) {
+    let e = (-(s - t).abs().min(88.0)).exp();
+    let inv = 1.0 / (1.0 + e);
+    if s >= t {
+        (s + (1.0 + e).ln(), inv)
+    } else {
+        (t + (1.0 + e).ln(), e * inv)
+    }
 }
 
-/// ln f of one candidate from the split of `ln_f_split`: one fused multiply-add and one ln.
-/// WGSL: `ln_f_combine`.
-pub fn ln_f_combine(split: (f64, f64, bool), rho_s: f64, rho_d: f64) -> f64 {
-    let (shift, w, spec_first) = split;
-    let (hi, lo) = if spec_first {
-        (rho_s, rho_d)
-    } else {
-        (rho_d, rho_s)
+/// One damped Gauss-Newton step in (ln rho_s, ln rho_d) from a pass's normal equations
+/// h = (sum w_k ws_k^2, sum w_k ws_k wd_k, sum w_k wd_k^2), g = (sum w_k ws_k r_k,
+/// sum w_k wd_k r_k), with ws, wd the shares of `ln_f_weight` and w_k the reweighting. The
+/// damping scales with the diagonal, so a term that barely contributes (wd ~ 1e-9 everywhere)
+/// still gets its Gauss-Newton step; a variable that is not free stays; each component is
+/// clamped to +-SCALE_STEP_MAX (non-finite: 0). WGSL: `scale_step`.
+pub fn scale_step(h: [f64; 3], g: [f64; 2], free: [bool; 2]) -> [f64; 2] {
+    let h00 = h[0] * (1.0 + SCALE_DAMPING) + SCALE_TINY;
+    let h11 = h[2] * (1.0 + SCALE_DAMPING) + SCALE_TINY;
+    let (du, dv) = match free {
+        [true, true] => {
+            let det = h00 * h11 - h[1] * h[1];
+            (
+                (h[1] * g[1] - h11 * g[0]) / det,
+                (h[1] * g[0] - h00 * g[1]) / det,
+            )
+        }
+        [true, false] => (-g[0] / h00, 0.0),
+        [false, true] => (0.0, -g[1] / h11),
+        [false, false] => (0.0, 0.0),
     };
-    shift + lo.mul_add(w, hi).ln()
+    [clamp_step(du), clamp_step(dv)]
+}
+
+/// A step component within +-SCALE_STEP_MAX; NaN or inf gives 0. WGSL: `clamp_step`.
+pub fn clamp_step(x: f64) -> f64 {
+    if x.abs() <= f64::MAX {
+        x.clamp(-SCALE_STEP_MAX, SCALE_STEP_MAX)
+    } else {
+        0.0
+    }
 }
 
 /// ln(rho_d / pi), the diffuse level before the channel scale. WGSL: `ln_diffuse_level`.

@@ -1,18 +1,18 @@
 //! The CPU twin of `shaders/search.wgsl`, in f64 with rayon: the same tables, the same
-//! candidates, the same per-workgroup reduction.
+//! candidates, the same scale solve, the same per-workgroup reduction.
 
 use rayon::prelude::*;
 
-use crate::model::brdf::{ln_f_combine, ln_f_split, ln_index_term};
+use crate::model::brdf::{ln_f_weight, ln_index_term, scale_step};
 use crate::model::distribution::{ln_d_consts, ln_d_point};
 use crate::model::params::{KAPPA, N, Q, RHO_D, RHO_S, S};
 use crate::model::q::eps_minus_one;
 
 use super::plan::SearchPlan;
-use super::sequence::{GROUP_INDEX, GROUP_SCALE, GROUP_SHAPE};
-use super::{GroupBest, SearchProblem, WORKGROUP};
+use super::sequence::{GROUP_INDEX, GROUP_SHAPE};
+use super::{Scored, SearchProblem, WORKGROUP};
 
-/// T_index[j, p]: the index-dependent term for index sample j at point p (`index_table`).
+/// T_index[j, p]: the index-dependent term for index sample j at point p. WGSL: `index_table`.
 pub fn index_table(problem: &SearchProblem, plan: &SearchPlan) -> Vec<f64> {
     let n_index = plan.group_size(GROUP_INDEX) as usize;
     let np = problem.points.len();
@@ -31,7 +31,8 @@ pub fn index_table(problem: &SearchProblem, plan: &SearchPlan) -> Vec<f64> {
     table
 }
 
-/// T_shape[m, p]: ln D for shape sample m at point p (`shape_table`).
+/// T_shape[m, p]: ln D for shape sample m at point p (row-major here; the GPU stores it
+/// point-major). WGSL: `shape_table`.
 pub fn shape_table(problem: &SearchProblem, plan: &SearchPlan) -> Vec<f64> {
     let n_shape = plan.group_size(GROUP_SHAPE) as usize;
     let np = problem.points.len();
@@ -50,104 +51,178 @@ pub fn shape_table(problem: &SearchProblem, plan: &SearchPlan) -> Vec<f64> {
     table
 }
 
-/// The split of ln f (`ln_f_split`) at every point of one (index, shape) row: what a
-/// workgroup of the GPU shares.
-pub fn row_split(
+/// Passes of damped Gauss-Newton after the first pass of the scale solve.
+pub const SCALE_PASSES: u32 = 6;
+/// Floor of the reweighting 1 / max(|r_k|, floor) in the scale solve, as a fraction of the
+/// mean |r_k| of the last accepted pass (the first pass is unweighted least squares).
+pub const SCALE_IRLS_FLOOR: f64 = 0.1;
+
+/// The best scale of one candidate (one (index, shape) row).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ScaleFit {
+    /// delta at the solved scale (+inf when the model is not finite and positive somewhere).
+    pub delta: f64,
+    pub rho_d: f64,
+    pub rho_s: f64,
+}
+
+/// One pass of the scale solve over a row at (u, v) = (ln rho_s, ln rho_d): the sum of
+/// |r_k| and the normal equations of `scale_step`, reweighted by 1 / max(|r_k|, eta) when
+/// eta > 0. `a`: ln D + ln_index_term, `b`: ln(c_d / pi) (or -inf: no diffuse term), `y`:
+/// ln x. WGSL: `scale_pass`.
+pub fn scale_pass(
+    a: &[f64],
+    b: &[f64],
+    y: &[f64],
+    u: f64,
+    v: f64,
+    eta: f64,
+) -> (f64, [f64; 3], [f64; 2]) {
+    let mut l1 = 0.0;
+    let mut h = [0.0; 3];
+    let mut g = [0.0; 2];
+    for p in 0..a.len() {
+        let (ln_f, ws) = ln_f_weight(a[p] + u, b[p] + v);
+        let r = ln_f - y[p];
+        l1 += r.abs();
+        let w = if eta > 0.0 {
+            1.0 / r.abs().max(eta)
+        } else {
+            1.0
+        };
+        let wd = 1.0 - ws;
+        h[0] += w * ws * ws;
+        h[1] += w * ws * wd;
+        h[2] += w * wd * wd;
+        g[0] += w * ws * r;
+        g[1] += w * wd * r;
+    }
+    (l1, h, g)
+}
+
+/// The scale (rho_s, rho_d) of one row that minimizes delta, within the bounds: f is linear in
+/// the scales, so each row's best is a small 2-D problem (variable projection). Start: each
+/// term at the lower envelope of the data (ln rho_s = min_k (ln x_k - A_k), likewise rho_d),
+/// then damped Gauss-Newton passes in (ln rho_s, ln rho_d), reweighted towards least absolute
+/// deviation, each one accepted when it lowers delta and halved otherwise. Returns the lowest
+/// delta seen. WGSL: `solve_scale`.
+pub fn solve_scale(plan: &SearchPlan, a: &[f64], b: &[f64], y: &[f64]) -> ScaleFit {
+    let (ulo, uhi) = plan.maps[RHO_S].ln_range();
+    let (vlo, vhi) = plan.maps[RHO_D].ln_range();
+    let free = [uhi > ulo, vhi > vlo];
+    let mut u_env = f64::INFINITY;
+    let mut v_env = f64::INFINITY;
+    for p in 0..a.len() {
+        u_env = u_env.min(y[p] - a[p]);
+        v_env = v_env.min(y[p] - b[p]);
+    }
+    let (mut u, mut v) = (u_env.clamp(ulo, uhi), v_env.clamp(vlo, vhi));
+    let mut best = (f64::INFINITY, u, v);
+    let mut step = [0.0; 2];
+    let mut eta = 0.0;
+    let passes = if free[0] || free[1] { SCALE_PASSES } else { 0 };
+    let n = a.len() as f64;
+    for _ in 0..=passes {
+        let (l1, h, g) = scale_pass(a, b, y, u, v, eta);
+        if l1 < best.0 {
+            best = (l1, u, v);
+            step = scale_step(h, g, free);
+            eta = SCALE_IRLS_FLOOR * l1 / n;
+        } else {
+            step = [0.5 * step[0], 0.5 * step[1]];
+        }
+        u = (best.1 + step[0]).clamp(ulo, uhi);
+        v = (best.2 + step[1]).clamp(vlo, vhi);
+    }
+    ScaleFit {
+        delta: if best.0.is_finite() {
+            best.0 / n
+        } else {
+            f64::INFINITY
+        },
+        rho_d: best.2.exp(),
+        rho_s: best.1.exp(),
+    }
+}
+
+/// The scale solve of candidate c: its (index, shape) row of the tables.
+pub fn candidate_scale(
     problem: &SearchProblem,
     plan: &SearchPlan,
     t_index: &[f64],
     t_shape: &[f64],
     c: u64,
-) -> Vec<(f64, f64, bool)> {
+) -> ScaleFit {
     let [_, m, j] = plan.split(c);
     let n = problem.points.len();
     let row_i = &t_index[j as usize * n..(j as usize + 1) * n];
     let row_s = &t_shape[m as usize * n..(m as usize + 1) * n];
+    let a: Vec<f64> = row_s.iter().zip(row_i).map(|(s, i)| s + i).collect();
     let has_diffuse = problem.has_diffuse();
-    problem
+    let b: Vec<f64> = problem
         .points
         .iter()
-        .enumerate()
-        .map(|(p, pt)| {
-            let b = if has_diffuse {
+        .map(|pt| {
+            if has_diffuse {
                 problem.ln_diffuse_base(pt)
             } else {
                 f64::NEG_INFINITY
-            };
-            ln_f_split(row_s[p] + row_i[p], b)
+            }
         })
-        .collect()
+        .collect();
+    let y: Vec<f64> = problem.points.iter().map(|pt| pt.ln_x).collect();
+    solve_scale(plan, &a, &b, &y)
 }
 
-/// delta of candidate c given its row's split (`row_delta` in search.wgsl).
-pub fn row_delta(
-    problem: &SearchProblem,
-    plan: &SearchPlan,
-    split: &[(f64, f64, bool)],
-    c: u64,
-) -> f64 {
-    let [l, _, _] = plan.split(c);
-    let u = plan.group_units(GROUP_SCALE, l);
-    let rho_d = plan.maps[RHO_D].value(u[0]);
-    let rho_s = plan.maps[RHO_S].value(u[1]);
-    let mut sum = 0.0;
-    for (sp, pt) in split.iter().zip(&problem.points) {
-        sum += (ln_f_combine(*sp, rho_s, rho_d) - pt.ln_x).abs();
-    }
-    if sum.is_finite() {
-        sum / problem.points.len() as f64
-    } else {
-        f64::INFINITY
-    }
-}
-
-/// Every candidate's delta (when `all` is asked for) and the best of each workgroup of 64.
+/// Every candidate's result (when `all` is asked for) and the best of each workgroup of 64.
+/// WGSL: `search`.
 pub fn run(
     problem: &SearchProblem,
     plan: &SearchPlan,
     all: bool,
-) -> (Vec<GroupBest>, Option<Vec<f64>>) {
+) -> (Vec<Scored>, Option<Vec<Scored>>) {
     let t_index = index_table(problem, plan);
     let t_shape = shape_table(problem, plan);
     let count = plan.candidates();
     let groups = count.div_ceil(WORKGROUP);
-    let row_mask = !((1u64 << plan.group_bits[0]) - 1);
-    let per_group: Vec<(GroupBest, Option<Vec<f64>>)> = (0..groups)
+    let per_group: Vec<(Scored, Option<Vec<Scored>>)> = (0..groups)
         .into_par_iter()
         .map(|g| {
             let first = g * WORKGROUP;
             let last = (first + WORKGROUP).min(count);
-            let mut best = GroupBest {
+            let mut best = Scored {
                 delta: f64::INFINITY,
                 index: first,
+                rho_d: 0.0,
+                rho_s: 0.0,
             };
-            let mut deltas = all.then(|| Vec::with_capacity(WORKGROUP as usize));
-            let mut row = None;
-            let mut split = Vec::new();
+            let mut scored = all.then(|| Vec::with_capacity(WORKGROUP as usize));
             for c in first..last {
-                // Candidates of one (index, shape) row share the split, as on the GPU.
-                if row != Some(c & row_mask) {
-                    row = Some(c & row_mask);
-                    split = row_split(problem, plan, &t_index, &t_shape, c);
+                let f = candidate_scale(problem, plan, &t_index, &t_shape, c);
+                let s = Scored {
+                    delta: f.delta,
+                    index: c,
+                    rho_d: f.rho_d,
+                    rho_s: f.rho_s,
+                };
+                // Ties go to the lower index, as on the GPU.
+                if s.delta < best.delta {
+                    best = s;
                 }
-                let d = row_delta(problem, plan, &split, c);
-                if d < best.delta {
-                    best = GroupBest { delta: d, index: c };
-                }
-                if let Some(v) = deltas.as_mut() {
-                    v.push(d);
+                if let Some(v) = scored.as_mut() {
+                    v.push(s);
                 }
             }
-            (best, deltas)
+            (best, scored)
         })
         .collect();
     let mut bests = Vec::with_capacity(per_group.len());
-    let mut deltas = all.then(|| Vec::with_capacity(count as usize));
+    let mut scored = all.then(|| Vec::with_capacity(count as usize));
     for (b, d) in per_group {
         bests.push(b);
-        if let (Some(all), Some(d)) = (deltas.as_mut(), d) {
+        if let (Some(all), Some(d)) = (scored.as_mut(), d) {
             all.extend(d);
         }
     }
-    (bests, deltas)
+    (bests, scored)
 }

@@ -53,11 +53,14 @@ impl SearchProblem {
     }
 }
 
-/// The best candidate of one workgroup of 64 consecutive candidates.
+/// A scored candidate: its delta at its solved scale (rho_d, rho_s). The search returns the
+/// best of each workgroup of 64 consecutive candidates, and every candidate when asked.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct GroupBest {
+pub struct Scored {
     pub delta: f64,
     pub index: u64,
+    pub rho_d: f64,
+    pub rho_s: f64,
 }
 
 /// A candidate of the top K.
@@ -85,9 +88,9 @@ pub struct SearchOutput {
     pub adapter: String,
     pub plan: SearchPlan,
     pub top: Vec<TopCandidate>,
-    /// Every candidate's delta, when asked for.
-    pub all: Option<Vec<f64>>,
-    pub bests: Vec<GroupBest>,
+    /// Every candidate, when asked for.
+    pub all: Option<Vec<Scored>>,
+    pub bests: Vec<Scored>,
     pub times: SearchTimes,
     /// (seconds since the search started, best delta so far), one entry per chunk.
     pub trace: Vec<(f64, f64)>,
@@ -98,7 +101,7 @@ pub struct SearchOptions {
     pub candidates: u64,
     pub top_k: usize,
     pub seed: u64,
-    /// Also return every candidate's delta (tests, studies of the landscape).
+    /// Also return every candidate (tests, studies of the landscape).
     pub all: bool,
 }
 
@@ -162,7 +165,11 @@ pub fn run(
         .into_iter()
         .map(|b| TopCandidate {
             index: b.index,
-            params: plan.candidate(b.index).params,
+            params: Params {
+                rho_d: b.rho_d,
+                rho_s: b.rho_s,
+                ..plan.candidate(b.index).params
+            },
             log_error: b.delta,
         })
         .collect();

@@ -15,14 +15,12 @@ pub const LOG_SPAN: f64 = 100.0;
 /// Most candidates in one search (2^30); dispatches are chunked well below it.
 pub const MAX_CANDIDATE_BITS: u32 = 30;
 
-/// Bits that go to the scale group first: with 2^6 = 64 scale samples per (index, shape) pair,
-/// a workgroup of 64 candidates shares its table rows (see `row_delta` in search.wgsl).
-pub const SCALE_FIRST_BITS: u32 = 6;
-/// Order in which the remaining bits go to the parameters (round robin): the shape and index
-/// parameters, which decide the basin, take them all; rho_s and rho_d only scale the two terms
-/// (Levenberg-Marquardt sets them at once), so 64 scale samples suffice. Measured: with the
-/// bits spread over all six, 2^18 candidates left s with 4 samples per axis and missed the
-/// s = 0.001 lobe of PNT 01014 NIR at 60 degrees for one seed in ten.
+/// Order in which the candidate bits go to the parameters (round robin): the shape and index
+/// parameters, which decide the basin, take them all. rho_s and rho_d are not sampled: f is
+/// linear in them, so each candidate (index, shape) gets its own best scale, solved in the
+/// kernel (variable projection, `solve_scale`). Measured in the 64-scale-samples design this
+/// replaces: with the bits spread over all six, 2^18 candidates left s with 4 samples per axis
+/// and missed the s = 0.001 lobe of PNT 01014 NIR at 60 degrees for one seed in ten.
 const BIT_ORDER: [usize; 4] = [S, N, Q, KAPPA];
 
 /// How one internal parameter (rho_d, rho_s, s, q, n - 1, kappa) is sampled.
@@ -35,15 +33,30 @@ pub enum ParamMap {
     Linear { a: f64, b: f64 },
     /// exp(a + u b)
     Log { a: f64, b: f64 },
+    /// rho_s or rho_d solved per candidate within [e^lo, e^hi] (ln bounds).
+    Solved { lo: f64, hi: f64 },
 }
 
 impl ParamMap {
-    /// The value at unit coordinate u.
+    /// The value at unit coordinate u (a solved scale: the geometric middle of its range,
+    /// until the kernel's value replaces it).
     pub fn value(self, u: f64) -> f64 {
         match self {
             ParamMap::Fixed(v) => v,
             ParamMap::Linear { a, b } => a + u * b,
             ParamMap::Log { a, b } => (a + u * b).exp(),
+            ParamMap::Solved { lo, hi } => (0.5 * (lo + hi)).exp(),
+        }
+    }
+
+    /// ln bounds of a scale for the solve: the range of a solved one, the value of a fixed one.
+    pub fn ln_range(self) -> (f64, f64) {
+        match self {
+            ParamMap::Solved { lo, hi } => (lo, hi),
+            other => {
+                let v = other.value(0.5).ln();
+                (v, v)
+            }
         }
     }
 
@@ -60,6 +73,7 @@ impl ParamMap {
             ParamMap::Fixed(_) => 0,
             ParamMap::Linear { .. } => 1,
             ParamMap::Log { .. } => 2,
+            ParamMap::Solved { .. } => 3,
         }
     }
 
@@ -68,6 +82,7 @@ impl ParamMap {
         match self {
             ParamMap::Fixed(v) => (v, 0.0),
             ParamMap::Linear { a, b } | ParamMap::Log { a, b } => (a, b),
+            ParamMap::Solved { lo, hi } => (lo, hi),
         }
     }
 }
@@ -116,29 +131,13 @@ impl SearchPlan {
             .min(MAX_CANDIDATE_BITS);
         let free = space.free();
         let mut param_bits = [0u32; 6];
-        // First the scale group's 64 samples per row, then the basin-deciding parameters.
-        let scale: Vec<usize> = [RHO_S, RHO_D]
-            .into_iter()
-            .filter(|p| free.contains(p))
-            .collect();
-        let first = if scale.is_empty() {
-            0
-        } else {
-            SCALE_FIRST_BITS.min(total_bits)
-        };
-        for k in 0..first as usize {
-            param_bits[scale[k % scale.len()]] += 1;
-        }
-        let mut order: Vec<usize> = BIT_ORDER
+        let order: Vec<usize> = BIT_ORDER
             .iter()
             .copied()
             .filter(|p| free.contains(p))
             .collect();
-        if order.is_empty() {
-            order = scale;
-        }
         if !order.is_empty() {
-            for k in 0..(total_bits - first) as usize {
+            for k in 0..total_bits as usize {
                 param_bits[order[k % order.len()]] += 1;
             }
         }
@@ -147,6 +146,7 @@ impl SearchPlan {
             group_bits[group_of(p).0] += param_bits[p];
         }
         let maps = std::array::from_fn(|p| param_map(space, p, param_bits[p] > 0));
+
         Self {
             space: space.clone(),
             seed: (seed ^ (seed >> 32)) as u32,
@@ -224,10 +224,16 @@ fn param_map(space: &ParamSpace, p: usize, sampled: bool) -> ParamMap {
     if let Some(v) = space.fixed[p] {
         return ParamMap::Fixed(v - shift);
     }
+    let floor = lo.max(LOG_FLOOR[p].min(hi / LOG_SPAN));
+    if p == RHO_D || p == RHO_S {
+        return ParamMap::Solved {
+            lo: floor.ln(),
+            hi: hi.ln(),
+        };
+    }
     if !sampled {
         return ParamMap::Fixed(0.5 * (lo + hi));
     }
-    let floor = lo.max(LOG_FLOOR[p].min(hi / LOG_SPAN));
     if floor > 0.0 && hi / floor >= LOG_SPAN {
         let a = floor.ln();
         ParamMap::Log { a, b: hi.ln() - a }

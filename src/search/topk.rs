@@ -10,7 +10,7 @@
 //! 60 degrees, next to Brewster's angle, with 2^22 candidates). One start per stratum keeps
 //! every index and width regime in play; Levenberg-Marquardt sorts them out cheaply.
 
-use super::GroupBest;
+use super::Scored;
 use super::plan::SearchPlan;
 use crate::model::params::{KAPPA, N, Q, S};
 
@@ -37,8 +37,8 @@ fn stratum(plan: &SearchPlan, unit: &[f64; 6]) -> usize {
 
 /// Sorts by (delta, index), drops non-finite entries, and picks `k` starts: up to two thirds
 /// of them one per stratum (best strata first), the rest by delta without near-duplicates.
-pub fn select(plan: &SearchPlan, bests: &[GroupBest], k: usize) -> Vec<GroupBest> {
-    let mut sorted: Vec<(GroupBest, [f64; 6])> = bests
+pub fn select(plan: &SearchPlan, bests: &[Scored], k: usize) -> Vec<Scored> {
+    let mut sorted: Vec<(Scored, [f64; 6])> = bests
         .iter()
         .copied()
         .filter(|b| b.delta.is_finite())
@@ -92,7 +92,7 @@ pub fn select(plan: &SearchPlan, bests: &[GroupBest], k: usize) -> Vec<GroupBest
             kept.push(i);
         }
     }
-    let mut out: Vec<GroupBest> = kept.into_iter().map(|i| sorted[i].0).collect();
+    let mut out: Vec<Scored> = kept.into_iter().map(|i| sorted[i].0).collect();
     out.sort_by(|a, b| a.delta.total_cmp(&b.delta).then(a.index.cmp(&b.index)));
     out
 }
