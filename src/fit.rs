@@ -20,10 +20,21 @@ pub const BASIN_TOLERANCE: f64 = 1.01;
 pub const AT_BOUND_FRACTION: f64 = 1e-6;
 /// How many of the best refinement results are polished towards the least delta.
 pub const POLISH_STARTS: usize = 3;
-/// Rounds of reweighting in the polish; each is a short Levenberg-Marquardt run.
-pub const POLISH_ROUNDS: usize = 6;
+/// The stages of the polish: eps of the smoothed absolute deviation, as fractions of the
+/// start's delta; each stage is a short Levenberg-Marquardt run.
+pub const POLISH_EPS: [f64; 3] = [0.1, 0.01, 0.001];
 /// Iterations of each polish round.
 pub const POLISH_ITERS: u64 = 30;
+/// Levenberg-Marquardt iterations every start gets before the starts are ranked.
+pub const PROBE_ITERS: u64 = 10;
+/// How many of the probed starts (those that had not converged yet, best delta first, one per
+/// level of delta) continue to convergence.
+pub const CONTINUE_STARTS: usize = 6;
+/// Probes whose deltas agree to this fraction count as one level. Why: where the lobe
+/// contributes little, every narrow-lobe start probes to about the diffuse-only delta; seen on
+/// PNT 36495 VIS pp at 30 degrees, where 29 of 32 probes stood at 0.01665 (+-1e-5) and filled
+/// every continuation, while the three broad-lobe probes (0.0167) lead to 0.0162.
+pub const PROBE_SAME_DELTA: f64 = 1e-3;
 
 /// A possible answer of a fit: parameters, their delta, and the run that produced them.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -45,12 +56,11 @@ impl Answer {
     }
 }
 
-/// Minimizes delta = mean |r_k| itself from a least-squares result by iteratively reweighted
-/// least squares: with weights w_k = 1 / sqrt(max(|r_k|, floor)) the weighted cost
-/// 0.5 sum w_k^2 r_k^2 is 0.5 sum |r_k| at the current point, so each short LM run moves
-/// towards the least absolute deviation; the floor (1 % of the median |r_k|) keeps the
-/// weights finite at points the model fits exactly. Keeps the lowest delta seen, stops when
-/// a round brings no gain. Returns the answer and its trace on the fit's clock.
+/// Minimizes delta = mean |r_k| itself from a least-squares result: Levenberg-Marquardt on the
+/// smoothed absolute deviation sum (sqrt(r_k^2 + eps^2) - eps) (`refine::soft_l1`), with eps
+/// shrinking over the stages of POLISH_EPS (fractions of the start's mean |r_k|), so that each
+/// stage starts near its own optimum. Keeps the lowest delta seen. Returns the answer and its
+/// trace on the fit's clock.
 fn l1_polish(
     fp: &FitProblem,
     start: Answer,
@@ -63,32 +73,26 @@ fn l1_polish(
         max_iters: POLISH_ITERS,
         ..*lm
     };
-    for _ in 0..POLISH_ROUNDS {
-        let r = fp.residuals(&best.params);
-        let mut abs: Vec<f64> = r.iter().map(|x| x.abs()).collect();
-        if abs.iter().any(|x| !x.is_finite()) {
-            break;
-        }
-        abs.sort_by(f64::total_cmp);
-        let floor = (0.01 * abs[abs.len() / 2]).max(1e-12);
-        let weights = r.iter().map(|x| 1.0 / x.abs().max(floor).sqrt()).collect();
-        let weighted = FitProblem {
-            weights: Some(weights),
+    let mean_abs = start.log_error;
+    if !mean_abs.is_finite() {
+        return (best, trace);
+    }
+    for frac in POLISH_EPS {
+        let smoothed = FitProblem {
+            soft_l1: Some((frac * mean_abs).max(1e-12)),
             ..fp.clone()
         };
         let offset = t0.elapsed().as_secs_f64();
-        let o = refine::refine(&weighted, best.params, &config);
+        let o = refine::refine(&smoothed, best.params, &config);
         trace.extend(o.trace.iter().map(|&(t, d)| (offset + t, d)));
         let (p, d) = o.best_iterate;
-        if d < best.log_error * (1.0 - 1e-9) {
+        if d < best.log_error {
             best = Answer {
                 params: p,
                 log_error: d,
                 stop: o.stop,
                 iterations: best.iterations + o.iterations,
             };
-        } else {
-            break;
         }
     }
     (best, trace)
@@ -107,7 +111,7 @@ impl Default for FitOptions {
     fn default() -> Self {
         Self {
             candidates: 1 << 12,
-            top_k: 8,
+            top_k: 32,
             seed: 1,
             lm: LmConfig::default(),
         }
@@ -200,11 +204,61 @@ pub fn fit_points(
 
     let fp = FitProblem::new(spec, problem.points, space.clone());
     let lm_start = t0.elapsed().as_secs_f64();
-    let outcomes: Vec<LmOutcome> = found
+    // Every start gets a short probe; the most promising continue to convergence.
+    let probe = LmConfig {
+        max_iters: PROBE_ITERS.min(opts.lm.max_iters),
+        ..opts.lm
+    };
+    let mut outcomes: Vec<LmOutcome> = found
         .top
         .par_iter()
-        .map(|c| refine::refine(&fp, c.params, &opts.lm))
+        .map(|c| refine::refine(&fp, c.params, &probe))
         .collect();
+    let mut order: Vec<usize> = (0..outcomes.len())
+        .filter(|&i| outcomes[i].stop == StopReason::MaxIterations)
+        .collect();
+    order.sort_by(|&a, &b| {
+        outcomes[a]
+            .best_iterate
+            .1
+            .total_cmp(&outcomes[b].best_iterate.1)
+    });
+    // One probe per level of delta: probes that stand at the same delta (to PROBE_SAME_DELTA)
+    // are on one plateau or in one basin, and one of them continues for all.
+    let mut levels: Vec<f64> = Vec::new();
+    order.retain(|&i| {
+        let d = outcomes[i].best_iterate.1;
+        let same = levels.iter().any(|l| (d - l).abs() <= PROBE_SAME_DELTA * l);
+        if !same {
+            levels.push(d);
+        }
+        !same
+    });
+    order.truncate(CONTINUE_STARTS);
+    let continued: Vec<(usize, LmOutcome)> = order
+        .into_par_iter()
+        .map(|i| {
+            let o = &outcomes[i];
+            let rest = LmConfig {
+                max_iters: opts.lm.max_iters.saturating_sub(o.iterations).max(1),
+                ..opts.lm
+            };
+            let mut c = refine::refine(&fp, o.params, &rest);
+            c.iterations += o.iterations;
+            c.evaluations += o.evaluations;
+            let offset = o.trace.last().map_or(0.0, |p| p.0);
+            let mut trace = o.trace.clone();
+            trace.extend(c.trace.iter().map(|&(t, d)| (offset + t, d)));
+            c.trace = trace;
+            if o.best_iterate.1 < c.best_iterate.1 {
+                c.best_iterate = o.best_iterate;
+            }
+            (i, c)
+        })
+        .collect();
+    for (i, c) in continued {
+        outcomes[i] = c;
+    }
     // Every point a refinement passed through is a possible answer: least squares (what LM
     // minimizes) and delta (the mean absolute log error the thesis reports) need not agree on
     // the best one, so the answer is the lowest delta seen.
@@ -230,7 +284,7 @@ pub fn fit_points(
         .iter()
         .flat_map(|o| o.trace.iter().map(|&(t, d)| (lm_start + t, d)))
         .collect();
-    // Then minimize delta itself from the best few: iteratively reweighted least squares.
+    // Then minimize delta itself from the best few (a smoothed absolute deviation).
     let polished: Vec<(Answer, Vec<(f64, f64)>)> = pool
         .iter()
         .take(POLISH_STARTS)

@@ -1,5 +1,8 @@
 //! `rrfit bench`: candidate-point evaluations per second of the GPU and the CPU path on the
-//! same scene and the same candidates, in one run.
+//! same scene and the same candidates, in one run. A candidate's evaluation at a point is its
+//! share of the scale solve (`search::cpu::solve_scale`): SCALE_PASSES + 1 evaluations of the
+//! model and its scale derivatives there, after one pass for the start; both figures are
+//! printed.
 
 use std::path::PathBuf;
 
@@ -23,7 +26,7 @@ pub struct BenchArgs {
     #[command(flatten)]
     pub model: ModelArgs,
     /// Candidates per timed run (rounded up to a power of two)
-    #[arg(long, default_value_t = 1 << 20)]
+    #[arg(long, default_value_t = 1 << 16)]
     pub candidates: u64,
     /// Timed repetitions of the GPU run (the best is reported)
     #[arg(long, default_value_t = 3)]
@@ -71,7 +74,10 @@ pub fn run(mut a: BenchArgs) -> anyhow::Result<()> {
         np,
         candidates
     );
-    println!("gpu  {adapter}: {gpu_rate:.3e} evaluations/s ({gpu_s:.3} s)");
+    println!(
+        "gpu  {adapter}: {gpu_rate:.3e} candidate-point evaluations/s ({:.3e} model evaluations/s, {gpu_s:.3} s)",
+        gpu_rate * MODEL_EVALS_PER_SOLVE
+    );
     let threads = rayon::current_num_threads();
     let (cpu_rate, ratio) = if a.gpu_only {
         (None, None)
@@ -79,7 +85,8 @@ pub fn run(mut a: BenchArgs) -> anyhow::Result<()> {
         let out = search::run(&Backend::Cpu, &problem, &opts)?;
         let cpu_rate = candidates * np / out.times.dispatch;
         println!(
-            "cpu  f64, {threads} threads: {cpu_rate:.3e} evaluations/s ({:.3} s)",
+            "cpu  f64, {threads} threads: {cpu_rate:.3e} candidate-point evaluations/s ({:.3e} model evaluations/s, {:.3} s)",
+            cpu_rate * MODEL_EVALS_PER_SOLVE,
             out.times.dispatch
         );
         if out.top.first().map(|c| c.index) != warm.top.first().map(|c| c.index) {
@@ -92,22 +99,30 @@ pub fn run(mut a: BenchArgs) -> anyhow::Result<()> {
     // point, no tables), on the first DIRECT_CANDIDATES candidates of the same sequence.
     let direct_rate = (!a.gpu_only).then(|| direct_rate(&problem, &warm.plan));
     if let Some(r) = direct_rate {
-        println!("cpu  f64 direct model (no tables), {threads} threads: {r:.3e} evaluations/s");
+        println!(
+            "cpu  f64 direct model (no tables, no scale solve), {threads} threads: {r:.3e} model evaluations/s"
+        );
     }
     if let Some(path) = &a.json {
         let doc = json!({
             "scene": scene.label(),
             "candidates": candidates,
             "n_points": np,
-            "gpu": {"adapter": adapter, "evals_per_s": gpu_rate},
-            "cpu": {"threads": threads, "evals_per_s": cpu_rate},
-            "cpu_direct": {"threads": threads, "evals_per_s": direct_rate},
+            "model_evals_per_candidate_point": MODEL_EVALS_PER_SOLVE,
+            "gpu": {"adapter": adapter, "evals_per_s": gpu_rate,
+                    "model_evals_per_s": gpu_rate * MODEL_EVALS_PER_SOLVE},
+            "cpu": {"threads": threads, "evals_per_s": cpu_rate,
+                    "model_evals_per_s": cpu_rate.map(|r| r * MODEL_EVALS_PER_SOLVE)},
+            "cpu_direct": {"threads": threads, "model_evals_per_s": direct_rate},
             "ratio": ratio,
         });
         write_atomic(path, serde_json::to_string_pretty(&doc)?.as_bytes())?;
     }
     Ok(())
 }
+
+/// Model evaluations (with the scale derivatives) per candidate and point in the scale solve.
+const MODEL_EVALS_PER_SOLVE: f64 = (crate::search::cpu::SCALE_PASSES + 1) as f64;
 
 /// Candidates of the direct f64 measurement: enough for a stable rate, few enough to be quick.
 const DIRECT_CANDIDATES: u64 = 1 << 14;

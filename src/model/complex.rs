@@ -49,11 +49,16 @@ pub fn c_abs2(a: C64) -> f64 {
     a.re * a.re + a.im * a.im
 }
 
-/// ln |a|^2, without forming |a|^2 (which can underflow or overflow in f32); -inf for 0.
-/// WGSL: `c_ln_abs2`.
+/// ln |a|^2, without forming |a|^2 where that could underflow or overflow; -inf for 0.
+/// In f64 |a|^2 is safe for |a| between 1e-150 and 1e150, which covers every factor of the
+/// model within Table 2's bounds, so it is formed directly there (one ln; the scaled form
+/// below, which the f32 twin always needs, costs a ln and a ln_1p). WGSL: `c_ln_abs2`.
 pub fn c_ln_abs2(a: C64) -> f64 {
     let (x, y) = (a.re.abs(), a.im.abs());
     let m = x.max(y);
+    if m > 1e-150 && m < 1e150 {
+        return (x * x + y * y).ln();
+    }
     if m == 0.0 {
         return f64::NEG_INFINITY;
     }

@@ -23,7 +23,7 @@ use nalgebra::{DMatrix, DVector};
 
 pub use jacobian::{LnFDerivatives, ln_f_derivatives, ln_f_gradient};
 pub use lm::{ConvergedBy, LevenbergMarquardt, LmState, LmTermination, StallReason};
-pub use problem::{Coord, FitProblem, LOG_OFFSET};
+pub use problem::{Coord, FitProblem, LOG_OFFSET, soft_l1};
 
 use crate::model::{PARAM_NAMES, Params, log_error};
 

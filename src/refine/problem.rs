@@ -120,9 +120,19 @@ pub struct FitProblem {
     pub spec: ModelSpec,
     pub points: Vec<EvalPoint>,
     pub space: ParamSpace,
-    /// Residual weights w_k (r_k becomes w_k r_k), for iteratively reweighted least squares;
-    /// `None`: all 1.
-    pub weights: Option<Vec<f64>>,
+    /// `Some(eps)`: the solver's residuals are `soft_l1(r_k, eps)`, so least squares minimizes
+    /// a smoothed sum |r_k| (delta itself as eps -> 0); `None`: plain r_k.
+    pub soft_l1: Option<f64>,
+}
+
+/// The residual transform of a smoothed absolute deviation: r~ = r sqrt(2 / (s + eps)) with
+/// s = sqrt(r^2 + eps^2), so that r~^2 / 2 = s - eps and least squares in r~ minimizes
+/// sum (sqrt(r_k^2 + eps^2) - eps), which tends to sum |r_k| = N delta as eps -> 0 (the form
+/// avoids the cancellation of s - eps). Returns (r~, d r~ / d r); both finite for eps > 0,
+/// d r~ / d r = 1 / sqrt(eps) at r = 0.
+pub fn soft_l1(r: f64, eps: f64) -> (f64, f64) {
+    let s = r.hypot(eps);
+    (r * (2.0 / (s + eps)).sqrt(), ((s + eps) / 2.0).sqrt() / s)
 }
 
 impl FitProblem {
@@ -131,16 +141,16 @@ impl FitProblem {
             spec,
             points,
             space,
-            weights: None,
+            soft_l1: None,
         }
     }
 
-    /// The weight of residual k.
-    pub fn weight(&self, k: usize) -> f64 {
-        self.weights
-            .as_ref()
-            .and_then(|w| w.get(k).copied())
-            .unwrap_or(1.0)
+    /// The solver's residual for a model residual r, and its derivative with respect to r.
+    pub fn transform(&self, r: f64) -> (f64, f64) {
+        match self.soft_l1 {
+            Some(eps) => soft_l1(r, eps),
+            None => (r, 1.0),
+        }
     }
 
     /// Whether parameter i is a coordinate of the solver: not fixed, with a nonempty box.
@@ -250,8 +260,9 @@ impl FitProblem {
     pub fn residuals(&self, p: &Params) -> DVector<f64> {
         DVector::from_iterator(
             self.points.len(),
-            self.points.iter().enumerate().map(|(k, pt)| {
-                self.weight(k) * (ln_f(self.spec, p, pt.channel, &pt.terms) - pt.ln_x)
+            self.points.iter().map(|pt| {
+                self.transform(ln_f(self.spec, p, pt.channel, &pt.terms) - pt.ln_x)
+                    .0
             }),
         )
     }
@@ -266,8 +277,8 @@ impl FitProblem {
     pub fn jacobian_physical(&self, p: &Params) -> DMatrix<f64> {
         let mut j = DMatrix::zeros(self.points.len(), 6);
         for (k, pt) in self.points.iter().enumerate() {
-            let (_, g) = ln_f_gradient(self.spec, p, pt.channel, &pt.terms);
-            let w = self.weight(k);
+            let (ln_f, g) = ln_f_gradient(self.spec, p, pt.channel, &pt.terms);
+            let w = self.transform(ln_f - pt.ln_x).1;
             for (i, gi) in g.iter().enumerate() {
                 j[(k, i)] = w * *gi;
             }
@@ -289,7 +300,7 @@ impl FitProblem {
         let mut j = DMatrix::zeros(self.points.len(), free.len());
         for (k, pt) in self.points.iter().enumerate() {
             let d = ln_f_derivatives(self.spec, &p, pt.channel, &pt.terms);
-            let w = self.weight(k);
+            let w = self.transform(d.ln_f - pt.ln_x).1;
             for (c, &i) in free.iter().enumerate() {
                 let dx = match coords[c] {
                     Coord::SquaredLog { .. } => d.d_kappa2,

@@ -15,6 +15,12 @@ pub use plan::SearchPlan;
 
 /// Candidates per workgroup; each workgroup reports its best.
 pub const WORKGROUP: u64 = 64;
+/// Up to this many candidates the top K are chosen from every candidate, above it from the
+/// best of each workgroup (whose 64 candidates share one index sample: when one shape fits
+/// best for every index sample, the per-group bests all have that shape, and the strata of
+/// `topk` cannot spread the starts over shapes; seen on PNT 66 MWIR ss at 60 degrees with
+/// 4096 candidates). 2^20 results are 16 MiB on the GPU.
+pub const TOPK_FROM_ALL_MAX: u64 = 1 << 20;
 
 /// What is searched: the model, the points and the parameter space.
 #[derive(Clone, Debug)]
@@ -130,9 +136,10 @@ pub fn run(
 ) -> Result<SearchOutput, GpuError> {
     let start = Instant::now();
     let plan = SearchPlan::new(&problem.space, opts.candidates, opts.seed);
+    let want_all = opts.all || plan.candidates() <= TOPK_FROM_ALL_MAX;
     let (bests, all, mut times, trace, backend_name, adapter) = match backend {
         Backend::Gpu(g) => {
-            let out = g.run(problem, &plan, opts.all)?;
+            let out = g.run(problem, &plan, want_all)?;
             (
                 out.bests,
                 out.all,
@@ -144,7 +151,7 @@ pub fn run(
         }
         Backend::Cpu => {
             let t = Instant::now();
-            let (bests, all) = cpu::run(problem, &plan, opts.all);
+            let (bests, all) = cpu::run(problem, &plan, want_all);
             let dispatch = t.elapsed().as_secs_f64();
             let best = bests.iter().map(|b| b.delta).fold(f64::INFINITY, f64::min);
             let threads = rayon::current_num_threads();
@@ -161,7 +168,8 @@ pub fn run(
             )
         }
     };
-    let top = topk::select(&plan, &bests, opts.top_k)
+    let pool = all.as_deref().unwrap_or(&bests);
+    let top = topk::select(&plan, pool, opts.top_k)
         .into_iter()
         .map(|b| TopCandidate {
             index: b.index,
@@ -174,6 +182,7 @@ pub fn run(
         })
         .collect();
     times.total = start.elapsed().as_secs_f64();
+    let all = if opts.all { all } else { None };
     Ok(SearchOutput {
         backend: backend_name,
         adapter,

@@ -1,44 +1,37 @@
-//! The K starts for refinement, from the best candidate of each workgroup: two thirds of them
-//! the best of each stratum of the parameters that decide which basin a fit lands in (n - 1,
-//! kappa, s and q, three bins each in unit coordinates), the rest the best candidates overall with
-//! near-duplicates in normalized parameter space dropped.
+//! The K starts for refinement, from the scored candidates: first the best candidate of each
+//! of WIDTH_BINS ranges of the lobe width s, then of each shape sample (s, q), best shapes
+//! first, up to half of K; then the best of each index sample
+//! (n - 1, kappa) not yet chosen, up to three quarters; then the best candidates overall
+//! without near-duplicates in normalized parameter space.
 //!
-//! Why strata: along the valleys of this landscape (rho_s trading off against n - 1 near
-//! n = 1, a broad weak lobe against a narrow one) a dense search finds many distinct
-//! candidates that all beat the best candidate of the true basin, and a plain "K best,
-//! de-duplicated" list can be filled by one wrong valley (seen on a noise-free pp scene at
-//! 60 degrees, next to Brewster's angle, with 2^22 candidates). One start per stratum keeps
-//! every index and width regime in play; Levenberg-Marquardt sorts them out cheaply.
+//! Why shapes first: with the scale solved per candidate, the width and shape of the lobe decide
+//! the basin more than anything else, and a plain "K best" list (or strata over all four
+//! parameters) fills with one or two shapes paired with every index sample: seen on PNT 66 MWIR
+//! ss at 60 degrees, where the 32 best of 4096 candidates had 4 shapes and all 32 refinements
+//! ended at n = 1 with twice the optimum's delta. Along the valleys of this landscape (rho_s
+//! trading off against n - 1 near n = 1, a broad weak lobe against a narrow one) one start per
+//! shape and per index keeps every regime in play; Levenberg-Marquardt sorts them out.
 
 use super::Scored;
 use super::plan::SearchPlan;
-use crate::model::params::{KAPPA, N, Q, S};
+use crate::model::params::S;
 
 /// Two candidates whose unit coordinates (over the sampled parameters) lie closer than this
 /// are taken to be in the same basin.
 pub const BASIN_RADIUS: f64 = 0.1;
-/// Bins per stratified parameter.
-pub const STRATUM_BINS: usize = 3;
-/// The parameters whose strata get a start each.
-pub const STRATIFIED: [usize; 4] = [N, KAPPA, S, Q];
+/// Bins of the lobe width s (in its unit coordinate, log-uniform) that each get a start first.
+/// Why: where the lobe contributes little (a diffuse scene), every narrow lobe that falls
+/// between the sampled angles scores about the diffuse-only delta, and those rows fill the
+/// best shapes; the broad lobe that fits sits below them at coarse sampling. Seen on PNT 36495
+/// VIS pp at 30 degrees: the 32 best of 4096 candidates all had s < 0.04 and delta 0.01665
+/// (about diffuse only), every refinement stayed there, and the lobe at s = 0.75 gives 0.0162.
+pub const WIDTH_BINS: usize = 8;
 
-fn stratum(plan: &SearchPlan, unit: &[f64; 6]) -> usize {
-    let mut cell = 0;
-    for p in STRATIFIED {
-        let bin = if plan.param_bits[p] > 0 {
-            ((unit[p] * STRATUM_BINS as f64) as usize).min(STRATUM_BINS - 1)
-        } else {
-            0
-        };
-        cell = cell * STRATUM_BINS + bin;
-    }
-    cell
-}
-
-/// Sorts by (delta, index), drops non-finite entries, and picks `k` starts: up to two thirds
-/// of them one per stratum (best strata first), the rest by delta without near-duplicates.
-pub fn select(plan: &SearchPlan, bests: &[Scored], k: usize) -> Vec<Scored> {
-    let mut sorted: Vec<(Scored, [f64; 6])> = bests
+/// Sorts by (delta, index), drops non-finite entries, and picks `k` starts: one per width bin,
+/// one per shape sample (up to half of k), one per index sample (up to three quarters), then by delta
+/// without near-duplicates.
+pub fn select(plan: &SearchPlan, scored: &[Scored], k: usize) -> Vec<Scored> {
+    let mut sorted: Vec<(Scored, [f64; 6])> = scored
         .iter()
         .copied()
         .filter(|b| b.delta.is_finite())
@@ -51,26 +44,37 @@ pub fn select(plan: &SearchPlan, bests: &[Scored], k: usize) -> Vec<Scored> {
     });
     let mut chosen = vec![false; sorted.len()];
     let mut kept: Vec<usize> = Vec::with_capacity(k);
-    // The overall best always leads.
-    if !sorted.is_empty() && k > 0 {
-        chosen[0] = true;
-        kept.push(0);
-    }
-    // One start per stratum, in order of the strata's best deltas.
-    let strata_quota = (2 * k).div_ceil(3);
-    let mut seen_cells = Vec::new();
-    if let Some(&first) = kept.first() {
-        seen_cells.push(stratum(plan, &sorted[first].1));
-    }
-    for (i, (_, u)) in sorted.iter().enumerate() {
-        if kept.len() >= strata_quota {
-            break;
+    // The best of each width bin.
+    if plan.param_bits[S] > 0 {
+        let mut seen = Vec::new();
+        for (i, (_, u)) in sorted.iter().enumerate() {
+            if kept.len() >= WIDTH_BINS.min(k) {
+                break;
+            }
+            let bin = ((u[S] * WIDTH_BINS as f64) as usize).min(WIDTH_BINS - 1);
+            if !seen.contains(&bin) {
+                seen.push(bin);
+                chosen[i] = true;
+                kept.push(i);
+            }
         }
-        let cell = stratum(plan, u);
-        if !seen_cells.contains(&cell) {
-            seen_cells.push(cell);
-            chosen[i] = true;
-            kept.push(i);
+    }
+    // The best of each shape sample, then of each index sample (`split`: [scale, shape, index]).
+    for (group, quota) in [(1usize, k.div_ceil(2)), (2, (3 * k).div_ceil(4))] {
+        let mut seen: Vec<u32> = kept
+            .iter()
+            .map(|&i| plan.split(sorted[i].0.index)[group])
+            .collect();
+        for (i, (b, _)) in sorted.iter().enumerate() {
+            if kept.len() >= quota.min(k) {
+                break;
+            }
+            let sample = plan.split(b.index)[group];
+            if !chosen[i] && !seen.contains(&sample) {
+                seen.push(sample);
+                chosen[i] = true;
+                kept.push(i);
+            }
         }
     }
     // The rest: best first, one per basin.
