@@ -77,3 +77,53 @@ fn candidates_lie_within_the_bounds() {
         }
     }
 }
+
+/// The K starts spread over lobe widths and shapes even when one shape wins for every index
+/// sample (the per-group bests would all share it).
+#[test]
+fn starts_spread_over_widths_and_shapes() {
+    use rrfit::search::{Scored, topk};
+    let plan = SearchPlan::new(&ParamSpace::default(), 1 << 12, 1);
+    let n_shape = plan.group_size(1);
+    // Shape sample 0 is best with every index sample; other shapes are worse by their number.
+    let scored: Vec<Scored> = (0..plan.candidates())
+        .map(|c| {
+            let [_, m, j] = plan.split(c);
+            let delta = if m == 0 {
+                0.01 + 1e-6 * j as f64
+            } else {
+                0.02 + 1e-4 * m as f64 + 1e-7 * j as f64
+            };
+            Scored {
+                delta,
+                index: c,
+                rho_d: 0.01,
+                rho_s: 1.0,
+            }
+        })
+        .collect();
+    let top = topk::select(&plan, &scored, 32);
+    assert_eq!(top.len(), 32);
+    assert_eq!(top[0].index, 0, "the overall best leads");
+    let mut shapes: Vec<u32> = top.iter().map(|b| plan.split(b.index)[1]).collect();
+    shapes.sort();
+    shapes.dedup();
+    assert!(shapes.len() >= 16, "{} shapes of {n_shape}", shapes.len());
+    // Every width bin that holds a shape sample has a start.
+    let bin = |c: u64| {
+        let u = plan.candidate(c).unit[S];
+        ((u * topk::WIDTH_BINS as f64) as usize).min(topk::WIDTH_BINS - 1)
+    };
+    let mut present: Vec<usize> = scored.iter().map(|b| bin(b.index)).collect();
+    present.sort();
+    present.dedup();
+    let mut covered: Vec<usize> = top.iter().map(|b| bin(b.index)).collect();
+    covered.sort();
+    covered.dedup();
+    assert_eq!(covered, present);
+    // And no start is chosen twice.
+    let mut idx: Vec<u64> = top.iter().map(|b| b.index).collect();
+    idx.sort();
+    idx.dedup();
+    assert_eq!(idx.len(), 32);
+}

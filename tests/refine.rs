@@ -10,7 +10,7 @@ use rrfit::model::{
     Params, PointTerms, ln_f,
 };
 use rrfit::refine::{
-    FitProblem, LmConfig, LmOutcome, StopReason, ln_f_derivatives, ln_f_gradient, refine,
+    FitProblem, LmConfig, LmOutcome, StopReason, ln_f_derivatives, ln_f_gradient, refine, soft_l1,
     uncertainty,
 };
 
@@ -918,4 +918,96 @@ fn uncertainty_with_fewer_points_than_parameters() {
         "{:?}",
         u.unidentifiable
     );
+}
+
+// ---------------------------------------------------------------------------------------------
+// The smoothed absolute deviation of the polish
+
+/// soft_l1's identities hold to rounding.
+const SOFT_L1_TOL: f64 = 1e-12;
+/// Central differences of a smooth function of one variable, step 1e-6 relative.
+const SOFT_L1_FD_TOL: f64 = 1e-7;
+
+#[test]
+fn soft_l1_is_a_smoothed_absolute_value_with_its_derivative() {
+    for eps in [1e-6, 1e-3, 0.02, 1.0] {
+        for r in [-30.0, -1.0, -0.05, -1e-4, 0.0, 1e-9, 1e-4, 0.003, 0.5, 7.0] {
+            let (rt, d) = soft_l1(r, eps);
+            // 0.5 r~^2 = sqrt(r^2 + eps^2) - eps = r^2 / (sqrt(r^2 + eps^2) + eps), the sign
+            // of r kept.
+            let target = r * r / (r.hypot(eps) + eps);
+            assert!(
+                (0.5 * rt * rt - target).abs() <= SOFT_L1_TOL * target.max(1e-300) + 1e-300,
+                "eps {eps} r {r}: {rt}"
+            );
+            assert!(rt * r >= 0.0, "eps {eps} r {r}: sign of {rt}");
+            // Which tends to |r| for |r| >> eps.
+            if r.abs() > 1e3 * eps {
+                assert!((target - r.abs()).abs() <= 1.01 * eps, "eps {eps} r {r}");
+            }
+            let h = 1e-6 * r.abs().max(eps);
+            let fd = (soft_l1(r + h, eps).0 - soft_l1(r - h, eps).0) / (2.0 * h);
+            assert!(
+                (d - fd).abs() <= SOFT_L1_FD_TOL * d.abs(),
+                "eps {eps} r {r}: derivative {d}, central difference {fd}"
+            );
+            assert!(d.is_finite() && d > 0.0);
+        }
+        assert!((soft_l1(0.0, eps).1 - 1.0 / eps.sqrt()).abs() <= SOFT_L1_TOL / eps.sqrt());
+    }
+}
+
+#[test]
+fn least_squares_on_soft_l1_residuals_approaches_the_least_absolute_deviation() {
+    // One outlier among flat data: the least-squares level is pulled towards it, the least
+    // absolute deviation (the median) is not. Fit rho_d alone to diffuse-only data.
+    let mut space = ParamSpace::default()
+        .with_fixed("rho_s=0,s=0.2,q=2,n=1.5,kappa=0")
+        .expect("fix");
+    space.lo[RHO_D] = 0.0;
+    let geoms: Vec<Geometry> = (0..41)
+        .map(|k| Geometry::from_degrees(30.0, -80.0 + 4.0 * k as f64, 0.0))
+        .collect();
+    let spec = ModelSpec {
+        kind: ModelKind::Rr,
+        convention: Convention::Thesis,
+    };
+    let truth = p([0.05, 0.0, 0.2, 2.0, 1.5, 0.0]);
+    let points: Vec<EvalPoint> = geoms
+        .iter()
+        .enumerate()
+        .map(|(k, g)| {
+            let terms = PointTerms::new(*g);
+            let ln_x = ln_f(spec, &truth, Channel::Ss, &terms) + if k == 7 { 3.0 } else { 0.0 };
+            EvalPoint {
+                terms,
+                channel: Channel::Ss,
+                ln_x,
+            }
+        })
+        .collect();
+    let start = Params {
+        rho_d: 0.2,
+        ..truth
+    };
+    let l2 = FitProblem::new(spec, points.clone(), space.clone());
+    let l1 = FitProblem {
+        soft_l1: Some(1e-4),
+        ..l2.clone()
+    };
+    let cfg = LmConfig::default();
+    let a = refine(&l2, start, &cfg);
+    let b = refine(&l1, start, &cfg);
+    // Least squares: ln rho_d moves by 3 / 41 towards the outlier; soft L1 stays at the median.
+    assert!(
+        (a.params.rho_d.ln() - (0.05f64.ln() + 3.0 / 41.0)).abs() < 1e-6,
+        "{:?}",
+        a.params
+    );
+    assert!(
+        (b.params.rho_d - 0.05).abs() < 1e-4 * 0.05,
+        "{:?}",
+        b.params
+    );
+    assert!(b.log_error < a.log_error);
 }

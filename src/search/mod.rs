@@ -114,7 +114,7 @@ pub struct SearchOptions {
 impl Default for SearchOptions {
     fn default() -> Self {
         Self {
-            candidates: 1 << 20,
+            candidates: 1 << 12,
             top_k: 32,
             seed: 1,
             all: false,
