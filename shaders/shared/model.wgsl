@@ -188,12 +188,11 @@ const SCALE_STEP_MAX: f32 = 4.0;
 
 // Rust: ln_f_weight. Returns (ln f, specular share w).
 fn ln_f_weight(s: f32, t: f32) -> vec2<f32> {
+    // Branch-free: the two cases differ only in which term leads.
     let e = exp(-min(abs(s - t), 88.0));
     let inv = 1.0 / (1.0 + e);
-    if s >= t {
-        return vec2<f32>(s + log(1.0 + e), inv);
-    }
-    return vec2<f32>(t + log(1.0 + e), e * inv);
+    let spec_first = s >= t;
+    return vec2<f32>(select(t, s, spec_first) + log(1.0 + e), select(e * inv, inv, spec_first));
 }
 
 // Rust: scale_step. h = (hss, hsd, hdd), g = (gs, gd), free = (ln rho_s, ln rho_d) free.
