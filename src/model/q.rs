@@ -52,23 +52,41 @@ pub fn x_pp(em1: C64, a_i: C64, a_s: C64, pt: &PointTerms) -> C64 {
 
 /// ln of the four Q factors [ss, sp, ps, pp] at one point. WGSL: `ln_q_all`.
 pub fn ln_q_all(em1: C64, pt: &PointTerms) -> [f64; 4] {
+    ln_q_some(em1, pt, [true; 4])
+}
+
+/// ln of the Q factors [ss, sp, ps, pp] that `need` asks for (the others are NaN), forming only
+/// the factors those need: a single-channel fit skips more than half of the work. The values
+/// are bit for bit those of `ln_q_all`.
+fn ln_q_some(em1: C64, pt: &PointTerms, need: [bool; 4]) -> [f64; 4] {
     let eps = c_add_re(em1, 1.0);
     let a_i = root_a(em1, pt.cos_ti);
     let a_s = root_a(em1, pt.cos_ts);
+    let when = |needed: bool, f: &dyn Fn() -> f64| if needed { f() } else { f64::NAN };
     // Denominator factors: s-type (cos t + A) and p-type (eps cos t + A).
-    let ln_ds_i = c_ln_abs2(c_add_re(a_i, pt.cos_ti));
-    let ln_ds_s = c_ln_abs2(c_add_re(a_s, pt.cos_ts));
-    let ln_dp_i = c_ln_abs2(c_add(c_scale(eps, pt.cos_ti), a_i));
-    let ln_dp_s = c_ln_abs2(c_add(c_scale(eps, pt.cos_ts), a_s));
+    let ln_ds_i = when(need[0] || need[1], &|| c_ln_abs2(c_add_re(a_i, pt.cos_ti)));
+    let ln_ds_s = when(need[0] || need[2], &|| c_ln_abs2(c_add_re(a_s, pt.cos_ts)));
+    let ln_dp_i = when(need[2] || need[3], &|| {
+        c_ln_abs2(c_add(c_scale(eps, pt.cos_ti), a_i))
+    });
+    let ln_dp_s = when(need[1] || need[3], &|| {
+        c_ln_abs2(c_add(c_scale(eps, pt.cos_ts), a_s))
+    });
     let ln_e2 = c_ln_abs2(em1);
-    let ln_cos2_ps = 2.0 * pt.cos_ps.abs().ln();
-    let ln_sin2_ps = 2.0 * pt.sin_ps.abs().ln();
-    let x_pp = x_pp(em1, a_i, a_s, pt);
+    let ln_sin2_ps = when(need[1] || need[2], &|| 2.0 * pt.sin_ps.abs().ln());
     [
-        ln_e2 + ln_cos2_ps - ln_ds_i - ln_ds_s,
-        ln_e2 + c_ln_abs2(a_s) + ln_sin2_ps - ln_ds_i - ln_dp_s,
-        ln_e2 + c_ln_abs2(a_i) + ln_sin2_ps - ln_dp_i - ln_ds_s,
-        ln_e2 + c_ln_abs2(x_pp) - ln_dp_i - ln_dp_s,
+        when(need[0], &|| {
+            ln_e2 + 2.0 * pt.cos_ps.abs().ln() - ln_ds_i - ln_ds_s
+        }),
+        when(need[1], &|| {
+            ln_e2 + c_ln_abs2(a_s) + ln_sin2_ps - ln_ds_i - ln_dp_s
+        }),
+        when(need[2], &|| {
+            ln_e2 + c_ln_abs2(a_i) + ln_sin2_ps - ln_dp_i - ln_ds_s
+        }),
+        when(need[3], &|| {
+            ln_e2 + c_ln_abs2(x_pp(em1, a_i, a_s, pt)) - ln_dp_i - ln_dp_s
+        }),
     ]
 }
 
@@ -80,13 +98,20 @@ pub fn q_all(em1: C64, pt: &PointTerms) -> [f64; 4] {
 /// ln Q of one channel; `Unpolarized` is the sum of the four (thesis Eq. 24).
 /// WGSL: `ln_q_channel`.
 pub fn ln_q_channel(channel: Channel, em1: C64, pt: &PointTerms) -> f64 {
-    let q = ln_q_all(em1, pt);
+    let one = |k: usize| {
+        let mut need = [false; 4];
+        need[k] = true;
+        ln_q_some(em1, pt, need)[k]
+    };
     match channel {
-        Channel::Ss => q[0],
-        Channel::Sp => q[1],
-        Channel::Ps => q[2],
-        Channel::Pp => q[3],
-        Channel::Unpolarized => log_sum_exp(log_sum_exp(q[0], q[1]), log_sum_exp(q[2], q[3])),
+        Channel::Ss => one(0),
+        Channel::Sp => one(1),
+        Channel::Ps => one(2),
+        Channel::Pp => one(3),
+        Channel::Unpolarized => {
+            let q = ln_q_all(em1, pt);
+            log_sum_exp(log_sum_exp(q[0], q[1]), log_sum_exp(q[2], q[3]))
+        }
     }
 }
 
