@@ -69,15 +69,6 @@ fn map_value(p: u32, u: f32) -> f32 {
     return exp(map_a(p) + u * map_b(p));
 }
 
-// Rust twin: ParamMap::ln_value
-fn map_ln_value(p: u32, u: f32) -> f32 {
-    let code = (MAP_CODES >> (2u * p)) & 3u;
-    if code == 2u {
-        return map_a(p) + u * map_b(p);
-    }
-    return safe_ln(map_value(p, u));
-}
-
 // Rust twin: SearchPlan::group_units. Bit 2g of config.sampled.x: the group's first parameter is
 // sampled, bit 2g+1: its second one. A group with only its second parameter sampled gives it
 // the first dimension.

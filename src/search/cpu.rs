@@ -145,33 +145,22 @@ pub fn solve_scale(plan: &SearchPlan, a: &[f64], b: &[f64], y: &[f64]) -> ScaleF
     }
 }
 
-/// The scale solve of candidate c: its (index, shape) row of the tables.
-pub fn candidate_scale(
-    problem: &SearchProblem,
-    plan: &SearchPlan,
-    t_index: &[f64],
-    t_shape: &[f64],
-    c: u64,
-) -> ScaleFit {
-    let [_, m, j] = plan.split(c);
-    let n = problem.points.len();
-    let row_i = &t_index[j as usize * n..(j as usize + 1) * n];
-    let row_s = &t_shape[m as usize * n..(m as usize + 1) * n];
-    let a: Vec<f64> = row_s.iter().zip(row_i).map(|(s, i)| s + i).collect();
+/// What the scale solve needs per point besides the tables: B = ln(c_d / pi) (-inf without a
+/// diffuse term) and y = ln x. The same for every candidate.
+fn point_terms(problem: &SearchProblem) -> (Vec<f64>, Vec<f64>) {
     let has_diffuse = problem.has_diffuse();
-    let b: Vec<f64> = problem
+    problem
         .points
         .iter()
         .map(|pt| {
-            if has_diffuse {
+            let b = if has_diffuse {
                 problem.ln_diffuse_base(pt)
             } else {
                 f64::NEG_INFINITY
-            }
+            };
+            (b, pt.ln_x)
         })
-        .collect();
-    let y: Vec<f64> = problem.points.iter().map(|pt| pt.ln_x).collect();
-    solve_scale(plan, &a, &b, &y)
+        .unzip()
 }
 
 /// Every candidate's result (when `all` is asked for) and the best of each workgroup of 64.
@@ -183,6 +172,8 @@ pub fn run(
 ) -> (Vec<Scored>, Option<Vec<Scored>>) {
     let t_index = index_table(problem, plan);
     let t_shape = shape_table(problem, plan);
+    let (b, y) = point_terms(problem);
+    let n = problem.points.len();
     let count = plan.candidates();
     let groups = count.div_ceil(WORKGROUP);
     let per_group: Vec<(Scored, Option<Vec<Scored>>)> = (0..groups)
@@ -197,8 +188,16 @@ pub fn run(
                 rho_s: 0.0,
             };
             let mut scored = all.then(|| Vec::with_capacity(WORKGROUP as usize));
+            let mut a = vec![0.0; n];
             for c in first..last {
-                let f = candidate_scale(problem, plan, &t_index, &t_shape, c);
+                // A = ln D + ln_index_term of the candidate's (index, shape) row.
+                let [_, m, j] = plan.split(c);
+                let row_i = &t_index[j as usize * n..(j as usize + 1) * n];
+                let row_s = &t_shape[m as usize * n..(m as usize + 1) * n];
+                for (a, (s, i)) in a.iter_mut().zip(row_s.iter().zip(row_i)) {
+                    *a = s + i;
+                }
+                let f = solve_scale(plan, &a, &b, &y);
                 let s = Scored {
                     delta: f.delta,
                     index: c,

@@ -60,14 +60,6 @@ impl ParamMap {
         }
     }
 
-    /// ln of the value at u, formed without an exp/ln round trip where the map is logarithmic.
-    pub fn ln_value(self, u: f64) -> f64 {
-        match self {
-            ParamMap::Log { a, b } => a + u * b,
-            other => other.value(u).ln(),
-        }
-    }
-
     pub fn code(self) -> u32 {
         match self {
             ParamMap::Fixed(_) => 0,

@@ -27,11 +27,37 @@ pub const BASIN_RADIUS: f64 = 0.1;
 /// (about diffuse only), every refinement stayed there, and the lobe at s = 0.75 gives 0.0162.
 pub const WIDTH_BINS: usize = 8;
 
+/// A scored candidate with its unit coordinates.
+type Candidate = (Scored, [f64; 6]);
+
+/// Adds to `kept`, best first, each candidate whose `key` no kept candidate has, until `kept`
+/// holds `quota`.
+fn pick_distinct(
+    sorted: &[Candidate],
+    chosen: &mut [bool],
+    kept: &mut Vec<usize>,
+    quota: usize,
+    key: impl Fn(&Candidate) -> u32,
+) {
+    let mut seen: Vec<u32> = kept.iter().map(|&i| key(&sorted[i])).collect();
+    for (i, c) in sorted.iter().enumerate() {
+        if kept.len() >= quota {
+            break;
+        }
+        let k = key(c);
+        if !chosen[i] && !seen.contains(&k) {
+            seen.push(k);
+            chosen[i] = true;
+            kept.push(i);
+        }
+    }
+}
+
 /// Sorts by (delta, index), drops non-finite entries, and picks `k` starts: one per width bin,
 /// one per shape sample (up to half of k), one per index sample (up to three quarters), then by delta
 /// without near-duplicates.
 pub fn select(plan: &SearchPlan, scored: &[Scored], k: usize) -> Vec<Scored> {
-    let mut sorted: Vec<(Scored, [f64; 6])> = scored
+    let mut sorted: Vec<Candidate> = scored
         .iter()
         .copied()
         .filter(|b| b.delta.is_finite())
@@ -44,38 +70,22 @@ pub fn select(plan: &SearchPlan, scored: &[Scored], k: usize) -> Vec<Scored> {
     });
     let mut chosen = vec![false; sorted.len()];
     let mut kept: Vec<usize> = Vec::with_capacity(k);
-    // The best of each width bin.
+    // The best of each width bin, then of each shape sample, then of each index sample
+    // (`split`: [scale, shape, index]).
     if plan.param_bits[S] > 0 {
-        let mut seen = Vec::new();
-        for (i, (_, u)) in sorted.iter().enumerate() {
-            if kept.len() >= WIDTH_BINS.min(k) {
-                break;
-            }
-            let bin = ((u[S] * WIDTH_BINS as f64) as usize).min(WIDTH_BINS - 1);
-            if !seen.contains(&bin) {
-                seen.push(bin);
-                chosen[i] = true;
-                kept.push(i);
-            }
-        }
+        let width_bin =
+            |c: &Candidate| ((c.1[S] * WIDTH_BINS as f64) as usize).min(WIDTH_BINS - 1) as u32;
+        pick_distinct(
+            &sorted,
+            &mut chosen,
+            &mut kept,
+            WIDTH_BINS.min(k),
+            width_bin,
+        );
     }
-    // The best of each shape sample, then of each index sample (`split`: [scale, shape, index]).
     for (group, quota) in [(1usize, k.div_ceil(2)), (2, (3 * k).div_ceil(4))] {
-        let mut seen: Vec<u32> = kept
-            .iter()
-            .map(|&i| plan.split(sorted[i].0.index)[group])
-            .collect();
-        for (i, (b, _)) in sorted.iter().enumerate() {
-            if kept.len() >= quota.min(k) {
-                break;
-            }
-            let sample = plan.split(b.index)[group];
-            if !chosen[i] && !seen.contains(&sample) {
-                seen.push(sample);
-                chosen[i] = true;
-                kept.push(i);
-            }
-        }
+        let sample = |c: &Candidate| plan.split(c.0.index)[group];
+        pick_distinct(&sorted, &mut chosen, &mut kept, quota.min(k), sample);
     }
     // The rest: best first, one per basin.
     for i in 0..sorted.len() {
