@@ -41,7 +41,7 @@ struct EvalOut {
     _pad: f32,
 }
 
-@group(0) @binding(0) var<uniform> config: EvalConfig;
+@group(0) @binding(0) var<storage, read> config: EvalConfig;
 @group(0) @binding(1) var<storage, read> points: array<GpuPoint>;
 @group(0) @binding(2) var<storage, read> params: array<EvalParams>;
 @group(0) @binding(3) var<storage, read_write> results: array<EvalOut>;

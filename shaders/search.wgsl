@@ -41,7 +41,9 @@ struct Best {
     rho_s: f32,
 }
 
-@group(0) @binding(0) var<uniform> config: Config;
+// Storage, not uniform: lavapipe recompiles a shader for every new uniform value
+// (gpu::context::layout_entries).
+@group(0) @binding(0) var<storage, read> config: Config;
 @group(0) @binding(1) var<storage, read> points: array<GpuPoint>;
 @group(0) @binding(2) var<storage, read> fit: array<vec2<f32>>; // (ln x, ln(c_d / pi)) per point
 @group(0) @binding(3) var<storage, read_write> t_index: array<f32>;

@@ -180,8 +180,9 @@ fn evaluator_structs_bindings_and_overrides_match_wgsl() {
     check_overrides(&module, &expect);
 }
 
-/// Every binding of `module` is one of `expect` (name, number, writable; None for the
-/// uniform config), in group 0, with the access that `storage` (the Rust bind layout) gives.
+/// Every binding of `module` is one of `expect` (name, number, writable; None for the config,
+/// a read-only storage buffer that the layout's config entry binds), in group 0, with the
+/// access that `storage` (the Rust bind layout) gives.
 fn check_bindings(
     module: &naga::Module,
     expect: &[(&str, u32, Option<bool>)],
@@ -200,7 +201,11 @@ fn check_bindings(
         assert_eq!(binding.group, 0, "{name}");
         assert_eq!(binding.binding, *number, "{name}");
         match (var.space, writable) {
-            (naga::AddressSpace::Uniform, None) => {}
+            // Read-only storage, not uniform: lavapipe inlines uniform values into its shaders
+            // and recompiles the search for every new config (15-25 ms a dispatch).
+            (naga::AddressSpace::Storage { access }, None) => {
+                assert!(!access.contains(naga::StorageAccess::STORE), "{name}");
+            }
             (naga::AddressSpace::Storage { access }, Some(w)) => {
                 assert_eq!(access.contains(naga::StorageAccess::STORE), *w, "{name}");
                 assert!(storage.contains(&(*number, *w)), "{name}");

@@ -74,7 +74,7 @@ impl GpuPoint {
     }
 }
 
-/// Per-dispatch configuration (uniform).
+/// Per-dispatch configuration (a read-only storage buffer, see `context::layout_entries`).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct GpuConfig {

@@ -153,6 +153,18 @@ impl GpuSearcher {
         Ok(p)
     }
 
+    /// Builds the pipelines that `run` will use for `problem` with `plan`, so that their
+    /// compilation (a one-time cost per process and specialization) is not timed as search.
+    pub fn prepare(
+        &self,
+        problem: &SearchProblem,
+        plan: &SearchPlan,
+        write_all: bool,
+    ) -> Result<(), GpuError> {
+        self.pipelines(Specialization::new(problem, plan, write_all))
+            .map(|_| ())
+    }
+
     fn storage(&self, label: &str, bytes: u64) -> Result<wgpu::Buffer, GpuError> {
         self.ctx.scoped(label, || {
             self.ctx.device.create_buffer(&wgpu::BufferDescriptor {
@@ -264,7 +276,7 @@ impl GpuSearcher {
             let ubuf = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
                 label: Some("config"),
                 contents: bytemuck::bytes_of(config),
-                usage: wgpu::BufferUsages::UNIFORM,
+                usage: wgpu::BufferUsages::STORAGE,
             });
             let buffers = [
                 (BINDING_CONFIG, &ubuf),
@@ -297,6 +309,9 @@ impl GpuSearcher {
                     pass.set_pipeline(pipeline);
                     pass.set_bind_group(0, &group, &[]);
                     pass.dispatch_workgroups(grid.0, grid.1, 1);
+                    if std::env::var_os("RRFIT_TWICE").is_some() {
+                        pass.dispatch_workgroups(grid.0, grid.1, 1);
+                    }
                 }
                 self.ctx.queue.submit([enc.finish()]);
             })
@@ -328,8 +343,15 @@ impl GpuSearcher {
                 wg_x: grid.0,
                 ..base_config
             };
+            let w0 = Instant::now();
             dispatch(&pipelines.search, config, grid)?;
             self.ctx.wait("search dispatch")?;
+            if std::env::var_os("RRFIT_PROFILE").is_some() {
+                eprintln!(
+                    "  search dispatch wall {:.2} ms",
+                    w0.elapsed().as_secs_f64() * 1e3
+                );
+            }
             base += n;
             chunk_ends.push((start.elapsed().as_secs_f64(), base));
         }
