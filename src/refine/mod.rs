@@ -85,20 +85,26 @@ pub struct LmOutcome {
     pub best_iterate: (Params, f64),
 }
 
-/// (seconds since the start, internal coordinates), shared with the executor's observer.
-type TracePoints = Arc<Mutex<Vec<(f64, DVector<f64>)>>>;
+/// (seconds since the start, internal coordinates, delta there), shared with the executor's
+/// observer.
+type TracePoints = Arc<Mutex<Vec<(f64, DVector<f64>, f64)>>>;
 
-/// Records the internal point after init and after every accepted step, with its time; delta
-/// is formed after the run so that the trace does not slow the solver it times.
+/// Records the internal point and its delta after init and after every accepted step, with
+/// its time. delta comes from the residuals the solver already holds
+/// (`FitProblem::delta_of_residuals`), so the trace costs no model evaluations.
 struct TraceObserver {
     start: Instant,
+    soft_l1: Option<f64>,
     points: TracePoints,
 }
 
 impl TraceObserver {
     fn record(&self, state: &LmState) {
         if let (Some(u), Ok(mut points)) = (state.get_param(), self.points.lock()) {
-            points.push((self.start.elapsed().as_secs_f64(), u.clone()));
+            let d = state.get_residuals().map_or(f64::INFINITY, |r| {
+                problem::delta_of_residuals(self.soft_l1, r)
+            });
+            points.push((self.start.elapsed().as_secs_f64(), u.clone(), d));
         }
     }
 }
@@ -131,20 +137,22 @@ pub fn refine(problem: &FitProblem, start: Params, config: &LmConfig) -> LmOutco
     let start = problem.clamp(&start);
     let u0 = problem.to_internal(&start);
     let finish =
-        |params: Params, iterations, evaluations, stop, trace: Vec<(f64, DVector<f64>)>| {
+        |params: Params, iterations, evaluations, stop, trace: Vec<(f64, DVector<f64>, f64)>| {
             let final_delta = log_error(problem.spec, &params, &problem.points);
+            // The best point of the path by the trace's deltas; its delta is then formed exactly
+            // (`log_error`), so that the reported figure never carries the trace's rounding.
             let mut best_iterate = (params, final_delta);
-            let trace = trace
-                .into_iter()
-                .map(|(t, u)| {
-                    let p = problem.to_params(&u);
-                    let d = log_error(problem.spec, &p, &problem.points);
-                    if d < best_iterate.1 {
-                        best_iterate = (p, d);
-                    }
-                    (t, d)
-                })
-                .collect();
+            if let Some((_, u, _)) = trace
+                .iter()
+                .filter(|(_, _, d)| *d < final_delta)
+                .min_by(|a, b| a.2.total_cmp(&b.2))
+            {
+                let p = problem.to_params(u);
+                let d = log_error(problem.spec, &p, &problem.points);
+                if d < final_delta {
+                    best_iterate = (p, d);
+                }
+            }
             LmOutcome {
                 params,
                 best_iterate,
@@ -153,13 +161,21 @@ pub fn refine(problem: &FitProblem, start: Params, config: &LmConfig) -> LmOutco
                 iterations,
                 evaluations,
                 stop,
-                trace,
+                trace: trace.into_iter().map(|(t, _, d)| (t, d)).collect(),
             }
         };
 
+    // The one-entry trace of a refinement that never started.
+    let at_start = || {
+        vec![(
+            0.0,
+            u0.clone(),
+            log_error(problem.spec, &start, &problem.points),
+        )]
+    };
     if problem.points.is_empty() {
         // Nothing to fit (delta of no points is +inf): report no progress, not convergence.
-        return finish(start, 0, 0, StopReason::Stalled, vec![(0.0, u0)]);
+        return finish(start, 0, 0, StopReason::Stalled, at_start());
     }
     let (lo, hi) = problem.internal_bounds();
     let solver = LevenbergMarquardt::new()
@@ -170,11 +186,12 @@ pub fn refine(problem: &FitProblem, start: Params, config: &LmConfig) -> LmOutco
     let Ok(solver) = solver else {
         // Unreachable with the tolerances sanitized and bounds from a ParamSpace; report it as
         // no progress rather than panic.
-        return finish(start, 0, 0, StopReason::Stalled, vec![(0.0, u0)]);
+        return finish(start, 0, 0, StopReason::Stalled, at_start());
     };
     let trace: TracePoints = Arc::new(Mutex::new(Vec::new()));
     let observer = TraceObserver {
         start: t0,
+        soft_l1: problem.soft_l1,
         points: Arc::clone(&trace),
     };
     let result = Executor::new(problem, solver)
@@ -184,7 +201,7 @@ pub fn refine(problem: &FitProblem, start: Params, config: &LmConfig) -> LmOutco
         .run();
     let trace = trace.lock().map(|t| t.clone()).unwrap_or_default();
     let Ok(result) = result else {
-        return finish(start, 0, 0, StopReason::Stalled, vec![(0.0, u0)]);
+        return finish(start, 0, 0, StopReason::Stalled, at_start());
     };
     let u = result.state.get_best_param().cloned().unwrap_or(u0);
     let stop = match result.solver.termination() {
