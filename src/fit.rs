@@ -98,6 +98,22 @@ fn l1_polish(
     (best, trace)
 }
 
+/// A probe run on the coarse subset, re-scored on all the points: its end point and the better
+/// (over all points) of its end and its best iterate, its trace reduced to its end.
+fn on_all_points(fp: &FitProblem, mut o: LmOutcome) -> LmOutcome {
+    let end = o.trace.last().map_or(0.0, |p| p.0);
+    o.log_error = log_error(fp.spec, &o.params, &fp.points);
+    o.cost = fp.cost(&o.params);
+    let d_best = log_error(fp.spec, &o.best_iterate.0, &fp.points);
+    o.best_iterate = if d_best < o.log_error {
+        (o.best_iterate.0, d_best)
+    } else {
+        (o.params, o.log_error)
+    };
+    o.trace = vec![(end, o.best_iterate.1)];
+    o
+}
+
 /// How a fit searches and refines.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FitOptions {
@@ -105,6 +121,18 @@ pub struct FitOptions {
     pub top_k: usize,
     pub seed: u64,
     pub lm: LmConfig,
+}
+
+impl FitOptions {
+    /// The options of a fit's search.
+    pub fn search(&self) -> SearchOptions {
+        SearchOptions {
+            candidates: self.candidates,
+            top_k: self.top_k,
+            seed: self.seed,
+            all: false,
+        }
+    }
 }
 
 impl Default for FitOptions {
@@ -187,32 +215,47 @@ pub fn fit_points(
     let mut channels: Vec<Channel> = points.iter().map(|p| p.channel).collect();
     channels.sort();
     channels.dedup();
-    let problem = SearchProblem::new(spec, points, space.clone());
-    let found = search::run(
-        backend,
-        &problem,
-        &SearchOptions {
-            candidates: opts.candidates,
-            top_k: opts.top_k,
-            seed: opts.seed,
-            all: false,
-        },
-    )?;
+    // The search and the probes rank on the coarse subset; everything after, and every delta
+    // reported, uses all the points.
+    let coarse = search::subset::coarse_subset(&points);
+    let search_points = match &coarse {
+        Some(ix) => ix.iter().map(|&i| points[i]).collect(),
+        None => points.clone(),
+    };
+    let problem = SearchProblem::new(spec, search_points, space.clone());
+    let found = search::run(backend, &problem, &opts.search())?;
+    let fp = FitProblem::new(spec, points, space.clone());
+    let mut top = found.top.clone();
+    if coarse.is_some() {
+        for c in &mut top {
+            c.log_error = log_error(spec, &c.params, &fp.points);
+        }
+    }
+    let search_best = top
+        .iter()
+        .map(|c| c.log_error)
+        .fold(f64::INFINITY, f64::min);
     let search_s = t0.elapsed().as_secs_f64();
-    let mut trace: Vec<(f64, f64)> = found.trace.clone();
-    let search_best = found.top.first().map_or(f64::INFINITY, |c| c.log_error);
-
-    let fp = FitProblem::new(spec, problem.points, space.clone());
+    let mut trace: Vec<(f64, f64)> = if coarse.is_some() {
+        vec![(search_s, search_best)]
+    } else {
+        found.trace.clone()
+    };
+    let coarse_fp = coarse
+        .is_some()
+        .then(|| FitProblem::new(spec, problem.points, space.clone()));
     let lm_start = t0.elapsed().as_secs_f64();
     // Every start gets a short probe; the most promising continue to convergence.
     let probe = LmConfig {
         max_iters: PROBE_ITERS.min(opts.lm.max_iters),
         ..opts.lm
     };
-    let mut outcomes: Vec<LmOutcome> = found
-        .top
+    let mut outcomes: Vec<LmOutcome> = top
         .par_iter()
-        .map(|c| refine::refine(&fp, c.params, &probe))
+        .map(|c| match &coarse_fp {
+            Some(cfp) => on_all_points(&fp, refine::refine(cfp, c.params, &probe)),
+            None => refine::refine(&fp, c.params, &probe),
+        })
         .collect();
     let mut order: Vec<usize> = (0..outcomes.len())
         .filter(|&i| outcomes[i].stop == StopReason::MaxIterations)
@@ -406,6 +449,8 @@ pub struct SceneFits {
     pub channels: Vec<Channel>,
     pub convention: Convention,
     pub truncate_backscatter: bool,
+    /// Seconds of set-up before the first fit (GPU pipeline builds), not in any fit's time_s.
+    pub setup_s: f64,
     pub fits: Vec<FitResult>,
 }
 
@@ -425,6 +470,13 @@ pub fn fit_scene(
     opts: &FitOptions,
     progress: &mut dyn FnMut(&FitResult),
 ) -> Result<SceneFits, FitError> {
+    // Every fit of the scene searches with the same model, channels and space: their GPU
+    // pipelines are built once, before the first fit's clock starts.
+    let setup_s = search::prepare(
+        backend,
+        &SearchProblem::new(spec, scene.eval_points(), space.clone()),
+        &opts.search(),
+    )?;
     let mut fits = Vec::new();
     if matches!(mode, FitMode::PerAngle | FitMode::Both) {
         for &ti in &scene.theta_i_deg {
@@ -472,6 +524,7 @@ pub fn fit_scene(
         channels: scene.channels.clone(),
         convention: spec.convention,
         truncate_backscatter: scene.truncate_backscatter,
+        setup_s,
         fits,
     })
 }

@@ -180,6 +180,7 @@ fn fixed_run() -> FitRun {
             channels: vec![Channel::Pp],
             convention: Convention::Thesis,
             truncate_backscatter: false,
+            setup_s: 0.0,
             fits,
         },
         spec: ModelSpec::default(),

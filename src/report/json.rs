@@ -22,6 +22,7 @@ pub fn report_json(data_file: &str, spec: ModelSpec, sf: &SceneFits) -> serde_js
             "truncate_backscatter": sf.truncate_backscatter,
             "model": spec.kind,
         },
+        "setup_s": sf.setup_s,
         "fits": sf.fits,
     })
 }

@@ -4,6 +4,7 @@
 pub mod cpu;
 pub mod plan;
 pub mod sequence;
+pub mod subset;
 pub mod topk;
 
 use std::time::Instant;
@@ -126,6 +127,23 @@ impl Default for SearchOptions {
 pub enum Backend<'a> {
     Gpu(&'a GpuSearcher),
     Cpu,
+}
+
+/// Does a search's one-time set-up ahead of it: builds the GPU pipelines that `run` with these
+/// options will use on `problem` (or on any problem with the same model, channels and space);
+/// nothing to do on the CPU. Returns the seconds it took.
+pub fn prepare(
+    backend: &Backend<'_>,
+    problem: &SearchProblem,
+    opts: &SearchOptions,
+) -> Result<f64, GpuError> {
+    let start = Instant::now();
+    if let Backend::Gpu(g) = backend {
+        let plan = SearchPlan::new(&problem.space, opts.candidates, opts.seed);
+        let want_all = opts.all || plan.candidates() <= TOPK_FROM_ALL_MAX;
+        g.prepare(problem, &plan, want_all)?;
+    }
+    Ok(start.elapsed().as_secs_f64())
 }
 
 /// Runs a search on the given backend.

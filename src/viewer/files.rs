@@ -281,6 +281,9 @@ pub struct LoadedReport {
 struct ReportRecord {
     data_file: String,
     scene: SceneRecord,
+    /// Absent in reports written before it was recorded.
+    #[serde(default)]
+    setup_s: f64,
     fits: Vec<FitRecord>,
 }
 
@@ -435,6 +438,7 @@ fn parse_report(path: &str, value: &Value) -> Result<LoadedReport, FileError> {
             channels,
             convention: rec.scene.convention,
             truncate_backscatter: rec.scene.truncate_backscatter,
+            setup_s: rec.setup_s,
             fits,
         },
     })

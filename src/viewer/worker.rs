@@ -249,6 +249,7 @@ fn run(
         parts.push((scene.clone(), FitMode::All));
     }
     let mut fits: Vec<FitResult> = Vec::new();
+    let mut setup_s = 0.0;
     let mut cancelled = false;
     for (sub, mode) in &parts {
         if cancel.load(Ordering::Relaxed) {
@@ -281,6 +282,7 @@ fn run(
                     p.finished
                         .extend(sf.fits.iter().map(|f| (f.label.clone(), f.log_error)));
                 }
+                setup_s += sf.setup_s;
                 fits.extend(sf.fits);
                 wake();
             }
@@ -302,6 +304,7 @@ fn run(
                 channels: scene.channels.clone(),
                 convention: req.spec.convention,
                 truncate_backscatter: scene.truncate_backscatter,
+                setup_s,
                 fits,
             },
             cancelled,
