@@ -309,9 +309,6 @@ impl GpuSearcher {
                     pass.set_pipeline(pipeline);
                     pass.set_bind_group(0, &group, &[]);
                     pass.dispatch_workgroups(grid.0, grid.1, 1);
-                    if std::env::var_os("RRFIT_TWICE").is_some() {
-                        pass.dispatch_workgroups(grid.0, grid.1, 1);
-                    }
                 }
                 self.ctx.queue.submit([enc.finish()]);
             })
@@ -343,15 +340,8 @@ impl GpuSearcher {
                 wg_x: grid.0,
                 ..base_config
             };
-            let w0 = Instant::now();
             dispatch(&pipelines.search, config, grid)?;
             self.ctx.wait("search dispatch")?;
-            if std::env::var_os("RRFIT_PROFILE").is_some() {
-                eprintln!(
-                    "  search dispatch wall {:.2} ms",
-                    w0.elapsed().as_secs_f64() * 1e3
-                );
-            }
             base += n;
             chunk_ends.push((start.elapsed().as_secs_f64(), base));
         }
