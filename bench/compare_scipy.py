@@ -35,6 +35,7 @@ import json
 import math
 import os
 import platform
+import re
 import statistics
 import subprocess
 import sys
@@ -478,8 +479,9 @@ def main():
     ap.add_argument("--list", action="store_true", help="list the scenes and exit")
     ap.add_argument("--no-10x", dest="ten_x", action="store_false",
                     help="skip the rrfit run with 10x the candidates")
-    ap.add_argument("--candidates", type=int, default=4096,
-                    help="rrfit's default candidates per fit (the 10x run uses 10 times this)")
+    ap.add_argument("--candidates", type=int, default=None,
+                    help="rrfit's candidates per fit for the 10x run, which uses 10 times this "
+                         "(default: the default of `rrfit fit`, read from its --help)")
     ap.add_argument("--peer-starts", type=int, default=None,
                     help="random starts of the peer per fit (default 100; 30 with --quick)")
     ap.add_argument("--peer-seed", type=int, default=1, help="base seed of the peer's starts")
@@ -551,6 +553,13 @@ def main():
         print(msg, flush=True)
 
     version = rr.run(["--version"]).strip()
+    if args.candidates is None:
+        m = re.search(r"--candidates <CANDIDATES>.*?\[default: (\d+)\]",
+                      rr.run(["fit", "--help"]), re.S)
+        if not m:
+            raise SystemExit("compare_scipy: cannot read the default of --candidates from "
+                             "`rrfit fit --help`; pass --candidates")
+        args.candidates = int(m.group(1))
     log(f"compare_scipy: {version} ({rr_path}), Python {platform.python_version()}, "
         f"numpy {np.__version__}, scipy {scipy.__version__}, {os.cpu_count()} CPUs")
     log(f"rrfit: seeds 1..{seeds}, default candidates/top-k"

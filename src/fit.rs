@@ -19,7 +19,7 @@ pub const BASIN_TOLERANCE: f64 = 1.01;
 /// A parameter closer to a bound than this fraction of its range is flagged as at the bound.
 pub const AT_BOUND_FRACTION: f64 = 1e-6;
 /// How many of the best refinement results are polished towards the least delta.
-pub const POLISH_STARTS: usize = 3;
+pub const POLISH_STARTS: usize = 2;
 /// The stages of the polish: eps of the smoothed absolute deviation, as fractions of the
 /// start's delta; each stage is a short Levenberg-Marquardt run.
 pub const POLISH_EPS: [f64; 3] = [0.1, 0.01, 0.001];
@@ -138,7 +138,7 @@ impl FitOptions {
 impl Default for FitOptions {
     fn default() -> Self {
         Self {
-            candidates: 1 << 12,
+            candidates: 1 << 11,
             top_k: 32,
             seed: 1,
             lm: LmConfig::default(),
@@ -183,11 +183,28 @@ pub struct FitResult {
     /// The best delta of the search alone, before refinement.
     pub search_log_error: f64,
     pub time_s: f64,
+    /// Where time_s went.
+    pub phase_s: PhaseTimes,
     /// (seconds since the fit started, best delta so far) through the search and each
     /// Levenberg-Marquardt iteration.
     pub trace: Vec<(f64, f64)>,
     /// delta of these parameters at each incident angle alone: the thesis' "30 (All)" rows.
     pub log_error_by_angle: Vec<(f64, f64)>,
+}
+
+/// Where a fit's time went, seconds; they add up to its time_s.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct PhaseTimes {
+    /// The candidate search, and the start deltas over all points.
+    pub search: f64,
+    /// The short Levenberg-Marquardt probe of every start.
+    pub probes: f64,
+    /// The continuations of the most promising probes to convergence.
+    pub continuations: f64,
+    /// The least-absolute-deviation polish of the best few.
+    pub polish: f64,
+    /// Standard errors, correlations and the rest of the report.
+    pub uncertainty: f64,
 }
 
 /// Why a fit could not be made.
@@ -257,6 +274,7 @@ pub fn fit_points(
             None => refine::refine(&fp, c.params, &probe),
         })
         .collect();
+    let probes_end = t0.elapsed().as_secs_f64();
     let mut order: Vec<usize> = (0..outcomes.len())
         .filter(|&i| outcomes[i].stop == StopReason::MaxIterations)
         .collect();
@@ -302,6 +320,7 @@ pub fn fit_points(
     for (i, c) in continued {
         outcomes[i] = c;
     }
+    let continuations_end = t0.elapsed().as_secs_f64();
     // Every point a refinement passed through is a possible answer: least squares (what LM
     // minimizes) and delta (the mean absolute log error the thesis reports) need not agree on
     // the best one, so the answer is the lowest delta seen.
@@ -336,6 +355,7 @@ pub fn fit_points(
         .into_par_iter()
         .map(|a| l1_polish(&fp, a, &opts.lm, t0))
         .collect();
+    let polish_end = t0.elapsed().as_secs_f64();
     for (a, t) in polished {
         traces.extend(t);
         pool.push(a);
@@ -348,11 +368,20 @@ pub fn fit_points(
     // Error against run time: every refinement's trace on the fit's clock, then the running
     // minimum (what the user would have had, had the fit stopped then).
     traces.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let mut running = trace.last().map_or(f64::INFINITY, |p| p.1).min(search_best);
+    for e in trace.iter_mut() {
+        e.1 = e.1.max(best.log_error);
+    }
+    let mut running = trace
+        .last()
+        .map_or(f64::INFINITY, |p| p.1)
+        .min(search_best.max(best.log_error));
     if trace.is_empty() {
         trace.push((search_s, running));
     }
+    // Trace entries are deltas to rounding (the search's in f32, the polish's from its
+    // transformed residuals); none counts below the answer, whose delta is formed exactly.
     for (t, d) in traces {
+        let d = d.max(best.log_error);
         if d < running {
             running = d;
             trace.push((t, d));
@@ -408,6 +437,13 @@ pub fn fit_points(
         iterations: best.iterations,
         search_log_error: search_best,
         time_s,
+        phase_s: PhaseTimes {
+            search: lm_start,
+            probes: probes_end - lm_start,
+            continuations: continuations_end - probes_end,
+            polish: polish_end - continuations_end,
+            uncertainty: time_s - polish_end,
+        },
         trace,
         log_error_by_angle: Vec::new(),
     })

@@ -141,6 +141,7 @@ fn fixed_fit(label: &str, theta_i: Vec<f64>, params: Params, delta: f64) -> FitR
         iterations: 12,
         search_log_error: delta * 3.0,
         time_s: 0.5,
+        phase_s: Default::default(),
         trace: vec![(0.1, delta * 3.0), (0.3, delta * 1.5), (0.5, delta)],
         log_error_by_angle: theta_i.iter().map(|&t| (t, delta)).collect(),
     }

@@ -36,7 +36,7 @@ use crate::model::brdf::{ln_diffuse_level, ln_diffuse_scale, ln_f_parts, ln_inde
 use crate::model::complex::{C64, c_abs2, c_add, c_add_re, c_mul, c_scale, c_sqrt};
 use crate::model::distribution::{ln_d_consts, ln_d_point};
 use crate::model::params::{KAPPA, N, Q, RHO_D, RHO_S, S};
-use crate::model::q::{eps_minus_one, fresnel, q_all};
+use crate::model::q::{eps_minus_one, fresnel, ln_q_channel, q_all};
 use crate::model::{Channel, ModelKind, ModelSpec, Params, PointTerms};
 
 /// ln f at one point with its derivatives.
@@ -231,7 +231,20 @@ fn root(em1: Dd, cos_t: f64) -> (Dd, Dd) {
 /// algebraically and, in f64, to rounding, which is all a derivative needs. The unpolarized
 /// sum takes the Q-weighted mean of the four.
 fn q_log_derivative(channel: Channel, em1: C64, pt: &PointTerms) -> Option<Dd> {
-    let q = q_all(em1, pt);
+    // `select` needs the Q of the channel's factors only: one channel forms just its own
+    // (bit for bit q_all's value, `ln_q_channel`), the unpolarized sum all four.
+    let one = |k: usize| {
+        let mut q = [0.0; 4];
+        q[k] = ln_q_channel(channel, em1, pt).exp();
+        q
+    };
+    let q = match channel {
+        Channel::Ss => one(0),
+        Channel::Sp => one(1),
+        Channel::Ps => one(2),
+        Channel::Pp => one(3),
+        Channel::Unpolarized => q_all(em1, pt),
+    };
     let e = Dd { v: em1, dd: 1.0 };
     let eps = e.add_re(1.0);
     let (a_i, a1_i) = root(e, pt.cos_ti);

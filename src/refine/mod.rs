@@ -41,14 +41,15 @@ pub struct LmConfig {
 }
 
 impl Default for LmConfig {
-    /// 200 iterations; 1e-10 for each tolerance: well below what a fit resolves (delta is
-    /// reported to 1e-4), at the cost of a few extra iterations near the optimum.
+    /// 200 iterations; 1e-8 for each tolerance: well below what a fit resolves (delta is
+    /// reported to 1e-4 and judged to 1e-3). 1e-10 cost 5-10 % more time per fit for changes
+    /// of delta below 1e-4 relative on 58 of 60 bundled and synthetic fits (3e-4 at most).
     fn default() -> Self {
         Self {
             max_iters: 200,
-            ftol: 1e-10,
-            xtol: 1e-10,
-            gtol: 1e-10,
+            ftol: 1e-8,
+            xtol: 1e-8,
+            gtol: 1e-8,
         }
     }
 }

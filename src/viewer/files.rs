@@ -340,6 +340,9 @@ struct FitRecord {
     trace: Vec<(Option<f64>, Option<f64>)>,
     #[serde(default)]
     log_error_by_angle: Vec<(Option<f64>, Option<f64>)>,
+    /// Absent in reports written before it was recorded.
+    #[serde(default)]
+    phase_s: crate::fit::PhaseTimes,
 }
 
 #[derive(Deserialize)]
@@ -402,6 +405,7 @@ impl FitRecord {
             iterations: self.iterations,
             search_log_error: self.search_log_error.unwrap_or(f64::INFINITY),
             time_s: self.time_s.unwrap_or(f64::NAN),
+            phase_s: self.phase_s,
             trace: pairs(self.trace),
             log_error_by_angle: pairs(self.log_error_by_angle),
             label: self.label,
