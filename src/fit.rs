@@ -20,6 +20,8 @@ pub const BASIN_TOLERANCE: f64 = 1.01;
 pub const AT_BOUND_FRACTION: f64 = 1e-6;
 /// How many of the best refinement results are polished towards the least delta.
 pub const POLISH_STARTS: usize = 2;
+/// Refinements whose ends agree to this fraction of delta count as one optimum (one polish).
+pub const POLISH_SAME_DELTA: f64 = 1e-7;
 /// The stages of the polish: eps of the smoothed absolute deviation, as fractions of the
 /// start's delta; each stage is a short Levenberg-Marquardt run.
 pub const POLISH_EPS: [f64; 3] = [0.1, 0.01, 0.001];
@@ -30,6 +32,11 @@ pub const PROBE_ITERS: u64 = 10;
 /// How many of the probed starts (those that had not converged yet, best delta first, one per
 /// level of delta) continue to convergence.
 pub const CONTINUE_STARTS: usize = 6;
+/// Of the CONTINUE_STARTS continuations, how many are chosen for their distance in parameter
+/// space from the others (and from the converged probes) rather than for their delta.
+pub const DIVERSE_STARTS: usize = 2;
+/// Only probes within this factor of the best probe's delta are candidates for those.
+pub const DIVERSE_DELTA_FACTOR: f64 = 3.0;
 /// Probes whose deltas agree to this fraction count as one level. Why: where the lobe
 /// contributes little, every narrow-lobe start probes to about the diffuse-only delta; seen on
 /// PNT 36495 VIS pp at 30 degrees, where 29 of 32 probes stood at 0.01665 (+-1e-5) and filled
@@ -96,6 +103,72 @@ fn l1_polish(
         }
     }
     (best, trace)
+}
+
+/// The probes that continue, from `order` (the unconverged probes, best delta first, one per
+/// level): the first CONTINUE_STARTS - DIVERSE_STARTS by delta, then DIVERSE_STARTS chosen for
+/// distance in parameter space among those within DIVERSE_DELTA_FACTOR of the best probe.
+/// Why: a valley that drifts towards a bound (n = 1 on STD 00696 MWIR ss at 60 degrees) can
+/// hold every one of the best levels, while the basin of the optimum stands 20 % higher after
+/// the probe, at other s and q.
+fn pick_continuations(fp: &FitProblem, outcomes: &[LmOutcome], order: Vec<usize>) -> Vec<usize> {
+    let by_delta = CONTINUE_STARTS.saturating_sub(DIVERSE_STARTS);
+    let mut chosen: Vec<usize> = order.iter().copied().take(by_delta).collect();
+    let best = outcomes
+        .iter()
+        .map(|o| o.best_iterate.1)
+        .fold(f64::INFINITY, f64::min);
+    let (lo, hi) = fp.internal_bounds();
+    let at = |i: usize| fp.to_internal(&outcomes[i].best_iterate.0);
+    // Chebyshev distance in the solver's coordinates, each over its range.
+    let dist = |a: &nalgebra::DVector<f64>, b: &nalgebra::DVector<f64>| {
+        (0..a.len())
+            .map(|k| {
+                let w = hi[k] - lo[k];
+                if w > 0.0 && w.is_finite() {
+                    (a[k] - b[k]).abs() / w
+                } else {
+                    0.0
+                }
+            })
+            .fold(0.0, f64::max)
+    };
+    // The converged probes are basins already reached: new starts keep away from them too.
+    let mut seen: Vec<nalgebra::DVector<f64>> = (0..outcomes.len())
+        .filter(|&i| chosen.contains(&i) || outcomes[i].stop != StopReason::MaxIterations)
+        .filter(|&i| outcomes[i].best_iterate.1.is_finite())
+        .map(at)
+        .collect();
+    let mut pool: Vec<(usize, nalgebra::DVector<f64>)> = order
+        .iter()
+        .copied()
+        .skip(by_delta)
+        .filter(|&i| outcomes[i].best_iterate.1 <= DIVERSE_DELTA_FACTOR * best)
+        .map(|i| (i, at(i)))
+        .collect();
+    while chosen.len() < CONTINUE_STARTS && !pool.is_empty() {
+        let far = |u: &nalgebra::DVector<f64>| {
+            seen.iter()
+                .map(|v| dist(u, v))
+                .fold(f64::INFINITY, f64::min)
+        };
+        let k = (0..pool.len())
+            .max_by(|&a, &b| far(&pool[a].1).total_cmp(&far(&pool[b].1)))
+            .expect("pool is not empty");
+        let (i, u) = pool.swap_remove(k);
+        chosen.push(i);
+        seen.push(u);
+    }
+    // Fewer diverse candidates than slots: the rest by delta, as before.
+    for &i in &order {
+        if chosen.len() >= CONTINUE_STARTS {
+            break;
+        }
+        if !chosen.contains(&i) {
+            chosen.push(i);
+        }
+    }
+    chosen
 }
 
 /// A probe run on the coarse subset, re-scored on all the points: its end point and the better
@@ -295,7 +368,7 @@ pub fn fit_points(
         }
         !same
     });
-    order.truncate(CONTINUE_STARTS);
+    let order = pick_continuations(&fp, &outcomes, order);
     let continued: Vec<(usize, LmOutcome)> = order
         .into_par_iter()
         .map(|i| {
@@ -346,12 +419,34 @@ pub fn fit_points(
         .iter()
         .flat_map(|o| o.trace.iter().map(|&(t, d)| (lm_start + t, d)))
         .collect();
-    // Then minimize delta itself from the best few (a smoothed absolute deviation).
-    let polished: Vec<(Answer, Vec<(f64, f64)>)> = pool
+    // Then minimize delta itself from the best few refinements (a smoothed absolute
+    // deviation): the better end of each, not two points of one path, and not one optimum
+    // that two refinements reached.
+    let mut ends: Vec<Answer> = outcomes
         .iter()
-        .take(POLISH_STARTS)
-        .cloned()
-        .collect::<Vec<_>>()
+        .map(|o| {
+            if o.best_iterate.1 < o.log_error {
+                Answer::of(o, o.best_iterate.0, o.best_iterate.1)
+            } else {
+                Answer::of(o, o.params, o.log_error)
+            }
+        })
+        .filter(|a| a.log_error.is_finite())
+        .collect();
+    ends.sort_by(|a, b| a.log_error.total_cmp(&b.log_error));
+    let mut starts: Vec<Answer> = Vec::new();
+    for a in ends {
+        if starts.len() == POLISH_STARTS {
+            break;
+        }
+        if !starts
+            .iter()
+            .any(|b| (a.log_error - b.log_error).abs() <= POLISH_SAME_DELTA * b.log_error)
+        {
+            starts.push(a);
+        }
+    }
+    let polished: Vec<(Answer, Vec<(f64, f64)>)> = starts
         .into_par_iter()
         .map(|a| l1_polish(&fp, a, &opts.lm, t0))
         .collect();

@@ -16,7 +16,14 @@ pub fn ln_d_consts(s: f64, q: f64) -> [f64; 2] {
 
 /// ln D at a point from the candidate constants. WGSL: `ln_d_point`.
 pub fn ln_d_point(c: [f64; 2], q: f64, tan2_th: f64, ln_1p_tan2: f64) -> f64 {
-    c[0] + 2.0 * ln_1p_tan2 - q * (tan2_th * c[1]).ln_1p()
+    ln_d_point_and_ln_1p_u(c, q, tan2_th, ln_1p_tan2).0
+}
+
+/// `ln_d_point` and the ln(1 + u), u = tan^2 th / (2 s^2), it is formed from (which
+/// d ln D / dq = 1 / (q - 1) - ln(1 + u) needs too).
+pub fn ln_d_point_and_ln_1p_u(c: [f64; 2], q: f64, tan2_th: f64, ln_1p_tan2: f64) -> (f64, f64) {
+    let ln_1p_u = (tan2_th * c[1]).ln_1p();
+    (c[0] + 2.0 * ln_1p_tan2 - q * ln_1p_u, ln_1p_u)
 }
 
 /// ln D(th) for width s and shape q, given tan^2 th. WGSL: `ln_d`.

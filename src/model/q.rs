@@ -145,11 +145,21 @@ pub fn ln_fresnel_channel(channel: Channel, em1: C64, cos_t: f64) -> f64 {
     }
 }
 
+/// Below this, ln(1 + e) is e to double precision: the first case of log1p itself (glibc
+/// returns x for |x| < 2^-54), so skipping the call changes no bit.
+const LN_1P_IS_IDENTITY: f64 = 5.551_115_123_125_783e-17;
+
 /// ln(e^a + e^b) without overflow; -inf when both are -inf. WGSL: `log_sum_exp`.
 pub fn log_sum_exp(a: f64, b: f64) -> f64 {
     let m = a.max(b);
     if m == f64::NEG_INFINITY {
         return m;
     }
-    m + (-(a - b).abs()).exp().ln_1p()
+    let e = (-(a - b).abs()).exp();
+    // One term far below the other (the tails of a narrow lobe): no log needed.
+    if e < LN_1P_IS_IDENTITY {
+        m + e
+    } else {
+        m + e.ln_1p()
+    }
 }

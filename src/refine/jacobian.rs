@@ -34,7 +34,7 @@ use std::f64::consts::PI;
 
 use crate::model::brdf::{ln_diffuse_level, ln_diffuse_scale, ln_f_parts, ln_index_term};
 use crate::model::complex::{C64, c_abs2, c_add, c_add_re, c_mul, c_scale, c_sqrt};
-use crate::model::distribution::{ln_d_consts, ln_d_point};
+use crate::model::distribution::{ln_d_consts, ln_d_point_and_ln_1p_u};
 use crate::model::params::{KAPPA, N, Q, RHO_D, RHO_S, S};
 use crate::model::q::{eps_minus_one, fresnel, ln_q_channel, q_all};
 use crate::model::{Channel, ModelKind, ModelSpec, Params, PointTerms};
@@ -72,7 +72,7 @@ pub fn ln_f_derivatives(
     // The same parts in the same order as `model::ln_f`, so the value is identical.
     let em1 = eps_minus_one(p.n - 1.0, p.kappa);
     let dc = ln_d_consts(p.s, p.q);
-    let ln_d = ln_d_point(dc, p.q, pt.tan2_th, pt.ln_1p_tan2);
+    let (ln_d, ln_1p_u) = ln_d_point_and_ln_1p_u(dc, p.q, pt.tan2_th, pt.ln_1p_tan2);
     let ln_index = ln_index_term(spec, channel, em1, pt);
     let ln_c_d = ln_diffuse_scale(spec.convention, channel);
     let ln_diffuse = ln_diffuse_level(p.rho_d) + ln_c_d;
@@ -103,7 +103,7 @@ pub fn ln_f_derivatives(
             // u / (1 + u) written so that u = 0 and u = inf are both exact.
             let frac = 1.0 / (1.0 + 1.0 / u);
             grad[S] = w_a * (2.0 / p.s) * (p.q * frac - 1.0);
-            grad[Q] = w_a * (1.0 / (p.q - 1.0) - u.ln_1p());
+            grad[Q] = w_a * (1.0 / (p.q - 1.0) - ln_1p_u);
             if let Some(h) = index_log_derivative(spec.kind, channel, em1, pt) {
                 let (n, k) = (p.n, p.kappa);
                 // d ln_index / dt = 2 Re(h deps/dt).
