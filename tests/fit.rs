@@ -332,3 +332,65 @@ fn fit_rejects_bad_options_with_exit_code_2() {
         assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
     }
 }
+
+/// STD 00696 MWIR (thesis Table 46) in ss at 60 degrees, 2 % noise as bench/compare_scipy.py
+/// makes it: a valley running to n = 1 (delta 0.0151) holds the best probes, while the optimum
+/// (0.0141) lies at other s and q. Before two of the continuations were chosen for distance
+/// in parameter space (`DIVERSE_STARTS` = 0), seed 2 ended in the valley, on the CPU backend as
+/// on the GPU. Every seed must reach at least the truth's own delta (0.0147: the optimum fits
+/// the noise a little, so it lies below; the valley does not).
+#[test]
+fn a_valley_towards_a_bound_does_not_take_every_continuation() {
+    let truth = Params {
+        rho_d: 0.108,
+        rho_s: 32.243,
+        s: 0.421,
+        q: 3.302,
+        n: 1.679,
+        kappa: 0.0,
+    };
+    let spec = SynthSpec {
+        material: "synthetic".into(),
+        wavelength_um: 1.0,
+        params: truth,
+        model: ModelSpec::default(),
+        theta_i_deg: vec![0.0, 20.0, 40.0, 60.0, 80.0],
+        theta_s_deg: (0..=170).map(|k| -85.0 + k as f64).collect(),
+        channels: vec![Channel::Ss, Channel::Pp],
+        noise: 0.02,
+        floor: 1e-6,
+        seed: 1,
+    };
+    let rows = generate(&spec).expect("synthetic rows");
+    let ds = parse_bytes(to_csv(&spec, &rows).as_bytes(), "std00696.csv").expect("parses");
+    let scene = ds
+        .select(&SceneSelector {
+            channels: vec![Channel::Ss],
+            ..Default::default()
+        })
+        .expect("the ss scene")
+        .at_incidence(60.0);
+    let points = scene.eval_points();
+    let truth_delta = rrfit::model::log_error(ModelSpec::default(), &truth, &points);
+    for seed in 1..=10 {
+        let sf = fit_scene(
+            &Backend::Cpu,
+            &scene,
+            ModelSpec::default(),
+            &ParamSpace::default(),
+            FitMode::PerAngle,
+            &FitOptions {
+                seed,
+                ..FitOptions::default()
+            },
+            &mut |_| {},
+        )
+        .expect("fit");
+        let d = sf.fits[0].log_error;
+        println!("seed {seed}: delta {d} (truth {truth_delta})");
+        assert!(
+            d <= truth_delta,
+            "seed {seed}: delta {d}, the truth's {truth_delta}"
+        );
+    }
+}
