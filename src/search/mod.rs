@@ -129,6 +129,13 @@ pub enum Backend<'a> {
     Cpu,
 }
 
+/// The plan of a search and whether every candidate's result is read back (for the top K).
+fn layout(problem: &SearchProblem, opts: &SearchOptions) -> (SearchPlan, bool) {
+    let plan = SearchPlan::new(&problem.space, opts.candidates, opts.seed);
+    let want_all = opts.all || plan.candidates() <= TOPK_FROM_ALL_MAX;
+    (plan, want_all)
+}
+
 /// Does a search's one-time set-up ahead of it: builds the GPU pipelines that `run` with these
 /// options will use on `problem` (or on any problem with the same model, channels and space);
 /// nothing to do on the CPU. Returns the seconds it took.
@@ -139,8 +146,7 @@ pub fn prepare(
 ) -> Result<f64, GpuError> {
     let start = Instant::now();
     if let Backend::Gpu(g) = backend {
-        let plan = SearchPlan::new(&problem.space, opts.candidates, opts.seed);
-        let want_all = opts.all || plan.candidates() <= TOPK_FROM_ALL_MAX;
+        let (plan, want_all) = layout(problem, opts);
         g.prepare(problem, &plan, want_all)?;
     }
     Ok(start.elapsed().as_secs_f64())
@@ -153,8 +159,7 @@ pub fn run(
     opts: &SearchOptions,
 ) -> Result<SearchOutput, GpuError> {
     let start = Instant::now();
-    let plan = SearchPlan::new(&problem.space, opts.candidates, opts.seed);
-    let want_all = opts.all || plan.candidates() <= TOPK_FROM_ALL_MAX;
+    let (plan, want_all) = layout(problem, opts);
     let (bests, all, mut times, trace, backend_name, adapter) = match backend {
         Backend::Gpu(g) => {
             let out = g.run(problem, &plan, want_all)?;
