@@ -116,8 +116,7 @@ fn l1_polish(
 /// hold every one of the best levels, while the basin of the optimum stands 20 % higher after
 /// the probe, at other s and q.
 fn pick_continuations(fp: &FitProblem, outcomes: &[LmOutcome], order: Vec<usize>) -> Vec<usize> {
-    let total = CONTINUE_STARTS;
-    let by_delta = total.saturating_sub(DIVERSE_STARTS);
+    let by_delta = CONTINUE_STARTS.saturating_sub(DIVERSE_STARTS);
     let mut chosen: Vec<usize> = order.iter().copied().take(by_delta).collect();
     let best = outcomes
         .iter()
@@ -151,7 +150,7 @@ fn pick_continuations(fp: &FitProblem, outcomes: &[LmOutcome], order: Vec<usize>
         .filter(|&i| outcomes[i].best_iterate.1 <= DIVERSE_DELTA_FACTOR * best)
         .map(|i| (i, at(i)))
         .collect();
-    while chosen.len() < total && !pool.is_empty() {
+    while chosen.len() < CONTINUE_STARTS && !pool.is_empty() {
         let far = |u: &nalgebra::DVector<f64>| {
             seen.iter()
                 .map(|v| dist(u, v))
@@ -166,7 +165,7 @@ fn pick_continuations(fp: &FitProblem, outcomes: &[LmOutcome], order: Vec<usize>
     }
     // Fewer diverse candidates than slots: the rest by delta, as before.
     for &i in &order {
-        if chosen.len() >= total {
+        if chosen.len() >= CONTINUE_STARTS {
             break;
         }
         if !chosen.contains(&i) {
@@ -312,16 +311,22 @@ pub fn fit_points(
     channels.dedup();
     // The search and the probes rank on the coarse subset; everything after, and every delta
     // reported, uses all the points.
-    let coarse = search::subset::coarse_subset(&points);
-    let search_points = match &coarse {
-        Some(ix) => ix.iter().map(|&i| points[i]).collect(),
-        None => points.clone(),
+    let (search_points, all_points) = match search::subset::coarse_subset(&points) {
+        Some(ix) => (ix.iter().map(|&i| points[i]).collect(), Some(points)),
+        None => (points, None),
     };
     let problem = SearchProblem::new(spec, search_points, space.clone());
     let found = search::run(backend, &problem, &opts.search())?;
-    let fp = FitProblem::new(spec, points, space.clone());
+    // The problem of all points, and the coarse one the probes run on (None: the same).
+    let (fp, coarse_fp) = match all_points {
+        Some(all) => (
+            FitProblem::new(spec, all, space.clone()),
+            Some(FitProblem::new(spec, problem.points, space.clone())),
+        ),
+        None => (FitProblem::new(spec, problem.points, space.clone()), None),
+    };
     let mut top = found.top.clone();
-    if coarse.is_some() {
+    if coarse_fp.is_some() {
         for c in &mut top {
             c.log_error = log_error(spec, &c.params, &fp.points);
         }
@@ -331,14 +336,11 @@ pub fn fit_points(
         .map(|c| c.log_error)
         .fold(f64::INFINITY, f64::min);
     let search_s = t0.elapsed().as_secs_f64();
-    let mut trace: Vec<(f64, f64)> = if coarse.is_some() {
+    let mut trace: Vec<(f64, f64)> = if coarse_fp.is_some() {
         vec![(search_s, search_best)]
     } else {
         found.trace.clone()
     };
-    let coarse_fp = coarse
-        .is_some()
-        .then(|| FitProblem::new(spec, problem.points, space.clone()));
     let lm_start = t0.elapsed().as_secs_f64();
     // Every start gets a short probe; the most promising continue to convergence.
     let probe = LmConfig {
@@ -427,15 +429,10 @@ pub fn fit_points(
     // Then minimize delta itself from the best few refinements (a smoothed absolute
     // deviation): the better end of each, not two points of one path, and not one optimum
     // that two refinements reached.
+    // (best_iterate is the better end: never worse than the end point.)
     let mut ends: Vec<Answer> = outcomes
         .iter()
-        .map(|o| {
-            if o.best_iterate.1 < o.log_error {
-                Answer::of(o, o.best_iterate.0, o.best_iterate.1)
-            } else {
-                Answer::of(o, o.params, o.log_error)
-            }
-        })
+        .map(|o| Answer::of(o, o.best_iterate.0, o.best_iterate.1))
         .filter(|a| a.log_error.is_finite())
         .collect();
     ends.sort_by(|a, b| a.log_error.total_cmp(&b.log_error));

@@ -42,7 +42,8 @@ pub const EVAL_OVERRIDE_CONVENTION: &str = "2";
 /// Pairs per dispatch at most: 64 MiB of results, and far below 2^32 (the kernel's index).
 pub const CHUNK_PAIRS: u64 = 1 << 22;
 
-/// Per-dispatch configuration (a read-only storage buffer, see `layout_entries`). Keep in sync with `EvalConfig` in evaluate.wgsl.
+/// Per-dispatch configuration (a read-only storage buffer, see `layout_entries`). Keep in sync
+/// with `EvalConfig` in evaluate.wgsl.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct GpuEvalConfig {

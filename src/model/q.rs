@@ -96,7 +96,9 @@ pub fn q_all(em1: C64, pt: &PointTerms) -> [f64; 4] {
 }
 
 /// ln Q of one channel; `Unpolarized` is the sum of the four (thesis Eq. 24).
-/// WGSL: `ln_q_channel`.
+/// WGSL: `ln_q_channel`, which picks the channel from all four (the search forms it once per
+/// index sample and point, in its index table); here a single channel forms only its own
+/// factors (the fit evaluates it at every point of every iteration), to the same value.
 pub fn ln_q_channel(channel: Channel, em1: C64, pt: &PointTerms) -> f64 {
     let one = |k: usize| {
         let mut need = [false; 4];

@@ -92,7 +92,7 @@ type TracePoints = Arc<Mutex<Vec<(f64, DVector<f64>, f64)>>>;
 
 /// Records the internal point and its delta after init and after every accepted step, with
 /// its time. delta comes from the residuals the solver already holds
-/// (`FitProblem::delta_of_residuals`), so the trace costs no model evaluations.
+/// (`problem::delta_of_residuals`), so the trace costs no model evaluations.
 struct TraceObserver {
     start: Instant,
     soft_l1: Option<f64>,

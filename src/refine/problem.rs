@@ -135,8 +135,11 @@ pub fn soft_l1(r: f64, eps: f64) -> (f64, f64) {
     (r * (2.0 / (s + eps)).sqrt(), ((s + eps) / 2.0).sqrt() / s)
 }
 
-/// delta = mean |ln f_k - ln x_k| from the residuals of a `FitProblem` with this `soft_l1`
-/// (see `FitProblem::delta_of_residuals`).
+/// delta = mean |ln f_k - ln x_k| from the residuals (`FitProblem::residuals`) of a problem
+/// with this `soft_l1`, inverting the soft-L1 transform where there is one: r'^2 = 2 (s - eps)
+/// with s = sqrt(r^2 + eps^2), so r^2 = (r'^2 / 2) (2 eps + r'^2 / 2); +inf where one is not
+/// finite or there are none. Equal to `log_error` at the same point up to rounding; lets the
+/// solver's trace use the residuals it already has instead of evaluating the model again.
 pub fn delta_of_residuals(soft_l1: Option<f64>, r: &DVector<f64>) -> f64 {
     if r.is_empty() {
         return f64::INFINITY;
@@ -291,15 +294,6 @@ impl FitProblem {
     }
 
     /// 0.5 sum r_k^2 (+inf when the model is not finite somewhere).
-    /// delta = mean |ln f_k - ln x_k| from residuals of `residuals` (inverting the soft-L1
-    /// transform where there is one: r'^2 = 2 (s - eps) with s = sqrt(r^2 + eps^2), so
-    /// r^2 = (r'^2 / 2) (2 eps + r'^2 / 2)); +inf where one is not finite or there are none.
-    /// Equal to `log_error` at the same point up to rounding; lets the solver's trace use the
-    /// residuals it already has instead of evaluating the model again.
-    pub fn delta_of_residuals(&self, r: &DVector<f64>) -> f64 {
-        delta_of_residuals(self.soft_l1, r)
-    }
-
     pub fn cost(&self, p: &Params) -> f64 {
         let c = 0.5 * self.residuals(p).norm_squared();
         if c.is_finite() { c } else { f64::INFINITY }
