@@ -165,6 +165,31 @@ fn scale_pass(row_i: u32, m: u32, u: f32, v: f32, eta: f32) -> Pass {
     return out;
 }
 
+struct StartSums {
+    m0: vec3<f32>,
+    m1: vec3<f32>,
+}
+
+// Rust: start_sums. The sums of linear_scales over a candidate's row, each free term's basis
+// at its reference (us, vs) (the envelope), a fixed term at its value.
+fn start_sums(row_i: u32, m: u32, us: f32, vs: f32, free: vec2<bool>) -> StartSums {
+    let n_shape = 1u << config.bits_shape;
+    var out = StartSums(vec3<f32>(0.0), vec3<f32>(0.0));
+    for (var p = 0u; p < config.n_points; p++) {
+        let x = fit[p];
+        let a = t_shape[p * n_shape + m] + t_index[row_i + p];
+        let b = select(neg_inf(), x.y, HAS_DIFFUSE);
+        let ps0 = exp(a + us - x.x);
+        let pd0 = exp(b + vs - x.x);
+        let t = 1.0 - select(ps0, 0.0, free.x) - select(pd0, 0.0, free.y);
+        let ps = select(0.0, ps0, free.x);
+        let pd = select(0.0, pd0, free.y);
+        out.m0 += vec3<f32>(ps * ps, ps * pd, pd * pd);
+        out.m1 += vec3<f32>(ps * t, pd * t, t * t);
+    }
+    return out;
+}
+
 // Rust: solve_scale. Returns (delta, ln rho_s, ln rho_d).
 fn solve_scale(row_i: u32, m: u32) -> vec3<f32> {
     let n_shape = 1u << config.bits_shape;
@@ -180,13 +205,26 @@ fn solve_scale(row_i: u32, m: u32) -> vec3<f32> {
         u_env = min(u_env, x.x - a);
         v_env = min(v_env, x.x - b);
     }
+    let n = f32(config.n_points);
+    // A term that is zero at every point has no finite envelope: its basis is 0 at any
+    // reference.
+    let us = select(ur.x, u_env, free.x && u_env <= F32_MAX);
+    let vs = select(vr.x, v_env, free.y && v_env <= F32_MAX);
+    let passes = select(0u, SCALE_PASSES, free.x || free.y);
     var u = clamp(u_env, ur.x, ur.y);
     var v = clamp(v_env, vr.x, vr.y);
+    var eta = 0.0;
+    if passes > 0u {
+        let sums = start_sums(row_i, m, us, vs, free);
+        let start = linear_scales(sums.m0, sums.m1, free);
+        if start.w > 0.0 {
+            u = select(ur.x, clamp(us + log(start.x), ur.x, ur.y), start.x > 0.0);
+            v = select(vr.x, clamp(vs + log(start.y), vr.x, vr.y), start.y > 0.0);
+            eta = SCALE_IRLS_FLOOR * sqrt(max(start.z, 0.0) / n);
+        }
+    }
     var best = vec3<f32>(pos_inf(), u, v);
     var step = vec2<f32>(0.0);
-    var eta = 0.0;
-    let passes = select(0u, SCALE_PASSES, free.x || free.y);
-    let n = f32(config.n_points);
     for (var k = 0u; k <= passes; k++) {
         let ps = scale_pass(row_i, m, u, v, eta);
         if ps.l1 < best.x {
@@ -205,7 +243,7 @@ fn solve_scale(row_i: u32, m: u32) -> vec3<f32> {
 }
 
 // Keep in sync with search::cpu::{SCALE_PASSES, SCALE_IRLS_FLOOR}.
-const SCALE_PASSES: u32 = 6u;
+const SCALE_PASSES: u32 = 5u;
 const SCALE_IRLS_FLOOR: f32 = 0.1;
 
 var<workgroup> group_best: array<Best, 64>;

@@ -7,6 +7,9 @@ use rrfit::model::brdf::ln_f_weight;
 use rrfit::search::SearchPlan;
 use rrfit::search::cpu::solve_scale;
 
+/// The solve's delta may exceed the best delta over the (rho_s, rho_d) plane by this fraction.
+const DELTA_OPT_TOL: f64 = 1e-3;
+
 /// Noise-free data of a known scale: the solve lands on it to this accuracy in ln rho.
 const LN_SCALE_TOL: f64 = 1e-3;
 /// ... and its delta is this close to zero.
@@ -94,4 +97,60 @@ fn a_model_that_is_zero_somewhere_scores_infinity() {
     let b = vec![f64::NEG_INFINITY; a.len()];
     let y = vec![0.0; a.len()];
     assert_eq!(solve_scale(&plan, &a, &b, &y).delta, f64::INFINITY);
+}
+
+/// delta at (ln rho_s, ln rho_d) = (u, v): mean |ln f - y|.
+fn delta_at(a: &[f64], b: &[f64], y: &[f64], u: f64, v: f64) -> f64 {
+    let sum: f64 = (0..a.len())
+        .map(|k| (ln_f_weight(a[k] + u, b[k] + v).0 - y[k]).abs())
+        .sum();
+    sum / a.len() as f64
+}
+
+/// The least delta over the plane by brute force: a 41 x 41 grid, zoomed eight times around
+/// its best point (independent of the solve's start and steps).
+fn grid_minimum(a: &[f64], b: &[f64], y: &[f64], centre: (f64, f64)) -> f64 {
+    let (mut cu, mut cv) = centre;
+    let mut half = 6.0;
+    let mut best = f64::INFINITY;
+    for _ in 0..8 {
+        let (mut bu, mut bv) = (cu, cv);
+        for i in 0..=40 {
+            for j in 0..=40 {
+                let u = cu + half * (i as f64 / 20.0 - 1.0);
+                let v = cv + half * (j as f64 / 20.0 - 1.0);
+                let d = delta_at(a, b, y, u, v);
+                if d < best {
+                    (best, bu, bv) = (d, u, v);
+                }
+            }
+        }
+        (cu, cv) = (bu, bv);
+        half /= 5.0;
+    }
+    best
+}
+
+#[test]
+fn a_weak_lobe_on_a_diffuse_floor_gets_its_best_scale() {
+    // The lobe's shape does not quite match the data's (width 1 against 0.8, and a 1 % ripple),
+    // and the lobe is a 7 % bump on the diffuse level: its envelope puts its peak at the data,
+    // 15 times its best scale. Seen on PNT 36495 VIS pp at 30 degrees, where the envelope start
+    // and 7 passes left the optimum's own shape 6.7 % above its best delta.
+    let plan = SearchPlan::new(&ParamSpace::default(), 1 << 8, 1);
+    for (width, rho_s, rho_d) in [(1.0, 0.02f64, 0.9f64), (0.5, 0.01, 0.5), (2.0, 0.05, 0.2)] {
+        let (a, b) = row(width);
+        let (truth, _) = row(0.8 * width);
+        let y: Vec<f64> = data(&truth, &b, rho_s.ln(), rho_d.ln())
+            .iter()
+            .enumerate()
+            .map(|(k, y)| y + 0.01 * (0.7 * k as f64).sin())
+            .collect();
+        let f = solve_scale(&plan, &a, &b, &y);
+        let best = grid_minimum(&a, &b, &y, (rho_s.ln(), rho_d.ln()));
+        assert!(
+            f.delta <= best * (1.0 + DELTA_OPT_TOL),
+            "width {width} ({rho_s}, {rho_d}): solve {f:?}, best delta {best}"
+        );
+    }
 }

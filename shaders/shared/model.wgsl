@@ -211,6 +211,48 @@ fn scale_step(h: vec3<f32>, g: vec2<f32>, free: vec2<bool>) -> vec2<f32> {
     return vec2<f32>(clamp_step(d.x), clamp_step(d.y));
 }
 
+const SCALE_COLLINEAR: f32 = 1e-3;
+
+// The scale solve's relative squared error at coefficients (al, be); m as in linear_scales.
+fn scale_ssr(m0: vec3<f32>, m1: vec3<f32>, al: f32, be: f32) -> f32 {
+    return m1.z - 2.0 * (al * m1.x + be * m1.y) + al * al * m0.x + 2.0 * al * be * m0.y
+        + be * be * m0.z;
+}
+
+// Rust: linear_scales. m0 = (sum P^2, sum P R, sum R^2), m1 = (sum P T, sum R T, sum T^2).
+// Returns (alpha, beta, ssr, ok): ok = 1 when there is a finite fit.
+fn linear_scales(m0: vec3<f32>, m1: vec3<f32>, free: vec2<bool>) -> vec4<f32> {
+    let det = m0.x * m0.z - m0.y * m0.y;
+    if free.x && free.y && m0.x > 0.0 && m0.z > 0.0 && det > SCALE_COLLINEAR * m0.x * m0.z {
+        let al = (m0.z * m1.x - m0.y * m1.y) / det;
+        let be = (m0.x * m1.y - m0.y * m1.x) / det;
+        if al > 0.0 && be > 0.0 && al <= F32_MAX && be <= F32_MAX {
+            return vec4<f32>(al, be, scale_ssr(m0, m1, al, be), 1.0);
+        }
+    }
+    // One term alone (the other at its lower bound): the better of those with a positive
+    // coefficient.
+    let al = m1.x / select(1.0, m0.x, m0.x > 0.0);
+    let be = m1.y / select(1.0, m0.z, m0.z > 0.0);
+    let ok_s = free.x && m0.x > 0.0 && al > 0.0 && al <= F32_MAX;
+    let ok_d = free.y && m0.z > 0.0 && be > 0.0 && be <= F32_MAX;
+    let ssr_s = scale_ssr(m0, m1, al, 0.0);
+    let ssr_d = scale_ssr(m0, m1, 0.0, be);
+    if ok_s && ok_d {
+        if ssr_d < ssr_s {
+            return vec4<f32>(0.0, be, ssr_d, 1.0);
+        }
+        return vec4<f32>(al, 0.0, ssr_s, 1.0);
+    }
+    if ok_s {
+        return vec4<f32>(al, 0.0, ssr_s, 1.0);
+    }
+    if ok_d {
+        return vec4<f32>(0.0, be, ssr_d, 1.0);
+    }
+    return vec4<f32>(0.0);
+}
+
 // Rust: clamp_step
 fn clamp_step(x: f32) -> f32 {
     return select(0.0, clamp(x, -SCALE_STEP_MAX, SCALE_STEP_MAX), abs(x) <= F32_MAX);

@@ -1,8 +1,8 @@
 //! `rrfit bench`: candidate-point evaluations per second of the GPU and the CPU path on the
 //! same scene and the same candidates, in one run. A candidate's evaluation at a point is its
-//! share of the scale solve (`search::cpu::solve_scale`): SCALE_PASSES + 1 evaluations of the
-//! model and its scale derivatives there, after one pass for the start; both figures are
-//! printed.
+//! share of the scale solve (`search::cpu::solve_scale`): SCALE_PASSES + 2 evaluations of the
+//! model there (the linear start's, then SCALE_PASSES + 1 with the scale derivatives), after
+//! one pass for the envelopes; both figures are printed.
 
 use std::path::PathBuf;
 
@@ -121,8 +121,9 @@ pub fn run(mut a: BenchArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Model evaluations (with the scale derivatives) per candidate and point in the scale solve.
-const MODEL_EVALS_PER_SOLVE: f64 = (crate::search::cpu::SCALE_PASSES + 1) as f64;
+/// Model evaluations per candidate and point in the scale solve: the linear start's, then the
+/// Gauss-Newton passes (with the scale derivatives).
+const MODEL_EVALS_PER_SOLVE: f64 = (crate::search::cpu::SCALE_PASSES + 2) as f64;
 
 /// Candidates of the direct f64 measurement: enough for a stable rate, few enough to be quick.
 const DIRECT_CANDIDATES: u64 = 1 << 14;

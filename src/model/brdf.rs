@@ -152,6 +152,46 @@ pub fn scale_step(h: [f64; 3], g: [f64; 2], free: [bool; 2]) -> [f64; 2] {
     [clamp_step(du), clamp_step(dv)]
 }
 
+/// Two terms whose bases are this close to collinear (det < SCALE_COLLINEAR * spp * sdd in
+/// `linear_scales`) get the better one-term fit instead of the two-term one.
+pub const SCALE_COLLINEAR: f64 = 1e-3;
+
+/// The scale solve's start: the coefficients (alpha, beta) >= 0 of the two terms' bases P_k,
+/// R_k (each term over the data, at a reference scale) that minimize the relative squared
+/// error sum_k (alpha P_k + beta R_k - T_k)^2, T_k = 1 - the fixed terms over the data, and
+/// that error. `m` = (sum P^2, sum P R, sum R^2, sum P T, sum R T, sum T^2); a term that is
+/// not free has P = 0 (R = 0). Where the two-term solution has a coefficient <= 0 (or the
+/// bases are collinear), the better one-term fit; a coefficient of 0 puts its scale at the
+/// lower bound. None: no finite fit (the solve starts at the envelope). Every division and
+/// comparison is guarded so that no NaN decides anything (the GPU twin may not order NaN).
+/// WGSL: `linear_scales`.
+pub fn linear_scales(m: [f64; 6], free: [bool; 2]) -> Option<(f64, f64, f64)> {
+    let [spp, spr, srr, spt, srt, stt] = m;
+    let ssr = |al: f64, be: f64| {
+        stt - 2.0 * (al * spt + be * srt) + al * al * spp + 2.0 * al * be * spr + be * be * srr
+    };
+    let det = spp * srr - spr * spr;
+    if free[0] && free[1] && spp > 0.0 && srr > 0.0 && det > SCALE_COLLINEAR * spp * srr {
+        let al = (srr * spt - spr * srt) / det;
+        let be = (spp * srt - spr * spt) / det;
+        if al > 0.0 && be > 0.0 && al <= f64::MAX && be <= f64::MAX {
+            return Some((al, be, ssr(al, be)));
+        }
+    }
+    // One term alone (the other at its lower bound): the better of those with a positive
+    // coefficient.
+    let al = spt / if spp > 0.0 { spp } else { 1.0 };
+    let be = srt / if srr > 0.0 { srr } else { 1.0 };
+    let one_s =
+        (free[0] && spp > 0.0 && al > 0.0 && al <= f64::MAX).then(|| (al, 0.0, ssr(al, 0.0)));
+    let one_d =
+        (free[1] && srr > 0.0 && be > 0.0 && be <= f64::MAX).then(|| (0.0, be, ssr(0.0, be)));
+    match (one_s, one_d) {
+        (Some(s), Some(d)) => Some(if d.2 < s.2 { d } else { s }),
+        (s, d) => s.or(d),
+    }
+}
+
 /// A step component within +-SCALE_STEP_MAX; NaN or inf gives 0. WGSL: `clamp_step`.
 pub fn clamp_step(x: f64) -> f64 {
     if x.abs() <= f64::MAX {

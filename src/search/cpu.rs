@@ -3,7 +3,7 @@
 
 use rayon::prelude::*;
 
-use crate::model::brdf::{ln_f_weight, ln_index_term, scale_step};
+use crate::model::brdf::{linear_scales, ln_f_weight, ln_index_term, scale_step};
 use crate::model::distribution::{ln_d_consts, ln_d_point};
 use crate::model::params::{KAPPA, N, Q, RHO_D, RHO_S, S};
 use crate::model::q::eps_minus_one;
@@ -52,9 +52,10 @@ pub fn shape_table(problem: &SearchProblem, plan: &SearchPlan) -> Vec<f64> {
 }
 
 /// Passes of damped Gauss-Newton after the first pass of the scale solve.
-pub const SCALE_PASSES: u32 = 6;
+pub const SCALE_PASSES: u32 = 5;
 /// Floor of the reweighting 1 / max(|r_k|, floor) in the scale solve, as a fraction of the
-/// mean |r_k| of the last accepted pass (the first pass is unweighted least squares).
+/// mean |r_k| of the last accepted pass (of the rms relative error of the start, in the first
+/// pass).
 pub const SCALE_IRLS_FLOOR: f64 = 0.1;
 
 /// The best scale of one candidate (one (index, shape) row).
@@ -100,12 +101,49 @@ pub fn scale_pass(
     (l1, h, g)
 }
 
+/// The start of the scale solve over a row: the sums of `linear_scales` with each free
+/// term's basis taken at its envelope (P_k = e^(A_k + u_env - y_k) <= 1, likewise R_k), a
+/// fixed term at its value. WGSL: `start_sums`.
+pub fn start_sums(
+    a: &[f64],
+    b: &[f64],
+    y: &[f64],
+    (us, vs): (f64, f64),
+    free: [bool; 2],
+) -> [f64; 6] {
+    let mut m = [0.0; 6];
+    for p in 0..a.len() {
+        let ps = (a[p] + us - y[p]).exp();
+        let pd = (b[p] + vs - y[p]).exp();
+        let t = 1.0 - if free[0] { 0.0 } else { ps } - if free[1] { 0.0 } else { pd };
+        let ps = if free[0] { ps } else { 0.0 };
+        let pd = if free[1] { pd } else { 0.0 };
+        m[0] += ps * ps;
+        m[1] += ps * pd;
+        m[2] += pd * pd;
+        m[3] += ps * t;
+        m[4] += pd * t;
+        m[5] += t * t;
+    }
+    m
+}
+
 /// The scale (rho_s, rho_d) of one row that minimizes delta, within the bounds: f is linear in
-/// the scales, so each row's best is a small 2-D problem (variable projection). Start: each
-/// term at the lower envelope of the data (ln rho_s = min_k (ln x_k - A_k), likewise rho_d),
-/// then damped Gauss-Newton passes in (ln rho_s, ln rho_d), reweighted towards least absolute
-/// deviation, each one accepted when it lowers delta and halved otherwise. Returns the lowest
-/// delta seen. WGSL: `solve_scale`.
+/// the scales, so each row's best is a small 2-D problem (variable projection). Start: the
+/// scales of least relative squared error (`linear_scales`, a 2 x 2 linear problem over the
+/// terms' bases at their lower envelopes of the data, ln rho_s = min_k (ln x_k - A_k),
+/// likewise rho_d; the envelopes themselves when that has no finite answer), then damped
+/// Gauss-Newton passes in (ln rho_s, ln rho_d), reweighted towards least absolute deviation
+/// from the first (its floor from the start's rms relative error), each one accepted when it
+/// lowers delta and halved otherwise. Returns the lowest delta seen. WGSL: `solve_scale`.
+///
+/// Why the linear start: from the envelopes, a weak lobe on a diffuse floor (the lobe's
+/// envelope puts its peak at the data, 50 times the optimum) needs more than 10 passes; after
+/// 7 the scale of PNT 36495 VIS pp at 30 degrees' own optimum shape scored 0.0173 against
+/// its optimum 0.0162, below the diffuse-only candidates' 0.0167, and no start of the fit's
+/// refinement came from that basin. Over 300 random candidates of that scene, 24 % ended
+/// more than 1 % above their scale optimum with the envelope start and 7 passes, none with
+/// this start and 6 (median 1.3e-4).
 pub fn solve_scale(plan: &SearchPlan, a: &[f64], b: &[f64], y: &[f64]) -> ScaleFit {
     let (ulo, uhi) = plan.maps[RHO_S].ln_range();
     let (vlo, vhi) = plan.maps[RHO_D].ln_range();
@@ -116,12 +154,45 @@ pub fn solve_scale(plan: &SearchPlan, a: &[f64], b: &[f64], y: &[f64]) -> ScaleF
         u_env = u_env.min(y[p] - a[p]);
         v_env = v_env.min(y[p] - b[p]);
     }
-    let (mut u, mut v) = (u_env.clamp(ulo, uhi), v_env.clamp(vlo, vhi));
+    let n = a.len() as f64;
+    // A term that is zero at every point (Q_sp in the plane of incidence) has no finite
+    // envelope: its basis is 0 at any reference.
+    let reference = (
+        if free[0] && u_env <= f64::MAX {
+            u_env
+        } else {
+            ulo
+        },
+        if free[1] && v_env <= f64::MAX {
+            v_env
+        } else {
+            vlo
+        },
+    );
+    let passes = if free[0] || free[1] { SCALE_PASSES } else { 0 };
+    let start = if passes > 0 {
+        linear_scales(start_sums(a, b, y, reference, free), free)
+    } else {
+        None
+    };
+    let (mut u, mut v, mut eta) = match start {
+        Some((al, be, ssr)) => (
+            if al > 0.0 {
+                (reference.0 + al.ln()).clamp(ulo, uhi)
+            } else {
+                ulo
+            },
+            if be > 0.0 {
+                (reference.1 + be.ln()).clamp(vlo, vhi)
+            } else {
+                vlo
+            },
+            SCALE_IRLS_FLOOR * (ssr.max(0.0) / n).sqrt(),
+        ),
+        None => (u_env.clamp(ulo, uhi), v_env.clamp(vlo, vhi), 0.0),
+    };
     let mut best = (f64::INFINITY, u, v);
     let mut step = [0.0; 2];
-    let mut eta = 0.0;
-    let passes = if free[0] || free[1] { SCALE_PASSES } else { 0 };
-    let n = a.len() as f64;
     for _ in 0..=passes {
         let (l1, h, g) = scale_pass(a, b, y, u, v, eta);
         if l1 < best.0 {
