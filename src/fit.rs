@@ -25,8 +25,9 @@ pub const POLISH_SAME_DELTA: f64 = 1e-7;
 /// The stages of the polish: eps of the smoothed absolute deviation, as fractions of the
 /// start's delta; each stage is a short Levenberg-Marquardt run.
 pub const POLISH_EPS: [f64; 3] = [0.1, 0.01, 0.001];
-/// Iterations of each polish round.
-pub const POLISH_ITERS: u64 = 30;
+/// Iterations of each polish round (most converge in far fewer; the cap matters where the
+/// optimum lies at the end of a long valley).
+pub const POLISH_ITERS: u64 = 300;
 /// Levenberg-Marquardt iterations every start gets before the starts are ranked.
 pub const PROBE_ITERS: u64 = 10;
 /// How many of the probed starts (those that had not converged yet, best delta first, one per
