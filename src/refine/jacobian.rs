@@ -104,7 +104,9 @@ pub fn ln_f_derivatives(
             let frac = 1.0 / (1.0 + 1.0 / u);
             grad[S] = w_a * (2.0 / p.s) * (p.q * frac - 1.0);
             grad[Q] = w_a * (1.0 / (p.q - 1.0) - ln_1p_u);
-            if let Some(h) = index_log_derivative(spec.kind, channel, em1, pt) {
+            // w_a > 0: the channel's index factor is live here, so its h needs no second
+            // evaluation of the factor itself (`index_log_derivative_live`).
+            if let Some(h) = index_log_derivative_live(spec.kind, channel, em1, pt) {
                 let (n, k) = (p.n, p.kappa);
                 // d ln_index / dt = 2 Re(h deps/dt).
                 // deps/dn = 2 (n + i kappa):       2 Re(h 2 (n + i k)) = 4 (h.re n - h.im k)
@@ -215,7 +217,22 @@ pub fn index_log_derivative(
     pt: &PointTerms,
 ) -> Option<Dd> {
     match kind {
-        ModelKind::Rr => q_log_derivative(channel, em1, pt),
+        ModelKind::Rr => q_log_derivative(channel, em1, pt, false),
+        ModelKind::Classic => fresnel_log_derivative(channel, em1, pt.cos_td),
+    }
+}
+
+/// `index_log_derivative` where the caller knows the channel's factor X is positive and finite
+/// (w_A > 0): a single Q channel's h is then formed without forming Q again (its value only
+/// decides whether the channel is live; an unpolarized sum still needs the four as weights).
+fn index_log_derivative_live(
+    kind: ModelKind,
+    channel: Channel,
+    em1: C64,
+    pt: &PointTerms,
+) -> Option<Dd> {
+    match kind {
+        ModelKind::Rr => q_log_derivative(channel, em1, pt, true),
         ModelKind::Classic => fresnel_log_derivative(channel, em1, pt.cos_td),
     }
 }
@@ -230,12 +247,17 @@ fn root(em1: Dd, cos_t: f64) -> (Dd, Dd) {
 /// forms Q_pp's numerator differently (`x_pp`, free of f32 cancellation); the two are equal
 /// algebraically and, in f64, to rounding, which is all a derivative needs. The unpolarized
 /// sum takes the Q-weighted mean of the four.
-fn q_log_derivative(channel: Channel, em1: C64, pt: &PointTerms) -> Option<Dd> {
+fn q_log_derivative(channel: Channel, em1: C64, pt: &PointTerms, live: bool) -> Option<Dd> {
     // `select` needs the Q of the channel's factors only: one channel forms just its own
-    // (bit for bit q_all's value, `ln_q_channel`), the unpolarized sum all four.
+    // (bit for bit q_all's value, `ln_q_channel`), or none when the caller knows it is live;
+    // the unpolarized sum all four.
     let one = |k: usize| {
         let mut q = [0.0; 4];
-        q[k] = ln_q_channel(channel, em1, pt).exp();
+        q[k] = if live {
+            1.0
+        } else {
+            ln_q_channel(channel, em1, pt).exp()
+        };
         q
     };
     let q = match channel {
