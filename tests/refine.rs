@@ -4,14 +4,15 @@
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use rrfit::model::brdf::ModelAt;
 use rrfit::model::params::{KAPPA, N, Q, RHO_D, RHO_S, S};
 use rrfit::model::{
     Channel, Convention, EvalPoint, Geometry, ModelKind, ModelSpec, PARAM_NAMES, ParamSpace,
     Params, PointTerms, ln_f,
 };
 use rrfit::refine::{
-    FitProblem, LmConfig, LmOutcome, StopReason, ln_f_derivatives, ln_f_gradient, refine, soft_l1,
-    uncertainty,
+    DerivativesAt, FitProblem, LmConfig, LmOutcome, StopReason, ln_f_derivatives, ln_f_gradient,
+    refine, soft_l1, uncertainty,
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -147,6 +148,39 @@ fn specs() -> Vec<ModelSpec> {
         }
     }
     v
+}
+
+/// The evaluators of one parameter set over many points (`ModelAt`, `DerivativesAt`, which
+/// form each incident angle's parts once and reuse them) give the per-point functions' values
+/// bit for bit, in any order of points: here the angles and the channels interleave, so the
+/// cached incidence changes at almost every point and stays at others.
+#[test]
+fn evaluators_over_many_points_match_the_per_point_functions_bit_for_bit() {
+    let geoms: Vec<PointTerms> = test_geometries().into_iter().map(PointTerms::new).collect();
+    let mut compared = 0usize;
+    for spec in specs() {
+        for params in test_params() {
+            let mut model = ModelAt::new(spec, &params);
+            let mut derivs = DerivativesAt::new(spec, &params);
+            for (k, pt) in geoms.iter().enumerate() {
+                for ch in [Channel::ALL[k % 5], Channel::ALL[(k + 2) % 5]] {
+                    let lf = ln_f(spec, &params, ch, pt);
+                    assert_eq!(
+                        model.ln_f(ch, pt).to_bits(),
+                        lf.to_bits(),
+                        "{spec:?} {params} {ch:?}"
+                    );
+                    let a = derivs.at(ch, pt);
+                    let b = ln_f_derivatives(spec, &params, ch, pt);
+                    assert_eq!(a.ln_f.to_bits(), b.ln_f.to_bits());
+                    assert_eq!(a.grad.map(f64::to_bits), b.grad.map(f64::to_bits));
+                    assert_eq!(a.d_kappa2.to_bits(), b.d_kappa2.to_bits());
+                    compared += 1;
+                }
+            }
+        }
+    }
+    assert!(compared > 1000, "{compared}");
 }
 
 #[test]

@@ -14,11 +14,11 @@ use std::str::FromStr;
 
 use super::channel::{Channel, Convention};
 use super::complex::C64;
-use super::distribution::{ln_d_consts, ln_d_point};
+use super::distribution::{ln_d_consts, ln_d_point, ln_d_point_and_ln_1p_u};
 use super::geometry::PointTerms;
 use super::params::Params;
 pub use super::q::log_sum_exp;
-use super::q::{eps_minus_one, ln_fresnel_channel, ln_q_channel};
+use super::q::{IncidenceQ, eps_minus_one, ln_fresnel_channel, ln_q_channel, ln_q_channel_at};
 
 /// Which model is fitted.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -99,6 +99,107 @@ pub fn ln_index_term(spec: ModelSpec, channel: Channel, em1: C64, pt: &PointTerm
         }
         ModelKind::Classic => ln_fresnel_channel(channel, em1, pt.cos_td) + pt.ln_g_sigma,
     }
+}
+
+/// `ln_index_term` with the incidence's parts of Q formed already (at `pt`'s incident angle,
+/// with at least the channel's needs); the same value.
+pub fn ln_index_term_at(
+    spec: ModelSpec,
+    channel: Channel,
+    inc: &IncidenceQ,
+    pt: &PointTerms,
+) -> f64 {
+    match spec.kind {
+        ModelKind::Rr => {
+            ln_q_channel_at(channel, inc, pt) + ln_spec_scale(spec.kind, spec.convention, channel)
+                - pt.ln_cos_sum2
+        }
+        ModelKind::Classic => ln_fresnel_channel(channel, inc.em1, pt.cos_td) + pt.ln_g_sigma,
+    }
+}
+
+/// The model at one parameter set, for evaluation at many points: what depends on the
+/// parameters alone (eps - 1, the constants of ln D, ln rho_s, the diffuse level) is formed
+/// once, and the incidence's parts of Q once per incident angle (the points of a fit come
+/// grouped by angle; any order is correct). Every value is bit for bit `ln_f`'s.
+#[derive(Clone, Debug)]
+pub struct ModelAt {
+    spec: ModelSpec,
+    q: f64,
+    dc: [f64; 2],
+    ln_rho_s: f64,
+    ln_level: f64,
+    em1: C64,
+    inc: Option<IncidenceQ>,
+}
+
+impl ModelAt {
+    pub fn new(spec: ModelSpec, p: &Params) -> Self {
+        Self {
+            spec,
+            q: p.q,
+            dc: ln_d_consts(p.s, p.q),
+            ln_rho_s: p.rho_s.ln(),
+            ln_level: ln_diffuse_level(p.rho_d),
+            em1: eps_minus_one(p.n - 1.0, p.kappa),
+            inc: None,
+        }
+    }
+
+    /// The incidence's parts of Q at `pt` (every channel's), formed when the angle changes.
+    pub fn incidence(&mut self, pt: &PointTerms) -> IncidenceQ {
+        match self.inc {
+            Some(inc) if inc.cos_ti.to_bits() == pt.cos_ti.to_bits() => inc,
+            _ => {
+                let inc = IncidenceQ::new(self.em1, pt.cos_ti, [true; 4]);
+                self.inc = Some(inc);
+                inc
+            }
+        }
+    }
+
+    /// ln f at one point: `ln_f`.
+    pub fn ln_f(&mut self, channel: Channel, pt: &PointTerms) -> f64 {
+        self.parts(channel, pt).ln_f
+    }
+
+    /// ln f at one point with the parts it is formed from (the Jacobian needs them).
+    pub fn parts(&mut self, channel: Channel, pt: &PointTerms) -> LnFParts {
+        let inc = self.incidence(pt);
+        let (ln_d, ln_1p_u) = ln_d_point_and_ln_1p_u(self.dc, self.q, pt.tan2_th, pt.ln_1p_tan2);
+        let ln_index = ln_index_term_at(self.spec, channel, &inc, pt);
+        let ln_c_d = ln_diffuse_scale(self.spec.convention, channel);
+        let ln_diffuse = self.ln_level + ln_c_d;
+        LnFParts {
+            ln_d,
+            ln_1p_u,
+            ln_index,
+            ln_c_d,
+            ln_rho_s: self.ln_rho_s,
+            u_per_tan2: self.dc[1],
+            ln_f: ln_f_parts(self.ln_rho_s, ln_d, ln_index, ln_diffuse),
+        }
+    }
+
+    /// eps - 1 of the parameters.
+    pub fn em1(&self) -> C64 {
+        self.em1
+    }
+}
+
+/// ln f at one point and its parts (`ModelAt::parts`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LnFParts {
+    pub ln_d: f64,
+    /// ln(1 + u), u = tan^2 th / (2 s^2).
+    pub ln_1p_u: f64,
+    pub ln_index: f64,
+    /// ln c_d, the channel's diffuse scale.
+    pub ln_c_d: f64,
+    pub ln_rho_s: f64,
+    /// 1 / (2 s^2): u = tan^2 th times this.
+    pub u_per_tan2: f64,
+    pub ln_f: f64,
 }
 
 /// ln f from its parts: ln rho_s + ln D + ln_index_term and the diffuse term

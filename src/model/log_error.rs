@@ -1,6 +1,6 @@
 //! The log error delta (thesis Eq. 29) over the points of a scene.
 
-use super::brdf::{ModelSpec, abs_log_error, ln_f};
+use super::brdf::{ModelAt, ModelSpec, abs_log_error};
 use super::channel::Channel;
 use super::geometry::PointTerms;
 use super::params::Params;
@@ -20,8 +20,9 @@ pub fn log_error(spec: ModelSpec, p: &Params, points: &[EvalPoint]) -> f64 {
         return f64::INFINITY;
     }
     let mut sum = 0.0;
+    let mut model = ModelAt::new(spec, p);
     for pt in points {
-        sum += abs_log_error(ln_f(spec, p, pt.channel, &pt.terms), pt.ln_x);
+        sum += abs_log_error(model.ln_f(pt.channel, &pt.terms), pt.ln_x);
         if sum == f64::INFINITY {
             return sum;
         }

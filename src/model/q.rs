@@ -55,24 +55,62 @@ pub fn ln_q_all(em1: C64, pt: &PointTerms) -> [f64; 4] {
     ln_q_some(em1, pt, [true; 4])
 }
 
+/// The parts of the Q factors that depend on the index and the incident angle alone: the same
+/// at every point of one incident angle, so a fit over many points forms them once per angle
+/// (`ModelAt`). `need` as in `ln_q_some`: the factors of the other channels are NaN.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IncidenceQ {
+    pub em1: C64,
+    pub cos_ti: f64,
+    a_i: C64,
+    /// ln |cos ti + A_i|^2 (s-type denominator).
+    ln_ds_i: f64,
+    /// ln |eps cos ti + A_i|^2 (p-type denominator).
+    ln_dp_i: f64,
+    /// ln |eps - 1|^2.
+    ln_e2: f64,
+}
+
+impl IncidenceQ {
+    pub fn new(em1: C64, cos_ti: f64, need: [bool; 4]) -> Self {
+        let eps = c_add_re(em1, 1.0);
+        let a_i = root_a(em1, cos_ti);
+        let when = |needed: bool, f: &dyn Fn() -> f64| if needed { f() } else { f64::NAN };
+        Self {
+            em1,
+            cos_ti,
+            a_i,
+            ln_ds_i: when(need[0] || need[1], &|| c_ln_abs2(c_add_re(a_i, cos_ti))),
+            ln_dp_i: when(need[2] || need[3], &|| {
+                c_ln_abs2(c_add(c_scale(eps, cos_ti), a_i))
+            }),
+            ln_e2: c_ln_abs2(em1),
+        }
+    }
+}
+
 /// ln of the Q factors [ss, sp, ps, pp] that `need` asks for (the others are NaN), forming only
 /// the factors those need: a single-channel fit skips more than half of the work. The values
 /// are bit for bit those of `ln_q_all`.
 fn ln_q_some(em1: C64, pt: &PointTerms, need: [bool; 4]) -> [f64; 4] {
+    ln_q_some_at(&IncidenceQ::new(em1, pt.cos_ti, need), pt, need)
+}
+
+/// `ln_q_some` from the incidence's parts (formed with at least `need`).
+fn ln_q_some_at(inc: &IncidenceQ, pt: &PointTerms, need: [bool; 4]) -> [f64; 4] {
+    let em1 = inc.em1;
     let eps = c_add_re(em1, 1.0);
-    let a_i = root_a(em1, pt.cos_ti);
+    let a_i = inc.a_i;
     let a_s = root_a(em1, pt.cos_ts);
     let when = |needed: bool, f: &dyn Fn() -> f64| if needed { f() } else { f64::NAN };
     // Denominator factors: s-type (cos t + A) and p-type (eps cos t + A).
-    let ln_ds_i = when(need[0] || need[1], &|| c_ln_abs2(c_add_re(a_i, pt.cos_ti)));
+    let ln_ds_i = inc.ln_ds_i;
     let ln_ds_s = when(need[0] || need[2], &|| c_ln_abs2(c_add_re(a_s, pt.cos_ts)));
-    let ln_dp_i = when(need[2] || need[3], &|| {
-        c_ln_abs2(c_add(c_scale(eps, pt.cos_ti), a_i))
-    });
+    let ln_dp_i = inc.ln_dp_i;
     let ln_dp_s = when(need[1] || need[3], &|| {
         c_ln_abs2(c_add(c_scale(eps, pt.cos_ts), a_s))
     });
-    let ln_e2 = c_ln_abs2(em1);
+    let ln_e2 = inc.ln_e2;
     let ln_sin2_ps = when(need[1] || need[2], &|| 2.0 * pt.sin_ps.abs().ln());
     [
         when(need[0], &|| {
@@ -100,20 +138,34 @@ pub fn q_all(em1: C64, pt: &PointTerms) -> [f64; 4] {
 /// index sample and point, in its index table); here a single channel forms only its own
 /// factors (the fit evaluates it at every point of every iteration), to the same value.
 pub fn ln_q_channel(channel: Channel, em1: C64, pt: &PointTerms) -> f64 {
-    let one = |k: usize| {
-        let mut need = [false; 4];
-        need[k] = true;
-        ln_q_some(em1, pt, need)[k]
-    };
+    ln_q_channel_at(
+        channel,
+        &IncidenceQ::new(em1, pt.cos_ti, channel_needs(channel)),
+        pt,
+    )
+}
+
+/// The factors [ss, sp, ps, pp] a channel's Q is formed from.
+pub fn channel_needs(channel: Channel) -> [bool; 4] {
     match channel {
-        Channel::Ss => one(0),
-        Channel::Sp => one(1),
-        Channel::Ps => one(2),
-        Channel::Pp => one(3),
-        Channel::Unpolarized => {
-            let q = ln_q_all(em1, pt);
-            log_sum_exp(log_sum_exp(q[0], q[1]), log_sum_exp(q[2], q[3]))
-        }
+        Channel::Ss => [true, false, false, false],
+        Channel::Sp => [false, true, false, false],
+        Channel::Ps => [false, false, true, false],
+        Channel::Pp => [false, false, false, true],
+        Channel::Unpolarized => [true; 4],
+    }
+}
+
+/// `ln_q_channel` from the incidence's parts (formed with at least the channel's needs).
+pub fn ln_q_channel_at(channel: Channel, inc: &IncidenceQ, pt: &PointTerms) -> f64 {
+    let need = channel_needs(channel);
+    let q = ln_q_some_at(inc, pt, need);
+    match channel {
+        Channel::Ss => q[0],
+        Channel::Sp => q[1],
+        Channel::Ps => q[2],
+        Channel::Pp => q[3],
+        Channel::Unpolarized => log_sum_exp(log_sum_exp(q[0], q[1]), log_sum_exp(q[2], q[3])),
     }
 }
 

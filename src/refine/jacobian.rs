@@ -32,11 +32,10 @@
 
 use std::f64::consts::PI;
 
-use crate::model::brdf::{ln_diffuse_level, ln_diffuse_scale, ln_f_parts, ln_index_term};
+use crate::model::brdf::{LnFParts, ModelAt};
 use crate::model::complex::{C64, c_abs2, c_add, c_add_re, c_mul, c_scale, c_sqrt};
-use crate::model::distribution::{ln_d_consts, ln_d_point_and_ln_1p_u};
 use crate::model::params::{KAPPA, N, Q, RHO_D, RHO_S, S};
-use crate::model::q::{eps_minus_one, fresnel, ln_q_channel, q_all};
+use crate::model::q::{fresnel, ln_q_channel, q_all};
 use crate::model::{Channel, ModelKind, ModelSpec, Params, PointTerms};
 
 /// ln f at one point with its derivatives.
@@ -69,62 +68,107 @@ pub fn ln_f_derivatives(
     channel: Channel,
     pt: &PointTerms,
 ) -> LnFDerivatives {
-    // The same parts in the same order as `model::ln_f`, so the value is identical.
-    let em1 = eps_minus_one(p.n - 1.0, p.kappa);
-    let dc = ln_d_consts(p.s, p.q);
-    let (ln_d, ln_1p_u) = ln_d_point_and_ln_1p_u(dc, p.q, pt.tan2_th, pt.ln_1p_tan2);
-    let ln_index = ln_index_term(spec, channel, em1, pt);
-    let ln_c_d = ln_diffuse_scale(spec.convention, channel);
-    let ln_diffuse = ln_diffuse_level(p.rho_d) + ln_c_d;
-    let ln_rho_s = p.rho_s.ln();
-    let ln_f = ln_f_parts(ln_rho_s, ln_d, ln_index, ln_diffuse);
+    DerivativesAt::new(spec, p).at(channel, pt)
+}
 
-    let mut out = LnFDerivatives {
-        ln_f,
-        grad: [0.0; 6],
-        d_kappa2: 0.0,
-    };
-    if !ln_f.is_finite() {
-        return out;
+/// `ln_f_derivatives` at one parameter set for many points: the parameters' and each incident
+/// angle's parts formed once (`ModelAt`, `IncidenceH`), the same values bit for bit.
+pub struct DerivativesAt {
+    spec: ModelSpec,
+    p: Params,
+    model: ModelAt,
+    inc: Option<(u64, IncidenceH)>,
+}
+
+impl DerivativesAt {
+    pub fn new(spec: ModelSpec, p: &Params) -> Self {
+        Self {
+            spec,
+            p: *p,
+            model: ModelAt::new(spec, p),
+            inc: None,
+        }
     }
-    let grad = &mut out.grad;
 
-    // Diffuse term: d ln f / d rho_d = (c_d / pi) / f.
-    grad[RHO_D] = (ln_c_d - PI.ln() - ln_f).exp();
-
-    // Specular term per unit rho_s; -inf when D or the index factor vanishes.
-    let ln_spec_unit = ln_d + ln_index;
-    if ln_spec_unit.is_finite() {
-        grad[RHO_S] = (ln_spec_unit - ln_f).exp();
-        // w_A = e^(A - ln f); 0 at rho_s = 0.
-        let w_a = (ln_rho_s + ln_d + ln_index - ln_f).exp();
-        if w_a > 0.0 {
-            let u = pt.tan2_th * dc[1];
-            // u / (1 + u) written so that u = 0 and u = inf are both exact.
-            let frac = 1.0 / (1.0 + 1.0 / u);
-            grad[S] = w_a * (2.0 / p.s) * (p.q * frac - 1.0);
-            grad[Q] = w_a * (1.0 / (p.q - 1.0) - ln_1p_u);
-            // w_a > 0: the channel's index factor is live here, so its h needs no second
-            // evaluation of the factor itself (`index_log_derivative_live`).
-            if let Some(h) = index_log_derivative_live(spec.kind, channel, em1, pt) {
-                let (n, k) = (p.n, p.kappa);
-                // d ln_index / dt = 2 Re(h deps/dt).
-                // deps/dn = 2 (n + i kappa):       2 Re(h 2 (n + i k)) = 4 (h.re n - h.im k)
-                // deps/dkappa = 2i (n + i kappa):  2 Re(h (2 i n - 2 k)) = -4 (h.re k + h.im n)
-                grad[N] = w_a * 4.0 * (h.v.re * n - h.v.im * k);
-                grad[KAPPA] = -w_a * 4.0 * (h.v.re * k + h.v.im * n);
-                // d/dw with w = kappa^2 at fixed n: deps/dw = -1 + i n / kappa, and
-                // Im h / kappa = 2 n dd(h) (Im eps = 2 n kappa), exact also at kappa = 0.
-                out.d_kappa2 = -2.0 * w_a * (h.v.re + 2.0 * n * n * h.dd);
+    fn incidence_h(&mut self, cos_ti: f64) -> IncidenceH {
+        match self.inc {
+            Some((bits, h)) if bits == cos_ti.to_bits() => h,
+            _ => {
+                let h = IncidenceH::new(self.model.em1(), cos_ti);
+                self.inc = Some((cos_ti.to_bits(), h));
+                h
             }
         }
     }
-    for g in grad.iter_mut().chain(std::iter::once(&mut out.d_kappa2)) {
-        if !g.is_finite() {
-            *g = 0.0;
+
+    /// ln f and its derivatives at one point.
+    pub fn at(&mut self, channel: Channel, pt: &PointTerms) -> LnFDerivatives {
+        let (spec, p) = (self.spec, self.p);
+        let parts = self.model.parts(channel, pt);
+        let LnFParts {
+            ln_d,
+            ln_1p_u,
+            ln_index,
+            ln_c_d,
+            ln_rho_s,
+            u_per_tan2,
+            ln_f,
+        } = parts;
+        let mut out = LnFDerivatives {
+            ln_f,
+            grad: [0.0; 6],
+            d_kappa2: 0.0,
+        };
+        if !ln_f.is_finite() {
+            return out;
         }
+        let grad = &mut out.grad;
+
+        // Diffuse term: d ln f / d rho_d = (c_d / pi) / f.
+        grad[RHO_D] = (ln_c_d - PI.ln() - ln_f).exp();
+
+        // Specular term per unit rho_s; -inf when D or the index factor vanishes.
+        let ln_spec_unit = ln_d + ln_index;
+        if ln_spec_unit.is_finite() {
+            grad[RHO_S] = (ln_spec_unit - ln_f).exp();
+            // w_A = e^(A - ln f); 0 at rho_s = 0.
+            let w_a = (ln_rho_s + ln_d + ln_index - ln_f).exp();
+            if w_a > 0.0 {
+                let u = pt.tan2_th * u_per_tan2;
+                // u / (1 + u) written so that u = 0 and u = inf are both exact.
+                let frac = 1.0 / (1.0 + 1.0 / u);
+                grad[S] = w_a * (2.0 / p.s) * (p.q * frac - 1.0);
+                grad[Q] = w_a * (1.0 / (p.q - 1.0) - ln_1p_u);
+                // w_a > 0: the channel's index factor is live here, so its h needs no second
+                // evaluation of the factor itself.
+                let em1 = self.model.em1();
+                let h = match spec.kind {
+                    ModelKind::Rr => {
+                        let inc = self.incidence_h(pt.cos_ti);
+                        q_log_derivative_at(channel, em1, pt, true, &inc)
+                    }
+                    ModelKind::Classic => fresnel_log_derivative(channel, em1, pt.cos_td),
+                };
+                if let Some(h) = h {
+                    let (n, k) = (p.n, p.kappa);
+                    // d ln_index / dt = 2 Re(h deps/dt).
+                    // deps/dn = 2 (n + i kappa):       2 Re(h 2 (n + i k)) = 4 (h.re n - h.im k)
+                    // deps/dkappa = 2i (n + i kappa):  2 Re(h (2 i n - 2 k)) = -4 (h.re k + h.im n)
+                    grad[N] = w_a * 4.0 * (h.v.re * n - h.v.im * k);
+                    grad[KAPPA] = -w_a * 4.0 * (h.v.re * k + h.v.im * n);
+                    // d/dw with w = kappa^2 at fixed n: deps/dw = -1 + i n / kappa, and
+                    // Im h / kappa = 2 n dd(h) (Im eps = 2 n kappa), exact also at kappa = 0.
+                    out.d_kappa2 = -2.0 * w_a * (h.v.re + 2.0 * n * n * h.dd);
+                }
+            }
+        }
+        for g in grad.iter_mut().chain(std::iter::once(&mut out.d_kappa2)) {
+            if !g.is_finite() {
+                *g = 0.0;
+            }
+        }
+        out
     }
-    out
 }
 
 /// A function of eps that is real on the real axis (f(conj eps) = conj f(eps)), carried with
@@ -217,22 +261,10 @@ pub fn index_log_derivative(
     pt: &PointTerms,
 ) -> Option<Dd> {
     match kind {
-        ModelKind::Rr => q_log_derivative(channel, em1, pt, false),
-        ModelKind::Classic => fresnel_log_derivative(channel, em1, pt.cos_td),
-    }
-}
-
-/// `index_log_derivative` where the caller knows the channel's factor X is positive and finite
-/// (w_A > 0): a single Q channel's h is then formed without forming Q again (its value only
-/// decides whether the channel is live; an unpolarized sum still needs the four as weights).
-fn index_log_derivative_live(
-    kind: ModelKind,
-    channel: Channel,
-    em1: C64,
-    pt: &PointTerms,
-) -> Option<Dd> {
-    match kind {
-        ModelKind::Rr => q_log_derivative(channel, em1, pt, true),
+        ModelKind::Rr => {
+            let inc = IncidenceH::new(em1, pt.cos_ti);
+            q_log_derivative_at(channel, em1, pt, false, &inc)
+        }
         ModelKind::Classic => fresnel_log_derivative(channel, em1, pt.cos_td),
     }
 }
@@ -243,11 +275,62 @@ fn root(em1: Dd, cos_t: f64) -> (Dd, Dd) {
     (a, a.scale(2.0).inv())
 }
 
+/// The parts of Q's h that depend on the index and the incident angle alone (the same at
+/// every point of one incident angle): e = eps - 1, eps, h of eps - 1, A_i and A_i', and the
+/// h of the incidence's s- and p-type denominators and of A_i.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IncidenceH {
+    e: Dd,
+    eps: Dd,
+    h_e: Dd,
+    a_i: Dd,
+    a1_i: Dd,
+    h_ds_i: Dd,
+    h_dp_i: Dd,
+    h_a_i: Dd,
+}
+
+impl IncidenceH {
+    pub fn new(em1: C64, cos_ti: f64) -> Self {
+        let e = Dd { v: em1, dd: 1.0 };
+        let eps = e.add_re(1.0);
+        let (a_i, a1_i) = root(e, cos_ti);
+        Self {
+            e,
+            eps,
+            h_e: e.inv(),
+            a_i,
+            a1_i,
+            h_ds_i: h_ds(a_i, a1_i, cos_ti),
+            h_dp_i: h_dp(eps, a_i, a1_i, cos_ti),
+            h_a_i: Dd::log_derivative(a_i, a1_i),
+        }
+    }
+}
+
+/// h of an s-type denominator factor (A + cos t): (A + cos t)' = A'.
+fn h_ds(a: Dd, a1: Dd, c: f64) -> Dd {
+    Dd::log_derivative(a.add_re(c), a1)
+}
+
+/// h of a p-type denominator factor (eps cos t + A): (eps cos t + A)' = cos t + A'.
+fn h_dp(eps: Dd, a: Dd, a1: Dd, c: f64) -> Dd {
+    Dd::log_derivative(eps.scale(c).add(a), a1.add_re(c))
+}
+
 /// h of Q_ab (Eq. 27), from the factors of the printed (textbook) form. `model::q::ln_q_all`
 /// forms Q_pp's numerator differently (`x_pp`, free of f32 cancellation); the two are equal
 /// algebraically and, in f64, to rounding, which is all a derivative needs. The unpolarized
-/// sum takes the Q-weighted mean of the four.
-fn q_log_derivative(channel: Channel, em1: C64, pt: &PointTerms, live: bool) -> Option<Dd> {
+/// sum takes the Q-weighted mean of the four. `inc`: the incidence's parts at pt's angle;
+/// `live`: the caller knows the channel's Q is positive and finite (w_A > 0), so a single
+/// channel's Q need not be formed (it only decides whether the channel is live).
+fn q_log_derivative_at(
+    channel: Channel,
+    em1: C64,
+    pt: &PointTerms,
+    live: bool,
+    inc: &IncidenceH,
+) -> Option<Dd> {
     // `select` needs the Q of the channel's factors only: one channel forms just its own
     // (bit for bit q_all's value, `ln_q_channel`), or none when the caller knows it is live;
     // the unpolarized sum all four.
@@ -267,26 +350,18 @@ fn q_log_derivative(channel: Channel, em1: C64, pt: &PointTerms, live: bool) -> 
         Channel::Pp => one(3),
         Channel::Unpolarized => q_all(em1, pt),
     };
-    let e = Dd { v: em1, dd: 1.0 };
-    let eps = e.add_re(1.0);
-    let (a_i, a1_i) = root(e, pt.cos_ti);
-    let (a_s, a1_s) = root(e, pt.cos_ts);
-    let h_e = e.inv();
-    // (A + cos t)' = A'; (eps cos t + A)' = cos t + A'.
-    let h_ds = |a: Dd, a1: Dd, c: f64| Dd::log_derivative(a.add_re(c), a1);
-    let h_dp = |a: Dd, a1: Dd, c: f64| Dd::log_derivative(eps.scale(c).add(a), a1.add_re(c));
+    let (eps, h_e, a_i, a1_i) = (inc.eps, inc.h_e, inc.a_i, inc.a1_i);
+    let (a_s, a1_s) = root(inc.e, pt.cos_ts);
     let factors = |k: usize| -> Dd {
         match k {
-            0 => h_e
-                .sub(h_ds(a_i, a1_i, pt.cos_ti))
-                .sub(h_ds(a_s, a1_s, pt.cos_ts)),
+            0 => h_e.sub(inc.h_ds_i).sub(h_ds(a_s, a1_s, pt.cos_ts)),
             1 => h_e
                 .add(Dd::log_derivative(a_s, a1_s))
-                .sub(h_ds(a_i, a1_i, pt.cos_ti))
-                .sub(h_dp(a_s, a1_s, pt.cos_ts)),
+                .sub(inc.h_ds_i)
+                .sub(h_dp(eps, a_s, a1_s, pt.cos_ts)),
             2 => h_e
-                .add(Dd::log_derivative(a_i, a1_i))
-                .sub(h_dp(a_i, a1_i, pt.cos_ti))
+                .add(inc.h_a_i)
+                .sub(inc.h_dp_i)
                 .sub(h_ds(a_s, a1_s, pt.cos_ts)),
             _ => {
                 // x = A_i A_s cos ps - eps sin ti sin ts, x' = cos ps (A_i' A_s + A_i A_s') - sin ti sin ts.
@@ -298,8 +373,8 @@ fn q_log_derivative(channel: Channel, em1: C64, pt: &PointTerms, live: bool) -> 
                     .scale(pt.cos_ps)
                     .add_re(-ss);
                 h_e.add(Dd::log_derivative(x, x1))
-                    .sub(h_dp(a_i, a1_i, pt.cos_ti))
-                    .sub(h_dp(a_s, a1_s, pt.cos_ts))
+                    .sub(inc.h_dp_i)
+                    .sub(h_dp(eps, a_s, a1_s, pt.cos_ts))
             }
         }
     };

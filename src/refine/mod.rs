@@ -21,7 +21,7 @@ use argmin::core::observers::{Observe, ObserverMode};
 use argmin::core::{Error, Executor, KV, State, TerminationReason};
 use nalgebra::{DMatrix, DVector};
 
-pub use jacobian::{LnFDerivatives, ln_f_derivatives, ln_f_gradient};
+pub use jacobian::{DerivativesAt, LnFDerivatives, ln_f_derivatives, ln_f_gradient};
 pub use lm::{ConvergedBy, LevenbergMarquardt, LmState, LmTermination, StallReason};
 pub use problem::{Coord, FitProblem, LOG_OFFSET, soft_l1};
 

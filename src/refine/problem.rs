@@ -50,9 +50,10 @@
 use argmin::core::{Error, Jacobian, Operator};
 use nalgebra::{DMatrix, DVector};
 
-use super::jacobian::{ln_f_derivatives, ln_f_gradient};
+use super::jacobian::{DerivativesAt, ln_f_gradient};
+use crate::model::brdf::ModelAt;
 use crate::model::params::KAPPA;
-use crate::model::{EvalPoint, ModelSpec, ParamSpace, Params, ln_f};
+use crate::model::{EvalPoint, ModelSpec, ParamSpace, Params};
 
 /// The offset c of each parameter's log coordinate (`None`: linear), in the parameter's units,
 /// in `PARAM_NAMES` order. Below lo + c a coordinate is linear, so c is set near the value
@@ -284,10 +285,11 @@ impl FitProblem {
 
     /// r_k = ln f_k - ln x_k.
     pub fn residuals(&self, p: &Params) -> DVector<f64> {
+        let mut model = ModelAt::new(self.spec, p);
         DVector::from_iterator(
             self.points.len(),
             self.points.iter().map(|pt| {
-                self.transform(ln_f(self.spec, p, pt.channel, &pt.terms) - pt.ln_x)
+                self.transform(model.ln_f(pt.channel, &pt.terms) - pt.ln_x)
                     .0
             }),
         )
@@ -324,8 +326,9 @@ impl FitProblem {
             .map(|(&i, c)| c.chain(a[i]))
             .collect();
         let mut j = DMatrix::zeros(self.points.len(), free.len());
+        let mut at = DerivativesAt::new(self.spec, &p);
         for (k, pt) in self.points.iter().enumerate() {
-            let d = ln_f_derivatives(self.spec, &p, pt.channel, &pt.terms);
+            let d = at.at(pt.channel, &pt.terms);
             let w = self.transform(d.ln_f - pt.ln_x).1;
             for (c, &i) in free.iter().enumerate() {
                 let dx = match coords[c] {
