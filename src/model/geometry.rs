@@ -56,6 +56,9 @@ pub struct PointTerms {
     /// cos ps - sin ti sin ts: the limit of x_pp / eps for |eps| -> inf (in-plane and near the
     /// specular direction at grazing angles it is ~cos^2 ti, far below 1).
     pub x_pp_conductor: f64,
+    /// 2 ln |cos ps| and 2 ln |sin ps|: the azimuth factors of Q_ss and of Q_sp, Q_ps.
+    pub ln_cos2_ps: f64,
+    pub ln_sin2_ps: f64,
 }
 
 impl PointTerms {
@@ -91,6 +94,8 @@ impl PointTerms {
             ln_g_sigma: (g_blinn * sigma).ln(),
             x_pp_vacuum: cos_ti * cos_ts * cos_ps - sin_ti * sin_ts,
             x_pp_conductor: cos_ps - sin_ti * sin_ts,
+            ln_cos2_ps: 2.0 * cos_ps.abs().ln(),
+            ln_sin2_ps: 2.0 * sin_ps.abs().ln(),
         }
     }
 }

@@ -111,11 +111,9 @@ fn ln_q_some_at(inc: &IncidenceQ, pt: &PointTerms, need: [bool; 4]) -> [f64; 4] 
         c_ln_abs2(c_add(c_scale(eps, pt.cos_ts), a_s))
     });
     let ln_e2 = inc.ln_e2;
-    let ln_sin2_ps = when(need[1] || need[2], &|| 2.0 * pt.sin_ps.abs().ln());
+    let ln_sin2_ps = pt.ln_sin2_ps;
     [
-        when(need[0], &|| {
-            ln_e2 + 2.0 * pt.cos_ps.abs().ln() - ln_ds_i - ln_ds_s
-        }),
+        when(need[0], &|| ln_e2 + pt.ln_cos2_ps - ln_ds_i - ln_ds_s),
         when(need[1], &|| {
             ln_e2 + c_ln_abs2(a_s) + ln_sin2_ps - ln_ds_i - ln_dp_s
         }),
