@@ -42,6 +42,16 @@ pub const SMALL_SCENE_POLISH_STARTS: usize = 4;
 pub const DIVERSE_STARTS: usize = 2;
 /// Only probes within this factor of the best probe's delta are candidates for those.
 pub const DIVERSE_DELTA_FACTOR: f64 = 3.0;
+/// eps of the smoothed absolute deviation that the probes and continuations minimize on
+/// scenes of SMALL_SCENE_POINTS or more, as a fraction of the best start's delta (least
+/// squares below). Why: least squares and delta rank basins differently; on PNT 36495 VIS pp
+/// at 30 degrees the broad weak lobe's probes stood 0.7 % above the diffuse-only basin's in
+/// least squares, at one level of delta with another basin's, and none continued, so its polish
+/// (to 2.5 % below the diffuse-only answer) never ran on 1 seed in 10 (10 of 10 with this; also
+/// stiff_n100 pp 20 from 9 to 10 of 10; bench/compare_scipy.py: 108 -> 110 of 112 fits).
+/// On the 18-point NIST PTFE fits it sent pp 75 to +34 % on 1 seed in 10 and pp 0.001 from
+/// 10 of 10 to 3 of 10 seeds, hence the size limit.
+pub const REFINE_EPS: f64 = 0.1;
 /// Probes whose deltas agree to this fraction count as one level. Why: where the lobe
 /// contributes little, every narrow-lobe start probes to about the diffuse-only delta; seen on
 /// PNT 36495 VIS pp at 30 degrees, where 29 of 32 probes stood at 0.01665 (+-1e-5) and filled
@@ -332,6 +342,22 @@ pub fn fit_points(
             c.log_error = log_error(spec, &c.params, &fp.points);
         }
     }
+    // What the probes and continuations minimize: on scenes of SMALL_SCENE_POINTS or more, the
+    // smoothed absolute deviation of the polish's first stage (eps = REFINE_EPS of the best
+    // start's delta), so that they rank basins by (nearly) the reported metric; least squares
+    // on smaller ones.
+    let start_delta = top
+        .iter()
+        .map(|c| c.log_error)
+        .fold(f64::INFINITY, f64::min);
+    let refine_eps = (fp.points.len() >= SMALL_SCENE_POINTS && start_delta.is_finite())
+        .then(|| (REFINE_EPS * start_delta).max(1e-12));
+    let smoothed = |f: &FitProblem| FitProblem {
+        soft_l1: refine_eps,
+        ..f.clone()
+    };
+    let pfp = smoothed(&fp);
+    let pcfp = coarse_fp.as_ref().map(smoothed);
     let search_best = top
         .iter()
         .map(|c| c.log_error)
@@ -350,9 +376,9 @@ pub fn fit_points(
     };
     let mut outcomes: Vec<LmOutcome> = top
         .par_iter()
-        .map(|c| match &coarse_fp {
+        .map(|c| match &pcfp {
             Some(cfp) => on_all_points(&fp, refine::refine(cfp, c.params, &probe)),
-            None => refine::refine(&fp, c.params, &probe),
+            None => refine::refine(&pfp, c.params, &probe),
         })
         .collect();
     let probes_end = t0.elapsed().as_secs_f64();
@@ -385,7 +411,7 @@ pub fn fit_points(
                 max_iters: opts.lm.max_iters.saturating_sub(o.iterations).max(1),
                 ..opts.lm
             };
-            let mut c = refine::refine(&fp, o.params, &rest);
+            let mut c = refine::refine(&pfp, o.params, &rest);
             c.iterations += o.iterations;
             c.evaluations += o.evaluations;
             let offset = o.trace.last().map_or(0.0, |p| p.0);
