@@ -33,7 +33,8 @@ pub const PROBE_ITERS: u64 = 10;
 /// How many of the probed starts (those that had not converged yet, best delta first, one per
 /// level of delta) continue to convergence.
 pub const CONTINUE_STARTS: usize = 6;
-/// Fits of fewer points than this polish SMALL_SCENE_POLISH_STARTS starts.
+/// Fits of fewer points than this polish SMALL_SCENE_POLISH_STARTS starts, and refine by least
+/// squares (REFINE_EPS).
 pub const SMALL_SCENE_POINTS: usize = 64;
 /// See SMALL_SCENE_POINTS.
 pub const SMALL_SCENE_POLISH_STARTS: usize = 4;
@@ -329,7 +330,7 @@ pub fn fit_points(
     let problem = SearchProblem::new(spec, search_points, space.clone());
     let found = search::run(backend, &problem, &opts.search())?;
     // The problem of all points, and the coarse one the probes run on (None: the same).
-    let (fp, coarse_fp) = match all_points {
+    let (fp, mut coarse_fp) = match all_points {
         Some(all) => (
             FitProblem::new(spec, all, space.clone()),
             Some(FitProblem::new(spec, problem.points, space.clone())),
@@ -342,26 +343,24 @@ pub fn fit_points(
             c.log_error = log_error(spec, &c.params, &fp.points);
         }
     }
-    // What the probes and continuations minimize: on scenes of SMALL_SCENE_POINTS or more, the
-    // smoothed absolute deviation of the polish's first stage (eps = REFINE_EPS of the best
-    // start's delta), so that they rank basins by (nearly) the reported metric; least squares
-    // on smaller ones.
-    let start_delta = top
-        .iter()
-        .map(|c| c.log_error)
-        .fold(f64::INFINITY, f64::min);
-    let refine_eps = (fp.points.len() >= SMALL_SCENE_POINTS && start_delta.is_finite())
-        .then(|| (REFINE_EPS * start_delta).max(1e-12));
-    let smoothed = |f: &FitProblem| FitProblem {
-        soft_l1: refine_eps,
-        ..f.clone()
-    };
-    let pfp = smoothed(&fp);
-    let pcfp = coarse_fp.as_ref().map(smoothed);
     let search_best = top
         .iter()
         .map(|c| c.log_error)
         .fold(f64::INFINITY, f64::min);
+    // What the probes and continuations minimize (`refine_fp`, and the coarse problem): on
+    // scenes of SMALL_SCENE_POINTS or more, the smoothed absolute deviation of the polish's
+    // first stage (eps = REFINE_EPS of the best start's delta), so that they rank basins by
+    // (nearly) the reported metric; least squares on smaller ones. `fp` itself stays least
+    // squares (the polish sets its own eps, the uncertainty needs plain residuals).
+    let refine_eps = (fp.points.len() >= SMALL_SCENE_POINTS && search_best.is_finite())
+        .then(|| (REFINE_EPS * search_best).max(1e-12));
+    let refine_fp = FitProblem {
+        soft_l1: refine_eps,
+        ..fp.clone()
+    };
+    if let Some(c) = coarse_fp.as_mut() {
+        c.soft_l1 = refine_eps;
+    }
     let search_s = t0.elapsed().as_secs_f64();
     let mut trace: Vec<(f64, f64)> = if coarse_fp.is_some() {
         vec![(search_s, search_best)]
@@ -376,9 +375,9 @@ pub fn fit_points(
     };
     let mut outcomes: Vec<LmOutcome> = top
         .par_iter()
-        .map(|c| match &pcfp {
+        .map(|c| match &coarse_fp {
             Some(cfp) => on_all_points(&fp, refine::refine(cfp, c.params, &probe)),
-            None => refine::refine(&pfp, c.params, &probe),
+            None => refine::refine(&refine_fp, c.params, &probe),
         })
         .collect();
     let probes_end = t0.elapsed().as_secs_f64();
@@ -411,7 +410,7 @@ pub fn fit_points(
                 max_iters: opts.lm.max_iters.saturating_sub(o.iterations).max(1),
                 ..opts.lm
             };
-            let mut c = refine::refine(&pfp, o.params, &rest);
+            let mut c = refine::refine(&refine_fp, o.params, &rest);
             c.iterations += o.iterations;
             c.evaluations += o.evaluations;
             let offset = o.trace.last().map_or(0.0, |p| p.0);

@@ -14,11 +14,11 @@ use std::str::FromStr;
 
 use super::channel::{Channel, Convention};
 use super::complex::C64;
-use super::distribution::{ln_d_consts, ln_d_point, ln_d_point_and_ln_1p_u};
+use super::distribution::{ln_d_consts, ln_d_point_and_ln_1p_u};
 use super::geometry::PointTerms;
 use super::params::Params;
 pub use super::q::log_sum_exp;
-use super::q::{IncidenceQ, eps_minus_one, ln_fresnel_channel, ln_q_channel, ln_q_channel_at};
+use super::q::{IncidenceQ, channel_needs, eps_minus_one, ln_fresnel_channel, ln_q_channel_at};
 
 /// Which model is fitted.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -92,13 +92,11 @@ pub fn ln_diffuse_scale(convention: Convention, channel: Channel) -> f64 {
 /// Eq. 27: ln(c_s Q_ab) - 2 ln(cos ti + cos ts); classic: ln(F_ab(td)) + ln(G sigma).
 /// Depends on (n, kappa) only. WGSL: `ln_index_term`.
 pub fn ln_index_term(spec: ModelSpec, channel: Channel, em1: C64, pt: &PointTerms) -> f64 {
-    match spec.kind {
-        ModelKind::Rr => {
-            ln_q_channel(channel, em1, pt) + ln_spec_scale(spec.kind, spec.convention, channel)
-                - pt.ln_cos_sum2
-        }
-        ModelKind::Classic => ln_fresnel_channel(channel, em1, pt.cos_td) + pt.ln_g_sigma,
-    }
+    let need = match spec.kind {
+        ModelKind::Rr => channel_needs(channel),
+        ModelKind::Classic => [false; 4],
+    };
+    ln_index_term_at(spec, channel, &IncidenceQ::new(em1, pt.cos_ti, need), pt)
 }
 
 /// `ln_index_term` with the incidence's parts of Q formed already (at `pt`'s incident angle,
@@ -121,7 +119,7 @@ pub fn ln_index_term_at(
 /// The model at one parameter set, for evaluation at many points: what depends on the
 /// parameters alone (eps - 1, the constants of ln D, ln rho_s, the diffuse level) is formed
 /// once, and the incidence's parts of Q once per incident angle (the points of a fit come
-/// grouped by angle; any order is correct). Every value is bit for bit `ln_f`'s.
+/// grouped by angle; any order is correct). `ln_f` is one point of it.
 #[derive(Clone, Debug)]
 pub struct ModelAt {
     spec: ModelSpec,
@@ -147,7 +145,7 @@ impl ModelAt {
     }
 
     /// The incidence's parts of Q at `pt` (every channel's), formed when the angle changes.
-    pub fn incidence(&mut self, pt: &PointTerms) -> IncidenceQ {
+    fn incidence(&mut self, pt: &PointTerms) -> IncidenceQ {
         match self.inc {
             Some(inc) if inc.cos_ti.to_bits() == pt.cos_ti.to_bits() => inc,
             _ => {
@@ -308,12 +306,9 @@ pub fn ln_diffuse_level(rho_d: f64) -> f64 {
 }
 
 /// ln f_ab at one point: the full model in f64. The search kernel composes the same parts on the GPU.
+/// (Over many points at one parameter set, `ModelAt` shares the parts this forms.)
 pub fn ln_f(spec: ModelSpec, p: &Params, channel: Channel, pt: &PointTerms) -> f64 {
-    let em1 = eps_minus_one(p.n - 1.0, p.kappa);
-    let ln_d = ln_d_point(ln_d_consts(p.s, p.q), p.q, pt.tan2_th, pt.ln_1p_tan2);
-    let ln_index = ln_index_term(spec, channel, em1, pt);
-    let ln_diffuse = ln_diffuse_level(p.rho_d) + ln_diffuse_scale(spec.convention, channel);
-    ln_f_parts(p.rho_s.ln(), ln_d, ln_index, ln_diffuse)
+    ModelAt::new(spec, p).ln_f(channel, pt)
 }
 
 /// |ln x - ln f| for one point: a term of the log error delta (thesis Eq. 29).

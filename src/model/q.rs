@@ -72,21 +72,31 @@ pub struct IncidenceQ {
 }
 
 impl IncidenceQ {
+    /// With no factor needed (the classic model) only eps - 1 is kept.
     pub fn new(em1: C64, cos_ti: f64, need: [bool; 4]) -> Self {
+        let any = need.iter().any(|&n| n);
         let eps = c_add_re(em1, 1.0);
-        let a_i = root_a(em1, cos_ti);
-        let when = |needed: bool, f: &dyn Fn() -> f64| if needed { f() } else { f64::NAN };
+        let a_i = if any {
+            root_a(em1, cos_ti)
+        } else {
+            C64::new(f64::NAN, f64::NAN)
+        };
         Self {
             em1,
             cos_ti,
             a_i,
-            ln_ds_i: when(need[0] || need[1], &|| c_ln_abs2(c_add_re(a_i, cos_ti))),
-            ln_dp_i: when(need[2] || need[3], &|| {
+            ln_ds_i: when(need[0] || need[1], || c_ln_abs2(c_add_re(a_i, cos_ti))),
+            ln_dp_i: when(need[2] || need[3], || {
                 c_ln_abs2(c_add(c_scale(eps, cos_ti), a_i))
             }),
-            ln_e2: c_ln_abs2(em1),
+            ln_e2: when(any, || c_ln_abs2(em1)),
         }
     }
+}
+
+/// f() where needed, NaN (not formed) otherwise.
+fn when(needed: bool, f: impl FnOnce() -> f64) -> f64 {
+    if needed { f() } else { f64::NAN }
 }
 
 /// ln of the Q factors [ss, sp, ps, pp] that `need` asks for (the others are NaN), forming only
@@ -102,25 +112,24 @@ fn ln_q_some_at(inc: &IncidenceQ, pt: &PointTerms, need: [bool; 4]) -> [f64; 4] 
     let eps = c_add_re(em1, 1.0);
     let a_i = inc.a_i;
     let a_s = root_a(em1, pt.cos_ts);
-    let when = |needed: bool, f: &dyn Fn() -> f64| if needed { f() } else { f64::NAN };
     // Denominator factors: s-type (cos t + A) and p-type (eps cos t + A).
     let ln_ds_i = inc.ln_ds_i;
-    let ln_ds_s = when(need[0] || need[2], &|| c_ln_abs2(c_add_re(a_s, pt.cos_ts)));
+    let ln_ds_s = when(need[0] || need[2], || c_ln_abs2(c_add_re(a_s, pt.cos_ts)));
     let ln_dp_i = inc.ln_dp_i;
-    let ln_dp_s = when(need[1] || need[3], &|| {
+    let ln_dp_s = when(need[1] || need[3], || {
         c_ln_abs2(c_add(c_scale(eps, pt.cos_ts), a_s))
     });
     let ln_e2 = inc.ln_e2;
     let ln_sin2_ps = pt.ln_sin2_ps;
     [
-        when(need[0], &|| ln_e2 + pt.ln_cos2_ps - ln_ds_i - ln_ds_s),
-        when(need[1], &|| {
+        when(need[0], || ln_e2 + pt.ln_cos2_ps - ln_ds_i - ln_ds_s),
+        when(need[1], || {
             ln_e2 + c_ln_abs2(a_s) + ln_sin2_ps - ln_ds_i - ln_dp_s
         }),
-        when(need[2], &|| {
+        when(need[2], || {
             ln_e2 + c_ln_abs2(a_i) + ln_sin2_ps - ln_dp_i - ln_ds_s
         }),
-        when(need[3], &|| {
+        when(need[3], || {
             ln_e2 + c_ln_abs2(x_pp(em1, a_i, a_s, pt)) - ln_dp_i - ln_dp_s
         }),
     ]
@@ -134,7 +143,9 @@ pub fn q_all(em1: C64, pt: &PointTerms) -> [f64; 4] {
 /// ln Q of one channel; `Unpolarized` is the sum of the four (thesis Eq. 24).
 /// WGSL: `ln_q_channel`, which picks the channel from all four (the search forms it once per
 /// index sample and point, in its index table); here a single channel forms only its own
-/// factors (the fit evaluates it at every point of every iteration), to the same value.
+/// factors (the fit evaluates it at every point of every iteration), the incidence's parts
+/// (`IncidenceQ`) and the azimuth logs (`PointTerms::ln_cos2_ps`) may come formed already, to
+/// the same value.
 pub fn ln_q_channel(channel: Channel, em1: C64, pt: &PointTerms) -> f64 {
     ln_q_channel_at(
         channel,

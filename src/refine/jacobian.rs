@@ -35,7 +35,7 @@ use std::f64::consts::PI;
 use crate::model::brdf::{LnFParts, ModelAt};
 use crate::model::complex::{C64, c_abs2, c_add, c_add_re, c_mul, c_scale, c_sqrt};
 use crate::model::params::{KAPPA, N, Q, RHO_D, RHO_S, S};
-use crate::model::q::{fresnel, ln_q_channel, q_all};
+use crate::model::q::{fresnel, q_all};
 use crate::model::{Channel, ModelKind, ModelSpec, Params, PointTerms};
 
 /// ln f at one point with its derivatives.
@@ -139,13 +139,12 @@ impl DerivativesAt {
                 let frac = 1.0 / (1.0 + 1.0 / u);
                 grad[S] = w_a * (2.0 / p.s) * (p.q * frac - 1.0);
                 grad[Q] = w_a * (1.0 / (p.q - 1.0) - ln_1p_u);
-                // w_a > 0: the channel's index factor is live here, so its h needs no second
-                // evaluation of the factor itself.
+                // w_a > 0: the channel's index factor is live here.
                 let em1 = self.model.em1();
                 let h = match spec.kind {
                     ModelKind::Rr => {
                         let inc = self.incidence_h(pt.cos_ti);
-                        q_log_derivative_at(channel, em1, pt, true, &inc)
+                        q_log_derivative(channel, em1, pt, &inc)
                     }
                     ModelKind::Classic => fresnel_log_derivative(channel, em1, pt.cos_td),
                 };
@@ -251,24 +250,6 @@ impl Dd {
     }
 }
 
-/// The log-derivative h = d ln X / d eps of the channel's index factor X (Q of Eq. 27 or the
-/// classic Fresnel reflectance; d ln X / dt = 2 Re(h deps/dt)), with its divided difference.
-/// `None` when X = 0 (no effect).
-pub fn index_log_derivative(
-    kind: ModelKind,
-    channel: Channel,
-    em1: C64,
-    pt: &PointTerms,
-) -> Option<Dd> {
-    match kind {
-        ModelKind::Rr => {
-            let inc = IncidenceH::new(em1, pt.cos_ti);
-            q_log_derivative_at(channel, em1, pt, false, &inc)
-        }
-        ModelKind::Classic => fresnel_log_derivative(channel, em1, pt.cos_td),
-    }
-}
-
 /// A = sqrt(eps - 1 + cos^2 t) and A' = 1 / (2 A), as `model::q::root_a` forms A.
 fn root(em1: Dd, cos_t: f64) -> (Dd, Dd) {
     let a = em1.add_re(cos_t * cos_t).sqrt();
@@ -321,26 +302,14 @@ fn h_dp(eps: Dd, a: Dd, a1: Dd, c: f64) -> Dd {
 /// h of Q_ab (Eq. 27), from the factors of the printed (textbook) form. `model::q::ln_q_all`
 /// forms Q_pp's numerator differently (`x_pp`, free of f32 cancellation); the two are equal
 /// algebraically and, in f64, to rounding, which is all a derivative needs. The unpolarized
-/// sum takes the Q-weighted mean of the four. `inc`: the incidence's parts at pt's angle;
-/// `live`: the caller knows the channel's Q is positive and finite (w_A > 0), so a single
-/// channel's Q need not be formed (it only decides whether the channel is live).
-fn q_log_derivative_at(
-    channel: Channel,
-    em1: C64,
-    pt: &PointTerms,
-    live: bool,
-    inc: &IncidenceH,
-) -> Option<Dd> {
-    // `select` needs the Q of the channel's factors only: one channel forms just its own
-    // (bit for bit q_all's value, `ln_q_channel`), or none when the caller knows it is live;
-    // the unpolarized sum all four.
+/// sum takes the Q-weighted mean of the four. `inc`: the incidence's parts at pt's angle.
+/// Called where w_A > 0, i.e. where the channel's Q is positive and finite: a single channel's
+/// Q is not formed again (it would only say that the channel is live); the unpolarized sum
+/// forms all four, its weights.
+fn q_log_derivative(channel: Channel, em1: C64, pt: &PointTerms, inc: &IncidenceH) -> Option<Dd> {
     let one = |k: usize| {
         let mut q = [0.0; 4];
-        q[k] = if live {
-            1.0
-        } else {
-            ln_q_channel(channel, em1, pt).exp()
-        };
+        q[k] = 1.0;
         q
     };
     let q = match channel {
