@@ -10,9 +10,11 @@
 //!    MINPACK) so a column that fades does not shrink its damping to zero.
 //! 3. The damped step solves (J^T J + lambda D) delta = -g for the other coordinates. It is
 //!    formed from one SVD of the column-scaled J_s = J D^(-1/2) = U S V^T per Jacobian, as
-//!    delta = -D^(-1/2) V diag(s_k / (s_k^2 + lambda)) U^T r, which never squares the condition
-//!    number of J (n and kappa are often correlated to 0.999) and gives the step for every
-//!    trial lambda at O(p^2). If the SVD fails, the normal equations are solved by Cholesky,
+//!    delta = -D^(-1/2) V diag(1 / (s_k^2 + lambda)) V^T J_s^T r (= V diag(s_k / (s_k^2 +
+//!    lambda)) U^T r), which never squares the condition number of J (n and kappa are often
+//!    correlated to 0.999) and gives the step for every trial lambda at O(p^2). The SVD is
+//!    that of the p x p R of J_s = Q R: the same S and V, without bidiagonalizing the N x p
+//!    J_s or forming U (`FitProblem` refinements at 171 points: 75 -> 67 us per iteration). If the SVD fails, the normal equations are solved by Cholesky,
 //!    and if that fails too, by the scaled gradient step -g / (diag + lambda).
 //! 4. The trial point is projected onto the box; the gain ratio rho = (F - F_trial) / (L(0) -
 //!    L(step)) uses the projected step in the linear model L. A trial is accepted when its cost
@@ -277,11 +279,12 @@ fn all_finite(m: &DMatrix<f64>) -> bool {
 
 /// The damped step for any lambda, from one factorization of the scaled Jacobian.
 enum StepSolver {
-    /// delta_s = -V diag(s / (s^2 + lambda)) U^T r.
+    /// delta_s = -V diag(1 / (s^2 + lambda)) V^T J_s^T r (= -V diag(s / (s^2 + lambda)) U^T r
+    /// of J_s = U S V^T, without forming U); `vtg` = V^T J_s^T r, zero where s = 0.
     Svd {
         v: DMatrix<f64>,
         sigma: DVector<f64>,
-        utr: DVector<f64>,
+        vtg: DVector<f64>,
     },
     /// (J_s^T J_s + lambda I) delta_s = -J_s^T r.
     Normal {
@@ -291,32 +294,57 @@ enum StepSolver {
 }
 
 impl StepSolver {
+    /// The SVD is that of R in J_s = Q R (p x p) when J_s has at least as many rows as
+    /// columns: the same singular values and V as J_s's own, at a fraction of the cost of
+    /// bidiagonalizing the N x p matrix and accumulating its U.
     fn new(js: DMatrix<f64>, r: &DVector<f64>) -> Self {
-        let jtj = js.tr_mul(&js);
         let jtr = js.tr_mul(r);
-        match js.try_svd(true, true, f64::EPSILON, 10_000) {
-            Some(svd) => match (svd.u, svd.v_t) {
-                (Some(u), Some(v_t)) => StepSolver::Svd {
-                    v: v_t.transpose(),
-                    sigma: svd.singular_values,
-                    utr: u.tr_mul(r),
+        let small = if js.nrows() >= js.ncols() {
+            js.clone().qr().r()
+        } else {
+            js.clone()
+        };
+        match small.try_svd(false, true, f64::EPSILON, 10_000) {
+            Some(svd) => match svd.v_t {
+                Some(v_t) => {
+                    let sigma = svd.singular_values;
+                    let mut vtg = &v_t * &jtr;
+                    // A direction the Jacobian does not see gets no step (its V^T g is
+                    // rounding noise, which 1 / lambda would amplify).
+                    let s_max = sigma.iter().copied().fold(0.0, f64::max);
+                    for (k, c) in vtg.iter_mut().enumerate() {
+                        if sigma[k] <= s_max * f64::EPSILON {
+                            *c = 0.0;
+                        }
+                    }
+                    StepSolver::Svd {
+                        v: v_t.transpose(),
+                        sigma,
+                        vtg,
+                    }
+                }
+                None => StepSolver::Normal {
+                    jtj: js.tr_mul(&js),
+                    jtr,
                 },
-                _ => StepSolver::Normal { jtj, jtr },
             },
-            None => StepSolver::Normal { jtj, jtr },
+            None => StepSolver::Normal {
+                jtj: js.tr_mul(&js),
+                jtr,
+            },
         }
     }
 
     /// The scaled step for damping lambda.
     fn step(&self, lambda: f64) -> DVector<f64> {
         match self {
-            StepSolver::Svd { v, sigma, utr } => {
+            StepSolver::Svd { v, sigma, vtg } => {
                 let coef = DVector::from_iterator(
                     sigma.len(),
                     sigma
                         .iter()
-                        .zip(utr.iter())
-                        .map(|(s, c)| -s / (s * s + lambda) * c),
+                        .zip(vtg.iter())
+                        .map(|(s, c)| -c / (s * s + lambda)),
                 );
                 v * coef
             }

@@ -132,7 +132,7 @@ pub struct FitProblem {
 /// avoids the cancellation of s - eps). Returns (r~, d r~ / d r); both finite for eps > 0,
 /// d r~ / d r = 1 / sqrt(eps) at r = 0.
 pub fn soft_l1(r: f64, eps: f64) -> (f64, f64) {
-    let s = r.hypot(eps);
+    let s = (r * r + eps * eps).sqrt();
     (r * (2.0 / (s + eps)).sqrt(), ((s + eps) / 2.0).sqrt() / s)
 }
 
