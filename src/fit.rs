@@ -8,6 +8,7 @@ use rayon::prelude::*;
 
 use crate::data::Scene;
 use crate::gpu::GpuError;
+use crate::model::params::{RHO_D, RHO_S};
 use crate::model::{
     Channel, Convention, EvalPoint, ModelSpec, PARAM_NAMES, ParamSpace, Params, log_error,
 };
@@ -33,11 +34,16 @@ pub const PROBE_ITERS: u64 = 10;
 /// How many of the probed starts (those that had not converged yet, best delta first, one per
 /// level of delta) continue to convergence.
 pub const CONTINUE_STARTS: usize = 6;
-/// Fits of fewer points than this polish SMALL_SCENE_POLISH_STARTS starts, and refine by least
-/// squares (REFINE_EPS).
+/// Fits of fewer points than this also polish from the specular-only face of
+/// SMALL_SCENE_FACE_STARTS ends, and refine by least squares (REFINE_EPS).
 pub const SMALL_SCENE_POINTS: usize = 64;
-/// See SMALL_SCENE_POINTS.
-pub const SMALL_SCENE_POLISH_STARTS: usize = 4;
+/// See SMALL_SCENE_POINTS. Why: the polish is cheap there, and the misses were flat valleys
+/// and the specular-only face (`face_polish`). On nist_ptfe's 18 points per angle, seeds 1-30
+/// each, within 0.1 % of the best known delta: four plain polish starts (as before) reached
+/// ss 0.001 on 15, pp 0.001 on 4 (its optimum, rho_d = 0 and q = 10, lies 0.6 % below the
+/// one they found); two plain and two face polishes: 29 and 30, with ss 60, ss 75 and pp 15
+/// at 30 as before, at about the same fit time.
+pub const SMALL_SCENE_FACE_STARTS: usize = 2;
 /// Of the CONTINUE_STARTS continuations, how many are chosen for their distance in parameter
 /// space from the others (and from the converged probes) rather than for their delta.
 pub const DIVERSE_STARTS: usize = 2;
@@ -118,6 +124,51 @@ fn l1_polish(
             };
         }
     }
+    (best, trace)
+}
+
+/// The start of the specular-only polish from answer `a`: rho_d at its lower bound (the face
+/// of the box where the diffuse term vanishes for the default bound 0) and ln rho_s shifted by
+/// the median of the residuals there (with rho_d = 0 the shift that minimizes delta exactly);
+/// `None` when rho_d or rho_s is not free, or the model is not finite there.
+fn specular_face_start(fp: &FitProblem, a: &Answer) -> Option<Answer> {
+    if !(fp.is_free(RHO_D) && fp.is_free(RHO_S)) {
+        return None;
+    }
+    let mut p = a.params;
+    p.rho_d = fp.space.lo[RHO_D];
+    let mut r: Vec<f64> = fp.residuals(&p).iter().copied().collect();
+    if r.is_empty() || !r.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    r.sort_by(f64::total_cmp);
+    let median = r[r.len() / 2];
+    p.rho_s = (p.rho_s * (-median).exp()).clamp(fp.space.lo[RHO_S], fp.space.hi[RHO_S]);
+    let log_error = log_error(fp.spec, &p, &fp.points);
+    log_error.is_finite().then_some(Answer {
+        params: p,
+        log_error,
+        ..*a
+    })
+}
+
+/// `l1_polish` on the specular-only face (rho_d held at its lower bound), then on the whole
+/// box from where that ended. Why: on nist_ptfe at normal incidence (ss, 0.001 degrees, 18
+/// points) the optimum has rho_d = 2e-4, rho_s = 174, q = 10 and n = 1.005 (the Fresnel
+/// factor's rise with angle makes the lobe); from the diffuse-dominated ends (rho_d = 0.5,
+/// rho_s = 0.2) the polish stopped 0.2-1.4 % above it on 6 seeds in 10, from this start on
+/// none (`rrfit fit ... --fix rho_d=0` found it on 10 of 10).
+fn face_polish(
+    fp: &FitProblem,
+    start: Answer,
+    lm: &LmConfig,
+    t0: Instant,
+) -> (Answer, Vec<(f64, f64)>) {
+    let mut face = fp.clone();
+    face.space.fixed[RHO_D] = Some(start.params.rho_d);
+    let (on_face, mut trace) = l1_polish(&face, start, lm, t0);
+    let (best, rest) = l1_polish(fp, on_face, lm, t0);
+    trace.extend(rest);
     (best, trace)
 }
 
@@ -462,17 +513,9 @@ pub fn fit_points(
         .filter(|a| a.log_error.is_finite())
         .collect();
     ends.sort_by(|a, b| a.log_error.total_cmp(&b.log_error));
-    // Small scenes make the polish cheap: more starts there, where the misses are flat
-    // valleys (nist_ptfe's 18 points per angle: ss 75 and pp 15 went from 9 and 7 of 10 seeds
-    // within 0.1 % of bench/compare_scipy.py's reference to 10 and 10, at the same fit time).
-    let polish_starts = if fp.points.len() < SMALL_SCENE_POINTS {
-        SMALL_SCENE_POLISH_STARTS
-    } else {
-        POLISH_STARTS
-    };
     let mut starts: Vec<Answer> = Vec::new();
     for a in ends {
-        if starts.len() == polish_starts {
+        if starts.len() == POLISH_STARTS {
             break;
         }
         if !starts
@@ -482,9 +525,31 @@ pub fn fit_points(
             starts.push(a);
         }
     }
-    let polished: Vec<(Answer, Vec<(f64, f64)>)> = starts
+    // Small scenes also polish from the specular-only face of the best ends (their own jobs,
+    // first, so that rayon starts them at once: each runs two polishes).
+    let face: Vec<Answer> = if fp.points.len() < SMALL_SCENE_POINTS {
+        starts
+            .iter()
+            .take(SMALL_SCENE_FACE_STARTS)
+            .filter_map(|a| specular_face_start(&fp, a))
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let jobs: Vec<(Answer, bool)> = face
+        .into_iter()
+        .map(|a| (a, true))
+        .chain(starts.into_iter().map(|a| (a, false)))
+        .collect();
+    let polished: Vec<(Answer, Vec<(f64, f64)>)> = jobs
         .into_par_iter()
-        .map(|a| l1_polish(&fp, a, &opts.lm, t0))
+        .map(|(a, on_face)| {
+            if on_face {
+                face_polish(&fp, a, &opts.lm, t0)
+            } else {
+                l1_polish(&fp, a, &opts.lm, t0)
+            }
+        })
         .collect();
     let polish_end = t0.elapsed().as_secs_f64();
     for (a, t) in polished {

@@ -394,3 +394,51 @@ fn a_valley_towards_a_bound_does_not_take_every_continuation() {
         );
     }
 }
+
+/// A fit over the whole box is never worse than one restricted to a face of it (beyond the
+/// pass factor of bench/compare_scipy.py).
+const SUBSET_FACTOR: f64 = 1.001;
+
+#[test]
+fn the_full_fit_is_never_worse_than_the_specular_only_fit() {
+    // NIST PTFE at normal incidence, ss, 18 points: the optimum has rho_d ~ 2e-4 (the Fresnel
+    // factor's rise with angle makes the lobe); fits that start diffuse-dominated used to stop
+    // 1-1.4 % above the fit with rho_d fixed at 0 on several seeds.
+    let ds = rrfit::data::load_file(&common::data_path("nist_ptfe_inplane.csv")).expect("loads");
+    let scene = ds
+        .select(&SceneSelector {
+            wavelength_um: Some(0.633),
+            channels: vec![Channel::Ss],
+            ..Default::default()
+        })
+        .expect("the ss scene")
+        .at_incidence(0.001);
+    let face = ParamSpace::default()
+        .with_fixed("rho_d=0")
+        .expect("rho_d=0");
+    let fit = |space: &ParamSpace, seed: u64| {
+        fit_scene(
+            &Backend::Cpu,
+            &scene,
+            ModelSpec::default(),
+            space,
+            FitMode::PerAngle,
+            &FitOptions {
+                seed,
+                ..FitOptions::default()
+            },
+            &mut |_| {},
+        )
+        .expect("fit")
+        .fits[0]
+            .log_error
+    };
+    for seed in 1..=10 {
+        let (full, specular) = (fit(&ParamSpace::default(), seed), fit(&face, seed));
+        println!("seed {seed}: full {full}, rho_d = 0: {specular}");
+        assert!(
+            full <= SUBSET_FACTOR * specular,
+            "seed {seed}: the full fit's delta {full} is above the rho_d = 0 fit's {specular}"
+        );
+    }
+}
