@@ -34,8 +34,20 @@ pub const PROBE_ITERS: u64 = 10;
 /// How many of the probed starts (those that had not converged yet, best delta first, one per
 /// level of delta) continue to convergence.
 pub const CONTINUE_STARTS: usize = 6;
+/// The continuations take the geodesic acceleration (`refine::lm`). Why: narrow lobes leave a
+/// curved valley (the lobe width s grows with the shape q along it, the index n moves too)
+/// where plain Levenberg-Marquardt crawls and its cost-change test stops it early: on PNT
+/// 01006 NIR pp at 60 degrees (lobe narrower than the 1 degree sampling) the continuations
+/// stopped at q = 1.7-3.9, 0.1-0.35 % above the valley's floor at q >= 6, on 13 seeds in 30;
+/// with it on none, and the 72 fits of the bundled and synthetic timing scenes got 9 % faster
+/// (the continuations need fewer iterations) with no delta worse. In the probes (10
+/// iterations) and the polish it cost time for no gain; on fits under SMALL_SCENE_POINTS
+/// (least-squares continuations) it sent nist_ptfe ss 60 and pp 0.001 from 30 of 30 seeds
+/// within 0.1 % to 26 and 28 of 30, so they go without.
+pub const CONTINUE_GEODESIC: bool = true;
 /// Fits of fewer points than this also polish from the specular-only face of
-/// SMALL_SCENE_FACE_STARTS ends, and refine by least squares (REFINE_EPS).
+/// SMALL_SCENE_FACE_STARTS ends, and refine by least squares (REFINE_EPS) without the geodesic
+/// acceleration (CONTINUE_GEODESIC).
 pub const SMALL_SCENE_POINTS: usize = 64;
 /// See SMALL_SCENE_POINTS. Why: the polish is cheap there, and the misses were flat valleys
 /// and the specular-only face (`face_polish`). On nist_ptfe's 18 points per angle, seeds 1-30
@@ -459,6 +471,7 @@ pub fn fit_points(
             let o = &outcomes[i];
             let rest = LmConfig {
                 max_iters: opts.lm.max_iters.saturating_sub(o.iterations).max(1),
+                geodesic: CONTINUE_GEODESIC && fp.points.len() >= SMALL_SCENE_POINTS,
                 ..opts.lm
             };
             let mut c = refine::refine(&refine_fp, o.params, &rest);

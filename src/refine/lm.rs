@@ -14,14 +14,20 @@
 //!    lambda)) U^T r), which never squares the condition number of J (n and kappa are often
 //!    correlated to 0.999) and gives the step for every trial lambda at O(p^2). The SVD is
 //!    that of the p x p R of J_s = Q R: the same S and V, without bidiagonalizing the N x p
-//!    J_s or forming U (`FitProblem` refinements at 171 points: 75 -> 67 us per iteration). If the SVD fails, the normal equations are solved by Cholesky,
-//!    and if that fails too, by the scaled gradient step -g / (diag + lambda).
+//!    J_s or forming U (`FitProblem` refinements at 171 points: 75 -> 67 us per iteration).
+//!    If the SVD fails, the normal equations are solved by Cholesky, and if that fails too,
+//!    by the scaled gradient step -g / (diag + lambda).
 //! 4. The trial point is projected onto the box; the gain ratio rho = (F - F_trial) / (L(0) -
 //!    L(step)) uses the projected step in the linear model L. A trial is accepted when its cost
 //!    is finite and lower; damping follows Nielsen's rule (accept: lambda *= max(1/3,
 //!    1 - (2 rho - 1)^3), nu = 2; reject: lambda *= nu, nu *= 2). A non-finite trial cost is a
 //!    rejection, so no NaN ever becomes the current point. Rejected trials are retried inside
 //!    the same iteration, so an iteration is one accepted step (or the end).
+//! 5. Optionally (`with_geodesic_acceleration`), each trial step v gets the geodesic
+//!    acceleration: a = -(J^T J + lambda D)^-1 J^T r_vv, with r_vv the second directional
+//!    derivative of the residuals along v by one more residual evaluation, and the step is
+//!    v + a / 2 where 2 |a| <= `GEODESIC_ALPHA` |v| (scaled norms), v otherwise. It bends the
+//!    steps along a curved valley, where plain LM crawls.
 //!
 //! It stops with a reason (`LmTermination`): converged when the relative cost change of an
 //! accepted step and its predicted change are both <= ftol, when a step is <= xtol (|u| + xtol)
@@ -34,7 +40,9 @@
 //! References: K. Madsen, H. B. Nielsen, O. Tingleff, *Methods for Non-Linear Least Squares
 //! Problems* (2004), Sec. 3.2 (damping rule); J. J. More, *The Levenberg-Marquardt algorithm:
 //! implementation and theory* (1978) (scaling, tests); C. Kanzow, N. Yamashita, M. Fukushima,
-//! J. Comput. Appl. Math. 172 (2004) (projected LM).
+//! J. Comput. Appl. Math. 172 (2004) (projected LM); M. K. Transtrum, J. P. Sethna,
+//! *Improvements to the Levenberg-Marquardt algorithm for nonlinear least-squares
+//! minimization*, arXiv:1201.5885 (2012) (geodesic acceleration).
 
 use argmin::core::{
     Error, IterState, Jacobian, KV, KvValue, Operator, Problem, Solver, State, TerminationReason,
@@ -52,6 +60,11 @@ pub type LmState = IterState<DVector<f64>, DVector<f64>, DMatrix<f64>, (), DVect
 pub const LAMBDA_MAX: f64 = 1e16;
 /// Damping floor: keeps the step bounded along directions with tiny singular values.
 pub const LAMBDA_MIN: f64 = 1e-12;
+/// Finite-difference step of the geodesic acceleration, as a fraction of the velocity.
+pub const GEODESIC_H: f64 = 0.1;
+/// The geodesic acceleration is used only where 2 |a| <= GEODESIC_ALPHA |v| (Transtrum and
+/// Sethna's 0.75).
+pub const GEODESIC_ALPHA: f64 = 0.75;
 
 /// Which convergence test ended the run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -134,6 +147,7 @@ pub struct LevenbergMarquardt {
     lambda: f64,
     nu: f64,
     scale: DVector<f64>,
+    geodesic: bool,
     termination: Option<LmTermination>,
 }
 
@@ -156,6 +170,7 @@ impl LevenbergMarquardt {
             lambda: 0.0,
             nu: 2.0,
             scale: DVector::zeros(0),
+            geodesic: false,
             termination: None,
         }
     }
@@ -187,6 +202,47 @@ impl LevenbergMarquardt {
     pub fn with_gtol(mut self, gtol: f64) -> Result<Self, Error> {
         self.gtol = Self::tolerance(gtol, "gtol")?;
         Ok(self)
+    }
+
+    /// Adds the geodesic acceleration to every trial step (off by default; see the module
+    /// documentation).
+    pub fn with_geodesic_acceleration(mut self, on: bool) -> Self {
+        self.geodesic = on;
+        self
+    }
+
+    /// The geodesic acceleration a of scaled velocity z (Transtrum & Sethna 2012): the second
+    /// directional derivative r_vv = (2 / h) ((r(u + h v) - r(u)) / h - J v) of the residuals
+    /// along v = D^-1/2 z by finite differences (h = GEODESIC_H), then a = -(J_s^T J_s +
+    /// lambda I)^-1 J_s^T r_vv. `None` where it is not finite, the SVD is not there, or
+    /// 2 |a| > GEODESIC_ALPHA |z| (the second-order term would not be small).
+    #[allow(clippy::too_many_arguments)]
+    fn acceleration<O>(
+        &self,
+        problem: &mut Problem<O>,
+        u: &DVector<f64>,
+        r: &DVector<f64>,
+        js: &DMatrix<f64>,
+        solver: &StepSolver,
+        z: &DVector<f64>,
+        moving: &[usize],
+        d: &[f64],
+    ) -> Result<Option<DVector<f64>>, Error>
+    where
+        O: Operator<Param = DVector<f64>, Output = DVector<f64>>,
+    {
+        let mut uh = u.clone();
+        for (c, &i) in moving.iter().enumerate() {
+            uh[i] = u[i] + GEODESIC_H * z[c] / d[i];
+        }
+        let r_h = problem.apply(&uh)?;
+        let r_vv = ((&r_h - r) / GEODESIC_H - js * z) * (2.0 / GEODESIC_H);
+        if !r_vv.iter().all(|x| x.is_finite()) {
+            return Ok(None);
+        }
+        Ok(solver.solve(&js.tr_mul(&r_vv), self.lambda).filter(|a| {
+            a.iter().all(|x| x.is_finite()) && 2.0 * a.norm() <= GEODESIC_ALPHA * z.norm()
+        }))
     }
 
     /// Initial damping relative to the scaled J^T J (> 0; 1e-3 by default, 1e-6 for a start
@@ -294,10 +350,33 @@ enum StepSolver {
 }
 
 impl StepSolver {
+    /// -(J_s^T J_s + lambda I)^-1 J_s^T y from b = J_s^T y, as `step` forms it for y = r
+    /// (none on the `Normal` fallback).
+    fn solve(&self, b: &DVector<f64>, lambda: f64) -> Option<DVector<f64>> {
+        match self {
+            StepSolver::Svd { v, sigma, .. } => {
+                let s_max = sigma.iter().copied().fold(0.0, f64::max);
+                let vtb = v.tr_mul(b);
+                let coef = DVector::from_iterator(
+                    sigma.len(),
+                    sigma.iter().zip(vtb.iter()).map(|(&s, &c)| {
+                        if s <= s_max * f64::EPSILON {
+                            0.0
+                        } else {
+                            -c / (s * s + lambda)
+                        }
+                    }),
+                );
+                Some(v * coef)
+            }
+            StepSolver::Normal { .. } => None,
+        }
+    }
+
     /// The SVD is that of R in J_s = Q R (p x p) when J_s has at least as many rows as
     /// columns: the same singular values and V as J_s's own, at a fraction of the cost of
     /// bidiagonalizing the N x p matrix and accumulating its U.
-    fn new(js: DMatrix<f64>, r: &DVector<f64>) -> Self {
+    fn new(js: &DMatrix<f64>, r: &DVector<f64>) -> Self {
         let jtr = js.tr_mul(r);
         let small = if js.nrows() >= js.ncols() {
             js.clone().qr().r()
@@ -324,12 +403,12 @@ impl StepSolver {
                     }
                 }
                 None => StepSolver::Normal {
-                    jtj: js.tr_mul(&js),
+                    jtj: js.tr_mul(js),
                     jtr,
                 },
             },
             None => StepSolver::Normal {
-                jtj: js.tr_mul(&js),
+                jtj: js.tr_mul(js),
                 jtr,
             },
         }
@@ -466,13 +545,19 @@ where
         for (c, &i) in moving.iter().enumerate() {
             js.set_column(c, &(j.column(i) / d[i]));
         }
-        let solver = StepSolver::new(js, &r);
+        let solver = StepSolver::new(&js, &r);
         let u_norm = u.norm();
 
         let mut trials: u64 = 0;
         loop {
             trials += 1;
-            let z = solver.step(self.lambda);
+            let mut z = solver.step(self.lambda);
+            if self.geodesic
+                && let Some(a) =
+                    self.acceleration(problem, &u, &r, &js, &solver, &z, &moving, &d)?
+            {
+                z += a * 0.5;
+            }
             let mut trial = u.clone();
             for (c, &i) in moving.iter().enumerate() {
                 trial[i] = (u[i] + z[c] / d[i]).clamp(lo[i], hi[i]);
@@ -740,6 +825,30 @@ mod tests {
                 .is_some_and(LmTermination::was_successful)
         );
         assert!(iters < 100, "{iters}");
+    }
+
+    #[test]
+    fn geodesic_acceleration_follows_the_curved_valley_in_fewer_iterations() {
+        // Rosenbrock's minimum lies at the end of a curved valley, like the lobe-width /
+        // shape valleys of narrow lobes (s grows with q along it).
+        let (plain, _, plain_iters) = run(LevenbergMarquardt::new(), [-1.2, 1.0]);
+        let (p, solver, iters) = run(
+            LevenbergMarquardt::new().with_geodesic_acceleration(true),
+            [-1.2, 1.0],
+        );
+        eprintln!("iterations: {plain_iters} plain, {iters} with the acceleration");
+        for q in [&plain, &p] {
+            assert!(
+                (q[0] - 1.0).abs() < 1e-8 && (q[1] - 1.0).abs() < 1e-8,
+                "{q}"
+            );
+        }
+        assert!(
+            solver
+                .termination()
+                .is_some_and(LmTermination::was_successful)
+        );
+        assert!(iters < plain_iters, "{iters} >= {plain_iters}");
     }
 
     #[test]

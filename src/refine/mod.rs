@@ -38,6 +38,9 @@ pub struct LmConfig {
     pub xtol: f64,
     /// Converged when max_j |g_j| / (|J_j| |r|) <= gtol over the coordinates free to move.
     pub gtol: f64,
+    /// Add the geodesic acceleration to each step (`lm`).
+    #[serde(default)]
+    pub geodesic: bool,
 }
 
 impl Default for LmConfig {
@@ -50,6 +53,7 @@ impl Default for LmConfig {
             ftol: 1e-8,
             xtol: 1e-8,
             gtol: 1e-8,
+            geodesic: false,
         }
     }
 }
@@ -183,7 +187,8 @@ pub fn refine(problem: &FitProblem, start: Params, config: &LmConfig) -> LmOutco
         .with_ftol(tolerance(config.ftol))
         .and_then(|s| s.with_xtol(tolerance(config.xtol)))
         .and_then(|s| s.with_gtol(tolerance(config.gtol)))
-        .and_then(|s| s.with_bounds(lo, hi));
+        .and_then(|s| s.with_bounds(lo, hi))
+        .map(|s| s.with_geodesic_acceleration(config.geodesic));
     let Ok(solver) = solver else {
         // Unreachable with the tolerances sanitized and bounds from a ParamSpace; report it as
         // no progress rather than panic.
