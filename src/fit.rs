@@ -415,8 +415,9 @@ pub fn fit_points(
     // first stage (eps = REFINE_EPS of the best start's delta), so that they rank basins by
     // (nearly) the reported metric; least squares on smaller ones. `fp` itself stays least
     // squares (the polish sets its own eps, the uncertainty needs plain residuals).
-    let refine_eps = (fp.points.len() >= SMALL_SCENE_POINTS && search_best.is_finite())
-        .then(|| (REFINE_EPS * search_best).max(1e-12));
+    let small = fp.points.len() < SMALL_SCENE_POINTS;
+    let refine_eps =
+        (!small && search_best.is_finite()).then(|| (REFINE_EPS * search_best).max(1e-12));
     let refine_fp = FitProblem {
         soft_l1: refine_eps,
         ..fp.clone()
@@ -471,7 +472,7 @@ pub fn fit_points(
             let o = &outcomes[i];
             let rest = LmConfig {
                 max_iters: opts.lm.max_iters.saturating_sub(o.iterations).max(1),
-                geodesic: CONTINUE_GEODESIC && fp.points.len() >= SMALL_SCENE_POINTS,
+                geodesic: CONTINUE_GEODESIC && !small,
                 ..opts.lm
             };
             let mut c = refine::refine(&refine_fp, o.params, &rest);
@@ -540,7 +541,7 @@ pub fn fit_points(
     }
     // Small scenes also polish from the specular-only face of the best ends (their own jobs,
     // first, so that rayon starts them at once: each runs two polishes).
-    let face: Vec<Answer> = if fp.points.len() < SMALL_SCENE_POINTS {
+    let face: Vec<Answer> = if small {
         starts
             .iter()
             .take(SMALL_SCENE_FACE_STARTS)

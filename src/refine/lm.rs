@@ -214,8 +214,8 @@ impl LevenbergMarquardt {
     /// The geodesic acceleration a of scaled velocity z (Transtrum & Sethna 2012): the second
     /// directional derivative r_vv = (2 / h) ((r(u + h v) - r(u)) / h - J v) of the residuals
     /// along v = D^-1/2 z by finite differences (h = GEODESIC_H), then a = -(J_s^T J_s +
-    /// lambda I)^-1 J_s^T r_vv. `None` where it is not finite, the SVD is not there, or
-    /// 2 |a| > GEODESIC_ALPHA |z| (the second-order term would not be small).
+    /// lambda I)^-1 J_s^T r_vv. `None` where it is not finite, or 2 |a| > GEODESIC_ALPHA |z|
+    /// (the second-order term would not be small).
     #[allow(clippy::too_many_arguments)]
     fn acceleration<O>(
         &self,
@@ -240,9 +240,11 @@ impl LevenbergMarquardt {
         if !r_vv.iter().all(|x| x.is_finite()) {
             return Ok(None);
         }
-        Ok(solver.solve(&js.tr_mul(&r_vv), self.lambda).filter(|a| {
-            a.iter().all(|x| x.is_finite()) && 2.0 * a.norm() <= GEODESIC_ALPHA * z.norm()
-        }))
+        let a = solver.solve(&js.tr_mul(&r_vv), self.lambda);
+        Ok(
+            (a.iter().all(|x| x.is_finite()) && 2.0 * a.norm() <= GEODESIC_ALPHA * z.norm())
+                .then_some(a),
+        )
     }
 
     /// Initial damping relative to the scaled J^T J (> 0; 1e-3 by default, 1e-6 for a start
@@ -334,27 +336,53 @@ fn all_finite(m: &DMatrix<f64>) -> bool {
 }
 
 /// The damped step for any lambda, from one factorization of the scaled Jacobian.
-enum StepSolver {
-    /// delta_s = -V diag(1 / (s^2 + lambda)) V^T J_s^T r (= -V diag(s / (s^2 + lambda)) U^T r
-    /// of J_s = U S V^T, without forming U); `vtg` = V^T J_s^T r, zero where s = 0.
+struct StepSolver {
+    /// J_s^T r.
+    jtr: DVector<f64>,
+    factor: Factor,
+}
+
+/// How `StepSolver` solves (J_s^T J_s + lambda I) x = -b.
+enum Factor {
+    /// x = -V diag(1 / (s^2 + lambda)) V^T b (= -V diag(s / (s^2 + lambda)) U^T y for
+    /// b = J_s^T y, J_s = U S V^T, without forming U); directions with s = 0 get none.
     Svd {
         v: DMatrix<f64>,
         sigma: DVector<f64>,
-        vtg: DVector<f64>,
     },
-    /// (J_s^T J_s + lambda I) delta_s = -J_s^T r.
-    Normal {
-        jtj: DMatrix<f64>,
-        jtr: DVector<f64>,
-    },
+    /// Cholesky of the normal equations, or -b / (diag + lambda) where that fails.
+    Normal { jtj: DMatrix<f64> },
 }
 
 impl StepSolver {
-    /// -(J_s^T J_s + lambda I)^-1 J_s^T y from b = J_s^T y, as `step` forms it for y = r
-    /// (none on the `Normal` fallback).
-    fn solve(&self, b: &DVector<f64>, lambda: f64) -> Option<DVector<f64>> {
-        match self {
-            StepSolver::Svd { v, sigma, .. } => {
+    /// The SVD is that of R in J_s = Q R (p x p) when J_s has at least as many rows as
+    /// columns: the same singular values and V as J_s's own, at a fraction of the cost of
+    /// bidiagonalizing the N x p matrix and accumulating its U.
+    fn new(js: &DMatrix<f64>, r: &DVector<f64>) -> Self {
+        let small = if js.nrows() >= js.ncols() {
+            js.clone().qr().r()
+        } else {
+            js.clone()
+        };
+        let factor = match small
+            .try_svd(false, true, f64::EPSILON, 10_000)
+            .and_then(|svd| svd.v_t.map(|v_t| (v_t.transpose(), svd.singular_values)))
+        {
+            Some((v, sigma)) => Factor::Svd { v, sigma },
+            None => Factor::Normal { jtj: js.tr_mul(js) },
+        };
+        Self {
+            jtr: js.tr_mul(r),
+            factor,
+        }
+    }
+
+    /// -(J_s^T J_s + lambda I)^-1 b.
+    fn solve(&self, b: &DVector<f64>, lambda: f64) -> DVector<f64> {
+        match &self.factor {
+            Factor::Svd { v, sigma } => {
+                // A direction the Jacobian does not see gets no step (its V^T b is rounding
+                // noise, which 1 / lambda would amplify).
                 let s_max = sigma.iter().copied().fold(0.0, f64::max);
                 let vtb = v.tr_mul(b);
                 let coef = DVector::from_iterator(
@@ -367,74 +395,16 @@ impl StepSolver {
                         }
                     }),
                 );
-                Some(v * coef)
-            }
-            StepSolver::Normal { .. } => None,
-        }
-    }
-
-    /// The SVD is that of R in J_s = Q R (p x p) when J_s has at least as many rows as
-    /// columns: the same singular values and V as J_s's own, at a fraction of the cost of
-    /// bidiagonalizing the N x p matrix and accumulating its U.
-    fn new(js: &DMatrix<f64>, r: &DVector<f64>) -> Self {
-        let jtr = js.tr_mul(r);
-        let small = if js.nrows() >= js.ncols() {
-            js.clone().qr().r()
-        } else {
-            js.clone()
-        };
-        match small.try_svd(false, true, f64::EPSILON, 10_000) {
-            Some(svd) => match svd.v_t {
-                Some(v_t) => {
-                    let sigma = svd.singular_values;
-                    let mut vtg = &v_t * &jtr;
-                    // A direction the Jacobian does not see gets no step (its V^T g is
-                    // rounding noise, which 1 / lambda would amplify).
-                    let s_max = sigma.iter().copied().fold(0.0, f64::max);
-                    for (k, c) in vtg.iter_mut().enumerate() {
-                        if sigma[k] <= s_max * f64::EPSILON {
-                            *c = 0.0;
-                        }
-                    }
-                    StepSolver::Svd {
-                        v: v_t.transpose(),
-                        sigma,
-                        vtg,
-                    }
-                }
-                None => StepSolver::Normal {
-                    jtj: js.tr_mul(js),
-                    jtr,
-                },
-            },
-            None => StepSolver::Normal {
-                jtj: js.tr_mul(js),
-                jtr,
-            },
-        }
-    }
-
-    /// The scaled step for damping lambda.
-    fn step(&self, lambda: f64) -> DVector<f64> {
-        match self {
-            StepSolver::Svd { v, sigma, vtg } => {
-                let coef = DVector::from_iterator(
-                    sigma.len(),
-                    sigma
-                        .iter()
-                        .zip(vtg.iter())
-                        .map(|(s, c)| -c / (s * s + lambda)),
-                );
                 v * coef
             }
-            StepSolver::Normal { jtj, jtr } => {
-                let n = jtr.len();
+            Factor::Normal { jtj } => {
+                let n = b.len();
                 let a = jtj + DMatrix::identity(n, n) * lambda;
                 let fallback =
-                    || DVector::from_iterator(n, (0..n).map(|i| -jtr[i] / (jtj[(i, i)] + lambda)));
+                    || DVector::from_iterator(n, (0..n).map(|i| -b[i] / (jtj[(i, i)] + lambda)));
                 match a.cholesky() {
                     Some(ch) => {
-                        let d = ch.solve(&(-jtr));
+                        let d = ch.solve(&(-b));
                         if d.iter().all(|x| x.is_finite()) {
                             d
                         } else {
@@ -445,6 +415,11 @@ impl StepSolver {
                 }
             }
         }
+    }
+
+    /// The scaled step for damping lambda.
+    fn step(&self, lambda: f64) -> DVector<f64> {
+        self.solve(&self.jtr, lambda)
     }
 }
 
