@@ -138,24 +138,67 @@ impl ModelArgs {
 /// Which evaluator runs the search.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum BackendChoice {
-    /// The GPU when an adapter is found, else the CPU with a warning
+    /// A hardware GPU when one is found, else the CPU twin (a software renderer such as
+    /// llvmpipe is slower than the CPU twin, so auto does not pick it)
     #[default]
     Auto,
     Gpu,
     Cpu,
 }
 
+/// The evaluator a command runs its searches on, and why that one.
+pub struct OpenedBackend {
+    pub gpu: Option<crate::gpu::GpuSearcher>,
+    /// One line for the terminal header and the report, e.g. "CPU (auto: ...)".
+    pub why: String,
+}
+
+impl OpenedBackend {
+    pub fn backend(&self) -> crate::search::Backend<'_> {
+        backend(&self.gpu)
+    }
+
+    /// "gpu" or "cpu".
+    pub fn kind(&self) -> &'static str {
+        if self.gpu.is_some() { "gpu" } else { "cpu" }
+    }
+
+    /// Where the search ran, e.g. "llvmpipe (...) (Vulkan)" or "CPU".
+    pub fn device(&self) -> String {
+        match &self.gpu {
+            Some(g) => g.context().adapter_name(),
+            None => "CPU".into(),
+        }
+    }
+
+    /// The report's `backend` object.
+    pub fn json(&self) -> serde_json::Value {
+        serde_json::json!({ "search": self.kind(), "device": self.device(), "why": self.why })
+    }
+}
+
 impl BackendChoice {
-    /// Opens the GPU when asked for (or available, for `auto`).
-    pub fn open(self) -> Result<Option<crate::gpu::GpuSearcher>, crate::gpu::GpuError> {
+    /// Opens the GPU when asked for (or a hardware one is available, for `auto`).
+    pub fn open(self) -> Result<OpenedBackend, crate::gpu::GpuError> {
+        use crate::gpu::{AdapterPolicy, GpuError, GpuSearcher};
+        let cpu = |why: String| OpenedBackend { gpu: None, why };
         match self {
-            BackendChoice::Cpu => Ok(None),
-            BackendChoice::Gpu => crate::gpu::GpuSearcher::new().map(Some),
-            BackendChoice::Auto => match crate::gpu::GpuSearcher::new() {
-                Ok(g) => Ok(Some(g)),
-                Err(e @ crate::gpu::GpuError::NoAdapter(_)) => {
+            BackendChoice::Cpu => Ok(cpu("--backend cpu".into())),
+            BackendChoice::Gpu => Ok(OpenedBackend {
+                gpu: Some(GpuSearcher::new()?),
+                why: "--backend gpu".into(),
+            }),
+            BackendChoice::Auto => match GpuSearcher::open(AdapterPolicy::Hardware) {
+                Ok(g) => Ok(OpenedBackend {
+                    gpu: Some(g),
+                    why: "auto: hardware GPU found".into(),
+                }),
+                Err(GpuError::SoftwareAdapter(name)) => Ok(cpu(format!(
+                    "auto: {name} is a software renderer, the CPU twin is faster (--backend gpu forces it)"
+                ))),
+                Err(e @ GpuError::NoAdapter(_)) => {
                     eprintln!("rrfit: warning: {e}; searching on the CPU");
-                    Ok(None)
+                    Ok(cpu("auto: no GPU adapter found".into()))
                 }
                 Err(e) => Err(e),
             },
@@ -184,7 +227,7 @@ pub struct SearchSettings {
     /// Seed of the scrambled Sobol sequence
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// gpu, cpu, or auto (GPU when available, else CPU with a warning)
+    /// gpu, cpu, or auto (a hardware GPU when available, else the CPU twin)
     #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
     pub backend: BackendChoice,
 }

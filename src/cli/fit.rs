@@ -6,7 +6,7 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use super::InputError;
-use super::args::{ModelArgs, SceneArgs, SearchSettings, backend, parse_channels};
+use super::args::{ModelArgs, SceneArgs, SearchSettings, parse_channels};
 use crate::data::{self, Scene};
 use crate::fit::{FitMode, SceneFits, fit_scene};
 use crate::io::write_atomic;
@@ -76,7 +76,7 @@ pub fn run(mut a: FitArgs) -> anyhow::Result<()> {
     }
     let scene = ds.select(&selector)?;
     let space = a.model.space()?;
-    let gpu = a.search.backend.open()?;
+    let opened = a.search.backend.open()?;
     let n_fits = match a.mode {
         FitMode::PerAngle => scene.theta_i_deg.len(),
         FitMode::All => 1,
@@ -88,7 +88,7 @@ pub fn run(mut a: FitArgs) -> anyhow::Result<()> {
         bar.inc(1);
     };
     let sf = fit_scene(
-        &backend(&gpu),
+        &opened.backend(),
         &scene,
         spec,
         &space,
@@ -97,21 +97,21 @@ pub fn run(mut a: FitArgs) -> anyhow::Result<()> {
         &mut on_fit,
     )?;
     bar.finish_and_clear();
-    let on = match &gpu {
-        Some(g) => g.context().adapter_name(),
-        None => "CPU".into(),
-    };
     println!(
-        "{} ({} model, {} convention; search on {on})",
+        "{} ({} model, {} convention; search on {}: {})",
         scene.label(),
         spec.kind,
-        spec.convention
+        spec.convention,
+        opened.device(),
+        opened.why
     );
     print!("{}", parameter_table(&sf).terminal());
     println!();
     print!("{}", diagnostics_table(&sf).terminal());
     let data_file = file.display().to_string();
-    let report = serde_json::to_string_pretty(&report_json(&data_file, spec, &sf))?;
+    let mut doc = report_json(&data_file, spec, &sf);
+    doc["backend"] = opened.json();
+    let report = serde_json::to_string_pretty(&doc)?;
     if let Some(path) = &a.json {
         write_atomic(path, report.as_bytes())?;
     }

@@ -68,6 +68,7 @@ pub fn main() -> ExitCode {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
+    let _runtime_dir = private_runtime_dir();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => {
@@ -98,6 +99,24 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Stability(a) => stability::run(a),
         Command::View(a) => view::run(a),
     }
+}
+
+/// Mesa's Vulkan drivers print "error: XDG_RUNTIME_DIR is invalid or not set" on stderr when
+/// the variable is missing (ssh, docker, cron): give the process a private one, removed at exit.
+fn private_runtime_dir() -> Option<tempfile::TempDir> {
+    let valid = std::env::var_os("XDG_RUNTIME_DIR")
+        .is_some_and(|d| !d.is_empty() && std::path::Path::new(&d).is_dir());
+    if valid {
+        return None;
+    }
+    // tempfile creates the directory with mode 0700, as the XDG spec asks.
+    let dir = tempfile::Builder::new()
+        .prefix("rrfit-xdg-")
+        .tempdir()
+        .ok()?;
+    // SAFETY: called first thing in main, before any thread is started.
+    unsafe { std::env::set_var("XDG_RUNTIME_DIR", dir.path()) };
+    Some(dir)
 }
 
 fn format_chain(e: &anyhow::Error) -> String {

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use clap::Args;
 use serde_json::json;
 
-use super::args::{ModelArgs, SceneArgs, SearchSettings, backend};
+use super::args::{ModelArgs, SceneArgs, SearchSettings};
 use crate::data;
 use crate::io::write_atomic;
 use crate::model::PARAM_NAMES;
@@ -31,20 +31,21 @@ pub fn run(a: SearchArgs) -> anyhow::Result<()> {
     let scene = ds.select(&a.scene.selector()?)?;
     let fo = a.search.fit_options()?;
     let problem = SearchProblem::new(a.model.spec(), scene.eval_points(), a.model.space()?);
-    let gpu = a.search.backend.open()?;
+    let opened = a.search.backend.open()?;
     let opts = SearchOptions {
         candidates: fo.candidates,
         top_k: fo.top_k,
         seed: fo.seed,
         all: false,
     };
-    let out = search::run(&backend(&gpu), &problem, &opts)?;
+    let out = search::run(&opened.backend(), &problem, &opts)?;
     println!(
-        "{}: {} points, {} candidates on {}",
+        "{}: {} points, {} candidates on {} ({})",
         scene.label(),
         problem.points.len(),
         out.plan.candidates(),
-        out.adapter
+        out.adapter,
+        opened.why
     );
     print!("{}", top_table(&out));
     let t = out.times;
@@ -53,7 +54,8 @@ pub fn run(a: SearchArgs) -> anyhow::Result<()> {
         t.total, t.device, t.pipeline, t.dispatch, t.readback
     );
     if let Some(path) = &a.json {
-        let doc = search_json(&out, problem.points.len(), fo.seed);
+        let mut doc = search_json(&out, problem.points.len(), fo.seed);
+        doc["backend_why"] = opened.why.clone().into();
         let text = serde_json::to_string_pretty(&doc)?;
         write_atomic(path, text.as_bytes())?;
     }

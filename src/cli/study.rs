@@ -7,7 +7,7 @@ use std::time::Instant;
 use clap::Args;
 
 use super::InputError;
-use super::args::{ModelArgs, SearchSettings, backend, parse_channels};
+use super::args::{ModelArgs, SearchSettings, parse_channels};
 use super::fit::progress_bar;
 use crate::study::report::{Timing, write_study};
 use crate::study::tables::comparisons;
@@ -67,11 +67,11 @@ pub fn run(a: StudyArgs) -> anyhow::Result<()> {
     let plan = plan_study(&inputs, &opts).map_err(|e| InputError(e.to_string()))?;
     let load_s = started.elapsed().as_secs_f64();
     let t_open = Instant::now();
-    let gpu = a.search.backend.open()?;
+    let opened = a.search.backend.open()?;
     let open_s = t_open.elapsed().as_secs_f64();
 
     let bar = progress_bar(plan.n_fits(), a.quiet);
-    let study = run_study(&backend(&gpu), plan, &opts, &mut |p| match p {
+    let mut study = run_study(&opened.backend(), plan, &opts, &mut |p| match p {
         Progress::Fit { scene, fit } => {
             bar.set_message(format!("{scene} {} delta {:.4}", fit.label, fit.log_error));
             bar.inc(1);
@@ -82,6 +82,7 @@ pub fn run(a: StudyArgs) -> anyhow::Result<()> {
         }
     });
     bar.finish_and_clear();
+    study.search_on = format!("{} ({})", study.search_on, opened.why);
 
     std::fs::create_dir_all(&a.out).map_err(|e| crate::io::WriteError {
         path: a.out.display().to_string(),
@@ -92,7 +93,7 @@ pub fn run(a: StudyArgs) -> anyhow::Result<()> {
         steps: vec![
             ("loading".into(), load_s),
             (
-                if gpu.is_some() {
+                if opened.gpu.is_some() {
                     "opening the GPU"
                 } else {
                     "CPU search"

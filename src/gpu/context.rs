@@ -28,6 +28,26 @@ pub enum GpuError {
     TooBig(String),
     #[error("GPU readback failed: {0} (try --backend cpu)")]
     Readback(String),
+    #[error(
+        "the GPU adapter {0} is a software renderer, slower than the CPU twin (--backend gpu uses it all the same)"
+    )]
+    SoftwareAdapter(String),
+}
+
+/// Which adapters a context may open.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum AdapterPolicy {
+    /// Whatever the environment or wgpu's default picks, software renderers included.
+    #[default]
+    Any,
+    /// Real GPUs only: a software renderer (wgpu device type `Cpu`, e.g. llvmpipe) is refused
+    /// with [`GpuError::SoftwareAdapter`], because the f64 CPU twin outruns it.
+    Hardware,
+}
+
+/// Whether an adapter renders in software on the CPU (llvmpipe, SwiftShader, WARP).
+pub fn is_software(info: &wgpu::AdapterInfo) -> bool {
+    info.device_type == wgpu::DeviceType::Cpu
 }
 
 /// The device and what is known about it.
@@ -43,10 +63,16 @@ pub struct GpuContext {
 impl GpuContext {
     /// Opens the adapter chosen by the environment (or wgpu's default).
     pub fn new() -> Result<Self, GpuError> {
-        pollster::block_on(Self::new_async())
+        Self::open(AdapterPolicy::Any)
     }
 
-    async fn new_async() -> Result<Self, GpuError> {
+    /// Opens the adapter chosen by the environment (or wgpu's default) if the policy allows it;
+    /// a refused adapter opens no device.
+    pub fn open(policy: AdapterPolicy) -> Result<Self, GpuError> {
+        pollster::block_on(Self::open_async(policy))
+    }
+
+    async fn open_async(policy: AdapterPolicy) -> Result<Self, GpuError> {
         let instance =
             wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env());
         let adapter = match std::env::var("WGPU_ADAPTER_NAME") {
@@ -78,6 +104,12 @@ impl GpuContext {
                 .map_err(|e| GpuError::NoAdapter(format!(": {e}")))?,
         };
         let adapter_info = adapter.get_info();
+        if policy == AdapterPolicy::Hardware && is_software(&adapter_info) {
+            return Err(GpuError::SoftwareAdapter(format!(
+                "{} ({:?})",
+                adapter_info.name, adapter_info.backend
+            )));
+        }
         // Ask for the adapter's own storage limits: big scenes and candidate counts need them.
         let supported = adapter.limits();
         let limits = wgpu::Limits {

@@ -6,5 +6,5 @@ pub mod layout;
 pub mod search;
 pub mod shaders;
 
-pub use context::{GpuContext, GpuError};
+pub use context::{AdapterPolicy, GpuContext, GpuError};
 pub use search::GpuSearcher;

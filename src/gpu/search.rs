@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use wgpu::util::DeviceExt;
 
-use super::context::{GpuContext, GpuError, layout_entries};
+use super::context::{AdapterPolicy, GpuContext, GpuError, layout_entries};
 use super::layout::*;
 use super::shaders;
 use crate::model::params::RHO_D;
@@ -89,8 +89,13 @@ pub struct GpuSearcher {
 impl GpuSearcher {
     /// Opens the default adapter and prepares the search.
     pub fn new() -> Result<Self, GpuError> {
+        Self::open(AdapterPolicy::Any)
+    }
+
+    /// Opens the default adapter if the policy allows it and prepares the search.
+    pub fn open(policy: AdapterPolicy) -> Result<Self, GpuError> {
         let t = Instant::now();
-        let ctx = GpuContext::new()?;
+        let ctx = GpuContext::open(policy)?;
         let mut s = Self::with_context(ctx)?;
         s.device_seconds = t.elapsed().as_secs_f64();
         Ok(s)

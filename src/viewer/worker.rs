@@ -12,7 +12,8 @@ use std::time::Instant;
 
 use crate::data::Scene;
 use crate::fit::{FitError, FitMode, FitOptions, FitResult, SceneFits, fit_scene};
-use crate::gpu::{GpuError, GpuSearcher};
+use crate::gpu::context::is_software;
+use crate::gpu::{AdapterPolicy, GpuError, GpuSearcher};
 use crate::model::{ModelSpec, ParamSpace};
 use crate::search::Backend;
 
@@ -183,27 +184,38 @@ fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
         .unwrap_or_else(|| "unknown panic".into())
 }
 
-/// Picks the searcher: the one given, else one opened here (auto falls back to the CPU when no
-/// adapter is found, as the CLI does).
+/// Picks the searcher: the one given, else one opened here. As in the CLI, auto falls back to
+/// the CPU when no adapter is found and passes over software renderers (the CPU twin is faster).
 fn open_backend(
     pref: BackendPref,
     given: Option<Arc<GpuSearcher>>,
 ) -> Result<(Option<Arc<GpuSearcher>>, bool, String), GpuError> {
+    let auto = pref == BackendPref::Auto;
+    let software = |name: &str| format!("CPU (auto: {name} is a software renderer)");
     if pref == BackendPref::Cpu {
         return Ok((None, false, "CPU".into()));
     }
     if let Some(g) = given {
         let name = g.context().adapter_name();
+        if auto && is_software(&g.context().adapter_info) {
+            return Ok((None, false, software(&name)));
+        }
         return Ok((Some(g), false, name));
     }
-    match GpuSearcher::new() {
+    let policy = if auto {
+        AdapterPolicy::Hardware
+    } else {
+        AdapterPolicy::Any
+    };
+    match GpuSearcher::open(policy) {
         Ok(g) => {
             let name = g.context().adapter_name();
             Ok((Some(Arc::new(g)), true, name))
         }
-        Err(GpuError::NoAdapter(m)) if pref == BackendPref::Auto => {
+        Err(GpuError::NoAdapter(m)) if auto => {
             Ok((None, false, format!("CPU (no GPU adapter{m})")))
         }
+        Err(GpuError::SoftwareAdapter(name)) if auto => Ok((None, false, software(&name))),
         Err(e) => Err(e),
     }
 }
