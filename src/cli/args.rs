@@ -9,7 +9,8 @@ use crate::model::Channel;
 /// The scene selector: which rows of a file a command works on.
 #[derive(Args, Debug, Clone, Default)]
 pub struct SceneArgs {
-    /// Material label (may be left out when the file holds one)
+    /// Material label (may be left out when the file holds one); for a file in NIST's Mueller
+    /// layout, the label its rows get (default: the file's name)
     #[arg(long)]
     pub material: Option<String>,
     /// Wavelength in micrometres (may be left out when the file holds one)
@@ -24,9 +25,20 @@ pub struct SceneArgs {
     /// Drop rows with theta_s <= 0 (the backscatter side), as the thesis did for some materials
     #[arg(long)]
     pub truncate_backscatter: bool,
+    /// Skip (and count) rows of a Mueller file whose matrix is not physical, instead of failing
+    #[arg(long)]
+    pub skip_bad: bool,
 }
 
 impl SceneArgs {
+    /// Loads a data file (either layout) with this selector's material and `--skip-bad`.
+    pub fn load(
+        &self,
+        path: &std::path::Path,
+    ) -> Result<crate::data::Dataset, crate::data::DataError> {
+        load_data(path, self.material.clone(), self.skip_bad).map(|l| l.dataset)
+    }
+
     pub fn selector(&self) -> Result<SceneSelector, InputError> {
         Ok(SceneSelector {
             material: self.material.clone(),
@@ -40,6 +52,21 @@ impl SceneArgs {
             truncate_backscatter: self.truncate_backscatter,
         })
     }
+}
+
+/// Loads a data file (our layout or NIST's Mueller layout); rows skipped by `skip_bad` get a
+/// one-line note on stderr.
+pub fn load_data(
+    path: &std::path::Path,
+    material: Option<String>,
+    skip_bad: bool,
+) -> Result<crate::data::Loaded, crate::data::DataError> {
+    let opts = crate::data::LoadOptions { material, skip_bad };
+    let loaded = crate::data::load_file_with(path, &opts)?;
+    if let Some(note) = loaded.skipped_note() {
+        eprintln!("rrfit: note: {note}");
+    }
+    Ok(loaded)
 }
 
 /// Parses "20,60,75" or "-80:85:1" (start:stop:step, stop included) or a mix of both.

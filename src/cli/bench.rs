@@ -10,7 +10,6 @@ use clap::Args;
 use serde_json::json;
 
 use super::args::{ModelArgs, SceneArgs};
-use crate::data;
 use crate::gpu::GpuSearcher;
 use crate::io::write_atomic;
 use crate::search::{self, Backend, SearchOptions, SearchProblem};
@@ -47,7 +46,7 @@ pub fn run(mut a: BenchArgs) -> anyhow::Result<()> {
     if a.file.is_none() && a.scene.polarization.is_none() {
         a.scene.polarization = Some(crate::model::Channel::Ss);
     }
-    let ds = data::load_file(&file)?;
+    let ds = a.scene.load(&file)?;
     let scene = ds.select(&a.scene.selector()?)?;
     let problem = SearchProblem::new(a.model.spec(), scene.eval_points(), a.model.space()?);
     let np = problem.points.len() as f64;

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use clap::Args;
 
 use super::InputError;
-use crate::data;
+use super::args::load_data;
 use crate::model::{Convention, ModelKind, ModelSpec};
 use crate::report::cross::cross_table;
 use crate::report::json::ReportIn;
@@ -18,6 +18,9 @@ pub struct CrossArgs {
     /// Channel scale convention (default: the reports')
     #[arg(long)]
     pub convention: Option<Convention>,
+    /// Skip (and count) rows of a Mueller file whose matrix is not physical, instead of failing
+    #[arg(long)]
+    pub skip_bad: bool,
 }
 
 pub fn run(a: CrossArgs) -> anyhow::Result<()> {
@@ -64,7 +67,8 @@ pub fn run(a: CrossArgs) -> anyhow::Result<()> {
     let Some(scene) = scene else {
         return Err(InputError("no report given".into()).into());
     };
-    let ds = data::load_file(file)?;
+    // A Mueller file has no material column: its rows are the reports' material.
+    let ds = load_data(file, Some(scene.material.clone()), a.skip_bad)?.dataset;
     let spec = ModelSpec {
         kind: model,
         convention: a.convention.unwrap_or(scene.convention),

@@ -7,7 +7,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use super::InputError;
 use super::args::{ModelArgs, SceneArgs, SearchSettings, backend, parse_channels};
-use crate::data::{self, Scene};
+use crate::data::Scene;
 use crate::fit::{FitMode, SceneFits, fit_scene};
 use crate::io::write_atomic;
 use crate::model::{Convention, ModelSpec};
@@ -56,7 +56,7 @@ pub fn run(mut a: FitArgs) -> anyhow::Result<()> {
         }
     };
     let opts = a.search.fit_options()?;
-    let ds = data::load_file(&file)?;
+    let ds = a.scene.load(&file)?;
     let mut selector = a.scene.selector()?;
     let mut spec = a.model.spec();
     if let Some(ch) = &a.channels {

@@ -6,6 +6,7 @@ mod bench;
 mod cross;
 mod eval;
 mod fit;
+mod import;
 mod scenes;
 mod search;
 mod stability;
@@ -40,6 +41,8 @@ pub struct Cli {
 pub enum Command {
     /// List the materials, wavelengths, channels and incident angles in a data file (validates it)
     Scenes(scenes::ScenesArgs),
+    /// Rewrite a file of another layout (NIST's Mueller matrices) in rrfit's own
+    Import(import::ImportArgs),
     /// Evaluate Q_ab, D and f of the model at the geometries of a CSV file
     Eval(eval::EvalArgs),
     /// Write a synthetic data set from the model with seeded log-normal noise
@@ -88,6 +91,7 @@ pub fn main() -> ExitCode {
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Scenes(a) => scenes::run(a),
+        Command::Import(a) => import::run(a),
         Command::Eval(a) => eval::run(a),
         Command::Synth(a) => synth::run(a),
         Command::Search(a) => search::run(a),

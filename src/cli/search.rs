@@ -6,7 +6,6 @@ use clap::Args;
 use serde_json::json;
 
 use super::args::{ModelArgs, SceneArgs, SearchSettings, backend};
-use crate::data;
 use crate::io::write_atomic;
 use crate::model::PARAM_NAMES;
 use crate::search::{self, SearchOptions, SearchOutput, SearchProblem};
@@ -27,7 +26,7 @@ pub struct SearchArgs {
 }
 
 pub fn run(a: SearchArgs) -> anyhow::Result<()> {
-    let ds = data::load_file(&a.file)?;
+    let ds = a.scene.load(&a.file)?;
     let scene = ds.select(&a.scene.selector()?)?;
     let fo = a.search.fit_options()?;
     let problem = SearchProblem::new(a.model.spec(), scene.eval_points(), a.model.space()?);

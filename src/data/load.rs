@@ -8,34 +8,79 @@
 use std::collections::HashMap;
 use std::path::Path;
 
-use super::{COLUMNS, DataError, Dataset, GeometryRow, HEADER, Row};
+use super::mueller::{self, MUELLER_COLUMNS, is_mueller_header};
+use super::{COLUMNS, DataError, Dataset, GeometryRow, HEADER, Layout, LoadOptions, Loaded, Row};
 use crate::model::Channel;
 
 const BOM: &[u8] = b"\xEF\xBB\xBF";
 
-/// Reads and validates a data file. `Dataset::source` is the path as given.
+/// Reads and validates a data file in our layout or NIST's Mueller layout (detected by the
+/// header; the material of a Mueller file is its name). `Dataset::source` is the path as given.
 pub fn load_file(path: &Path) -> Result<Dataset, DataError> {
+    load_file_with(path, &LoadOptions::default()).map(|l| l.dataset)
+}
+
+/// [`load_file`] with options for Mueller files (material label, skipping rows that are not
+/// physical).
+pub fn load_file_with(path: &Path, opts: &LoadOptions) -> Result<Loaded, DataError> {
     let source = path.display().to_string();
     let bytes = std::fs::read(path).map_err(|e| DataError::Io {
         path: source.clone(),
         source: e,
     })?;
-    parse_bytes(&bytes, &source)
+    parse_bytes_with(&bytes, &source, opts)
 }
 
 /// Validates a data file held in memory; `source` names it in messages.
 pub fn parse_bytes(bytes: &[u8], source: &str) -> Result<Dataset, DataError> {
+    parse_bytes_with(bytes, source, &LoadOptions::default()).map(|l| l.dataset)
+}
+
+/// [`parse_bytes`] with options for Mueller files.
+pub fn parse_bytes_with(
+    bytes: &[u8],
+    source: &str,
+    opts: &LoadOptions,
+) -> Result<Loaded, DataError> {
     let mut reader = Records::new(bytes, source);
     let header = reader.header()?;
+    if is_mueller_header(&header.names()) {
+        return mueller::parse_rows(&mut reader, header.line, source, opts);
+    }
     check_header(&header, source)?;
     reader.names = COLUMNS.iter().map(|c| c.to_string()).collect();
 
     let mut rows: Vec<Row> = Vec::new();
-    let mut seen: HashMap<RowKey, u64> = HashMap::new();
+    let mut duplicates = Duplicates::default();
     while let Some(rec) = reader.next_record()? {
         let row = parse_row(&rec, source)?;
-        let key = RowKey::of(&row);
-        if let Some(&first) = seen.get(&key) {
+        duplicates.check(&row, source)?;
+        rows.push(row);
+    }
+    if rows.is_empty() {
+        return Err(no_data_rows(source, header.line));
+    }
+    Ok(Loaded {
+        dataset: Dataset {
+            source: source.to_string(),
+            rows,
+        },
+        layout: Layout::Rows,
+        skipped: Vec::new(),
+    })
+}
+
+/// The first line of each measurement seen so far, for the duplicate check.
+#[derive(Default)]
+pub(super) struct Duplicates {
+    seen: HashMap<RowKey, u64>,
+}
+
+impl Duplicates {
+    /// An error when `row` repeats a measurement already seen.
+    pub(super) fn check(&mut self, row: &Row, source: &str) -> Result<(), DataError> {
+        let key = RowKey::of(row);
+        if let Some(&first) = self.seen.get(&key) {
             return Err(DataError::Invalid {
                 file: source.to_string(),
                 line: row.line,
@@ -48,16 +93,9 @@ pub fn parse_bytes(bytes: &[u8], source: &str) -> Result<Dataset, DataError> {
                 ),
             });
         }
-        seen.insert(key, row.line);
-        rows.push(row);
+        self.seen.insert(key, row.line);
+        Ok(())
     }
-    if rows.is_empty() {
-        return Err(no_data_rows(source, header.line));
-    }
-    Ok(Dataset {
-        source: source.to_string(),
-        rows,
-    })
 }
 
 /// Reads the three angle columns of a geometry file (a data file works too).
@@ -76,11 +114,14 @@ pub fn parse_geometry_bytes(bytes: &[u8], source: &str) -> Result<Vec<GeometryRo
     const NEEDED: [&str; 3] = ["theta_i_deg", "theta_s_deg", "phi_s_deg"];
     let mut reader = Records::new(bytes, source);
     let header = reader.header()?;
-    let names: Vec<String> = header
-        .fields
-        .iter()
-        .map(|f| String::from_utf8_lossy(f.trim_ascii()).into_owned())
-        .collect();
+    let names = header.names();
+    if is_mueller_header(&names) {
+        let rows = mueller::parse_geometry(&mut reader, source)?;
+        if rows.is_empty() {
+            return Err(no_data_rows(source, header.line));
+        }
+        return Ok(rows);
+    }
     reader.names.clone_from(&names);
     let mut idx = [0usize; 3];
     let mut missing: Vec<&str> = Vec::new();
@@ -206,11 +247,7 @@ fn no_data_rows(source: &str, header_line: u64) -> DataError {
 }
 
 fn check_header(header: &Rec, source: &str) -> Result<(), DataError> {
-    let names: Vec<String> = header
-        .fields
-        .iter()
-        .map(|f| String::from_utf8_lossy(f.trim_ascii()).into_owned())
-        .collect();
+    let names = header.names();
     let found = names.join(",");
     let invalid = |column: Option<String>, message: String| DataError::Invalid {
         file: source.to_string(),
@@ -218,6 +255,33 @@ fn check_header(header: &Rec, source: &str) -> Result<(), DataError> {
         column,
         message,
     };
+    if names.first().is_some_and(|n| n == MUELLER_COLUMNS[0]) {
+        let mismatch = match names
+            .iter()
+            .zip(MUELLER_COLUMNS)
+            .position(|(got, want)| got != want)
+        {
+            Some(i) => format!(
+                "column {} is '{}', expected '{}'",
+                i + 1,
+                names.get(i).map_or("", String::as_str),
+                MUELLER_COLUMNS.get(i).unwrap_or(&"")
+            ),
+            None => format!(
+                "it has {} columns, expected {}",
+                names.len(),
+                MUELLER_COLUMNS.len()
+            ),
+        };
+        return Err(invalid(
+            None,
+            format!(
+                "the header starts like NIST's Mueller layout but {mismatch}: expected \
+                 '{}' (or our layout '{HEADER}'), found '{found}'",
+                mueller::mueller_header()
+            ),
+        ));
+    }
     if names.len() != COLUMNS.len() {
         let hint = if names
             .first()
@@ -372,7 +436,12 @@ fn check_angle(name: &str, text: &str, v: f64, line: u64, source: &str) -> Resul
 }
 
 /// Parses a finite number from a (trimmed) field.
-fn parse_number(text: &str, column: &str, line: u64, source: &str) -> Result<f64, DataError> {
+pub(super) fn parse_number(
+    text: &str,
+    column: &str,
+    line: u64,
+    source: &str,
+) -> Result<f64, DataError> {
     let invalid = |message: String| DataError::Invalid {
         file: source.to_string(),
         line,
@@ -397,7 +466,12 @@ fn parse_number(text: &str, column: &str, line: u64, source: &str) -> Result<f64
 }
 
 /// Field `col` of a record as trimmed UTF-8 text.
-fn field_str<'a>(rec: &'a Rec, col: usize, name: &str, source: &str) -> Result<&'a str, DataError> {
+pub(super) fn field_str<'a>(
+    rec: &'a Rec,
+    col: usize,
+    name: &str,
+    source: &str,
+) -> Result<&'a str, DataError> {
     let raw = rec.fields.get(col).map(Vec::as_slice).unwrap_or_default();
     match std::str::from_utf8(raw) {
         Ok(s) => Ok(s.trim()),
@@ -415,13 +489,23 @@ fn field_str<'a>(rec: &'a Rec, col: usize, name: &str, source: &str) -> Result<&
 }
 
 /// One non-blank record: its fields (raw bytes) and the 1-based line it starts on.
-struct Rec {
-    fields: Vec<Vec<u8>>,
-    line: u64,
+pub(super) struct Rec {
+    pub(super) fields: Vec<Vec<u8>>,
+    pub(super) line: u64,
+}
+
+impl Rec {
+    /// The fields as trimmed text (for headers).
+    fn names(&self) -> Vec<String> {
+        self.fields
+            .iter()
+            .map(|f| String::from_utf8_lossy(f.trim_ascii()).into_owned())
+            .collect()
+    }
 }
 
 /// Record reader over the file's bytes (BOM stripped), with true line numbers and quote checks.
-struct Records<'a> {
+pub(super) struct Records<'a> {
     data: &'a [u8],
     source: &'a str,
     reader: csv::Reader<&'a [u8]>,
@@ -430,7 +514,7 @@ struct Records<'a> {
     line_starts: Vec<usize>,
     done: bool,
     /// Column names for messages, once the header is known.
-    names: Vec<String>,
+    pub(super) names: Vec<String>,
 }
 
 impl<'a> Records<'a> {
@@ -482,7 +566,7 @@ impl<'a> Records<'a> {
     }
 
     /// The next non-blank record, or `None` at the end of the file.
-    fn next_record(&mut self) -> Result<Option<Rec>, DataError> {
+    pub(super) fn next_record(&mut self) -> Result<Option<Rec>, DataError> {
         loop {
             if self.done {
                 return Ok(None);

@@ -7,16 +7,25 @@
 //! material,wavelength_um,polarization,theta_i_deg,theta_s_deg,phi_s_deg,brdf
 //! ```
 //!
+//! NIST's Mueller-matrix layout (`lambda,thetai,phi,thetar,phir,f_r11,...`) is accepted too,
+//! detected by its header, and turned into five rows of ours per row (`mueller.rs`).
+//!
 //! Every row is validated; the first problem found is reported with its 1-based file line
 //! (the header is line 1) and column name. Nothing here panics on any input bytes.
 
 mod load;
+pub mod mueller;
 mod scene;
 mod summary;
 
-pub use load::{load_file, load_geometry_file, parse_bytes, parse_geometry_bytes};
+pub use load::{
+    load_file, load_file_with, load_geometry_file, parse_bytes, parse_bytes_with,
+    parse_geometry_bytes,
+};
 pub use scene::{Point, Scene, SceneSelector};
-pub use summary::{SceneSummary, render_summary};
+pub use summary::{
+    MAX_SUMMARY_LINES, MAX_SUMMARY_WIDTH, SceneSummary, render_loaded, render_summary,
+};
 
 use crate::model::Channel;
 
@@ -40,6 +49,79 @@ pub const WAVELENGTH_REL_TOL: f64 = 1e-9;
 
 /// Two incident angles are the same when they agree within this many degrees.
 pub const ANGLE_TOL_DEG: f64 = 1e-6;
+
+/// A scatter direction is in the plane of incidence when its azimuth is within this many
+/// degrees of 0 or 180 (or theta_s is within it of 0).
+pub const IN_PLANE_TOL_DEG: f64 = 1e-6;
+
+/// Whether a direction (degrees, our convention) lies in the plane of incidence.
+pub fn is_in_plane(theta_s_deg: f64, phi_s_deg: f64) -> bool {
+    let phi = wrap_azimuth(phi_s_deg).abs();
+    theta_s_deg.abs() <= IN_PLANE_TOL_DEG
+        || phi <= IN_PLANE_TOL_DEG
+        || 180.0 - phi <= IN_PLANE_TOL_DEG
+}
+
+/// An azimuth in degrees brought into (-180, 180]; values already there are returned as they are.
+pub fn wrap_azimuth(deg: f64) -> f64 {
+    if deg > -180.0 && deg <= 180.0 {
+        return deg;
+    }
+    let r = deg.rem_euclid(360.0);
+    if r > 180.0 { r - 360.0 } else { r }
+}
+
+/// How a data file is laid out (both are read by [`load_file`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Layout {
+    /// Ours: `material,wavelength_um,polarization,theta_i_deg,theta_s_deg,phi_s_deg,brdf`.
+    Rows,
+    /// NIST's Mueller-matrix BRDF: one row per geometry, five channels each.
+    Mueller,
+}
+
+/// Options of [`load_file_with`]; they concern Mueller files only.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct LoadOptions {
+    /// The material label of a Mueller file's rows (default: the file's name, see
+    /// [`mueller::default_material`]).
+    pub material: Option<String>,
+    /// Skip (and count) Mueller rows that are not physical instead of rejecting the file.
+    pub skip_bad: bool,
+}
+
+/// A Mueller row left out by [`LoadOptions::skip_bad`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct SkippedRow {
+    /// 1-based file line.
+    pub line: u64,
+    /// What is not physical about it.
+    pub reason: String,
+}
+
+/// A loaded file with how it was laid out and what was skipped.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Loaded {
+    pub dataset: Dataset,
+    pub layout: Layout,
+    pub skipped: Vec<SkippedRow>,
+}
+
+impl Loaded {
+    /// One line saying how many rows were skipped (and the first of them), if any were.
+    pub fn skipped_note(&self) -> Option<String> {
+        let first = self.skipped.first()?;
+        let n = self.skipped.len();
+        Some(format!(
+            "{}: skipped {n} Mueller row{} that {} not physical (first: line {}: {})",
+            self.dataset.source,
+            if n == 1 { "" } else { "s" },
+            if n == 1 { "is" } else { "are" },
+            first.line,
+            first.reason
+        ))
+    }
+}
 
 /// One validated measurement row.
 #[derive(Clone, Debug, PartialEq)]
@@ -142,6 +224,26 @@ impl Dataset {
     /// Distinct wavelengths (within [`WAVELENGTH_REL_TOL`]), ascending.
     pub fn wavelengths(&self) -> Vec<f64> {
         distinct_sorted(self.rows.iter().map(|r| r.wavelength_um), same_wavelength)
+    }
+
+    /// The rows as a file in our layout (numbers in their shortest exact form, so that
+    /// loading the text gives the same values).
+    pub fn to_csv(&self) -> String {
+        let mut out = String::with_capacity(64 * (self.rows.len() + 1));
+        out.push_str(HEADER);
+        out.push('\n');
+        for r in &self.rows {
+            let material = if r.material.contains([',', '"', '\n', '\r']) {
+                format!("\"{}\"", r.material.replace('"', "\"\""))
+            } else {
+                r.material.clone()
+            };
+            out.push_str(&format!(
+                "{material},{},{},{},{},{},{}\n",
+                r.wavelength_um, r.channel, r.theta_i_deg, r.theta_s_deg, r.phi_s_deg, r.brdf
+            ));
+        }
+        out
     }
 
     /// Distinct channels, in [`Channel`] order.
