@@ -72,6 +72,8 @@ class Scene:
     wavelength: float | None = None
     synth: dict | None = None  # parameters and angles when synthetic
     note: str = ""
+    mode: str = "both"  # rrfit's --mode: "both" (per-angle and 'all') or "all"
+    suite: str = "inplane"  # "inplane" (the default run) or "hemisphere" (--suite)
 
 
 # Bundled data sets (examples/data/).
@@ -109,8 +111,20 @@ SYNTH_NOISE = 0.02
 SYNTH_FLOOR = 1e-6
 SYNTH_THETA_S = "-85:85:1"
 
+# The whole-hemisphere NIST PTFE file (issue 14's acceptance): one 'all' fit per wavelength and
+# channel over its six incident angles, most rows out of plane (--suite hemisphere).
+HEMI_FILE = "examples/data/nist_ptfe_hemisphere.csv"
+HEMI_WAVELENGTHS = (0.351, 0.532, 0.633, 1.064)
+HEMI_SCENES = [
+    Scene(f"nist_ptfe_hemisphere_{w}", HEMI_FILE, ("ss", "pp", "sp", "ps", "unpolarized"),
+          material="NIST PTFE", wavelength=w, mode="all", suite="hemisphere",
+          note="'all' fits, out of plane")
+    for w in HEMI_WAVELENGTHS
+]
+
 QUICK_DATA = ("glossy_paint_rr_abc",)
 QUICK_SYNTH = ("PNT01014_NIR", "stiff_n100")
+QUICK_HEMI = ("nist_ptfe_hemisphere_0.633",)
 
 
 def params_arg(p) -> str:
@@ -168,17 +182,23 @@ def _ln(v):
     return math.log(v) if v > 0.0 else -math.inf
 
 
+CHANNELS = ("ss", "sp", "ps", "pp", "unpolarized")
+POLARIZED = ("ss", "sp", "ps", "pp")
+
+
 class Model:
     """ln f of one channel at fixed geometry; residuals and an analytic Jacobian.
 
-    f = rho_s D(th) (Q_ab / 2) / (cos ti + cos ts)^2 + rho_d / pi, formed as a log-sum-exp.
+    f = rho_s D(th) (Q_ab / 2) / (cos ti + cos ts)^2 + rho_d / pi, formed as a log-sum-exp;
+    unpolarized: Q = Q_ss + Q_sp + Q_ps + Q_pp (thesis Eq. 24). General geometry (MODEL.md):
+    ts >= 0 with the azimuth ps out of plane, signed ts with ps = 0 in plane.
     ln D = ln(q-1) + (2q-2) ln(s sqrt2) - ln pi - 4 ln cos th - q ln(2 s^2 + tan^2 th), written
     (identically) as ln(q-1) - ln(2 pi s^2) + 2 ln(1 + tan^2 th) - q ln(1 + tan^2 th / (2 s^2)).
     """
 
     def __init__(self, ti_deg, ts_deg, ps_deg, channel, ln_x=None):
-        if channel not in ("ss", "pp"):
-            raise ValueError("the peer implements the ss and pp channels")
+        if channel not in CHANNELS:
+            raise ValueError(f"unknown channel {channel!r} (expected one of {CHANNELS})")
         self.channel = channel
         ti, ts, ps = np.radians(ti_deg), np.radians(ts_deg), np.radians(ps_deg)
         self.ci, self.si = np.cos(ti), np.sin(ti)
@@ -195,10 +215,58 @@ class Model:
         self.sisS = self.si * self.ss
         with np.errstate(divide="ignore"):
             self.ln_cps2 = 2.0 * np.log(np.abs(self.cps))
+            self.ln_sps2 = 2.0 * np.log(np.abs(self.sps))
         self.ln_x = ln_x
         self._key = None
 
     # -- pieces -------------------------------------------------------------------------------
+    def _ln_q_one(self, ch, em1, eps, a_i, a_s, want_jac):
+        """ln Q_ab = ln |g_ab|^2 of one polarized channel and d ln g_ab / d eps (or None)."""
+        ln_e2 = 2.0 * math.log(abs(em1)) if em1 != 0 else -math.inf
+        if ch == "ss":
+            d_i, d_s = self.ci + a_i, self.cs + a_s
+            ln_q = ln_e2 + self.ln_cps2 - 2.0 * np.log(np.abs(d_i)) - 2.0 * np.log(np.abs(d_s))
+            dg = (1.0 / em1 - 0.5 / (a_i * d_i) - 0.5 / (a_s * d_s)) if want_jac else None
+        elif ch == "sp":
+            d_i, d_s = self.ci + a_i, eps * self.cs + a_s
+            ln_q = (ln_e2 + 2.0 * np.log(np.abs(a_s)) + self.ln_sps2
+                    - 2.0 * np.log(np.abs(d_i)) - 2.0 * np.log(np.abs(d_s)))
+            dg = (1.0 / em1 + 0.5 / (a_s * a_s) - 0.5 / (a_i * d_i)
+                  - (self.cs + 0.5 / a_s) / d_s) if want_jac else None
+        elif ch == "ps":
+            d_i, d_s = eps * self.ci + a_i, self.cs + a_s
+            ln_q = (ln_e2 + 2.0 * np.log(np.abs(a_i)) + self.ln_sps2
+                    - 2.0 * np.log(np.abs(d_i)) - 2.0 * np.log(np.abs(d_s)))
+            dg = (1.0 / em1 + 0.5 / (a_i * a_i) - (self.ci + 0.5 / a_i) / d_i
+                  - 0.5 / (a_s * d_s)) if want_jac else None
+        else:  # pp
+            num = a_i * a_s * self.cps - eps * self.sisS
+            d_i, d_s = eps * self.ci + a_i, eps * self.cs + a_s
+            ln_q = (ln_e2 + 2.0 * np.log(np.abs(num)) - 2.0 * np.log(np.abs(d_i))
+                    - 2.0 * np.log(np.abs(d_s)))
+            dg = None
+            if want_jac:
+                dnum = 0.5 * self.cps * (a_s / a_i + a_i / a_s) - self.sisS
+                dg = (1.0 / em1 + dnum / num - (self.ci + 0.5 / a_i) / d_i
+                      - (self.cs + 0.5 / a_s) / d_s)
+        return ln_q, dg
+
+    def _ln_q(self, nt, em1, eps, a_i, a_s, want_jac):
+        """ln Q of the channel and 2 d ln g / d n~ (Q = |g|^2 for a polarized channel): its real
+        part is d ln Q / dn, its negated imaginary part d ln Q / dkappa (or None)."""
+        if self.channel != "unpolarized":
+            ln_q, dg = self._ln_q_one(self.channel, em1, eps, a_i, a_s, want_jac)
+            return ln_q, (2.0 * 2.0 * nt * dg if want_jac else None)
+        parts = [self._ln_q_one(c, em1, eps, a_i, a_s, want_jac) for c in POLARIZED]
+        ln_qs = np.array([lq for lq, _ in parts])
+        ln_q = np.logaddexp.reduce(ln_qs, axis=0)
+        if not want_jac:
+            return ln_q, None
+        # d ln sum Q_c = sum_c (Q_c / Q) d ln Q_c; a channel with Q_c = 0 has weight 0.
+        w = np.exp(ln_qs - ln_q)
+        dq = sum(wc * 2.0 * 2.0 * nt * dg for wc, (_, dg) in zip(w, parts))
+        return ln_q, dq
+
     def _eval(self, p, want_jac):
         rho_d, rho_s, s, q, n, kappa = (float(v) for v in p)
         nt = complex(n, kappa)
@@ -207,17 +275,7 @@ class Model:
         a_i = np.sqrt(em1 + self.ci2)  # sqrt(eps - sin^2 ti), principal root
         a_s = np.sqrt(em1 + self.cs2)
         with np.errstate(divide="ignore", invalid="ignore"):
-            ln_e2 = 2.0 * math.log(abs(em1)) if em1 != 0 else -math.inf
-            if self.channel == "ss":
-                d_i = self.ci + a_i
-                d_s = self.cs + a_s
-                ln_q = ln_e2 + self.ln_cps2 - 2.0 * np.log(np.abs(d_i)) - 2.0 * np.log(np.abs(d_s))
-            else:
-                num = a_i * a_s * self.cps - eps * self.sisS
-                d_i = eps * self.ci + a_i
-                d_s = eps * self.cs + a_s
-                ln_q = (ln_e2 + 2.0 * np.log(np.abs(num)) - 2.0 * np.log(np.abs(d_i))
-                        - 2.0 * np.log(np.abs(d_s)))
+            ln_q, dq = self._ln_q(nt, em1, eps, a_i, a_s, want_jac)
             two_s2 = 2.0 * s * s
             u = self.tan2 / two_s2
             log1p_u = np.log1p(u)
@@ -231,21 +289,13 @@ class Model:
                 return ln_f, None
             ws = np.exp(ln_spec - ln_f)  # specular share of f
             wd = np.exp(ln_diff - ln_f)
-            # d ln g / d eps, with Q = |g|^2 and g holomorphic in n~.
-            if self.channel == "ss":
-                dg = 1.0 / em1 - 0.5 / (a_i * d_i) - 0.5 / (a_s * d_s)
-            else:
-                dnum = 0.5 * self.cps * (a_s / a_i + a_i / a_s) - self.sisS
-                dg = (1.0 / em1 + dnum / num - (self.ci + 0.5 / a_i) / d_i
-                      - (self.cs + 0.5 / a_s) / d_s)
-            g = 2.0 * nt * dg  # d ln g / d n~
             jac = np.empty((ln_f.size, 6))
             jac[:, 0] = wd / rho_d
             jac[:, 1] = ws / rho_s
             jac[:, 2] = ws * (-2.0 / s + 2.0 * q * u / (s * (1.0 + u)))
             jac[:, 3] = ws * (1.0 / (q - 1.0) - log1p_u)
-            jac[:, 4] = ws * 2.0 * g.real  # d ln|g|^2 / dn = 2 Re(g'/g)
-            jac[:, 5] = ws * (-2.0) * g.imag  # d/dkappa = 2 Re(i g'/g)
+            jac[:, 4] = ws * dq.real  # d ln|g|^2 / dn = 2 Re(d ln g / dn~)
+            jac[:, 5] = ws * (-dq.imag)  # d/dkappa = 2 Re(i d ln g / dn~)
         return ln_f, jac
 
     def ln_f(self, p):
@@ -302,7 +352,7 @@ class Rrfit:
         return p.stdout
 
     def fit(self, scene: Scene, channel, seed, json_path, candidates=None):
-        a = ["fit", scene.file, "--polarization", channel, "--mode", "both",
+        a = ["fit", scene.file, "--polarization", channel, "--mode", scene.mode,
              "--seed", str(seed), "--json", json_path, "--quiet"]
         if scene.material:
             a += ["--material", scene.material]
@@ -320,11 +370,15 @@ class Rrfit:
         return rep, wall
 
     def eval_f(self, file, params, channel):
+        return self.eval_columns(file, params, channel)["f"]
+
+    def eval_columns(self, file, params, channel):
+        """Every column of `rrfit eval` (q_ss .. q_pp, d, f, ...) as arrays by name."""
         out = self.run(["eval", "--params", params_arg(params), "--polarization", channel, file])
         lines = out.strip().splitlines()
         hdr = lines[0].split(",")
-        k = hdr.index("f")
-        return np.array([float(l.split(",")[k]) for l in lines[1:]])
+        vals = np.array([[float(v) for v in l.split(",")] for l in lines[1:]])
+        return {h: vals[:, k] for k, h in enumerate(hdr)}
 
 
 def fit_key(theta_i_list):
@@ -336,33 +390,55 @@ def fit_key(theta_i_list):
 # ---------------------------------------------------------------------------------------------
 
 
+class PeerRun:
+    """The peer's multistart on one fit, runnable in chunks of starts (so that it can be
+    interleaved with rrfit's seeds and both see the same machine load)."""
+
+    def __init__(self, model: Model, starts, seed, jac_mode, x_scale, max_time=None):
+        rng = np.random.default_rng(seed)
+        x0s = rng.uniform(LOWER, UPPER, size=(starts, 6))
+        # Uniform draws land on a bound with probability 0, but keep them strictly inside.
+        span = UPPER - LOWER
+        self.x0s = np.clip(x0s, LOWER + 1e-12 * span, UPPER - 1e-12 * span)
+        self.model, self.jac_mode, self.x_scale, self.max_time = model, jac_mode, x_scale, max_time
+        self.best = (math.inf, None, None)
+        self.nfev = 0
+        self.done = 0
+        self.wall = 0.0
+        self.capped = False
+
+    def run(self, k):
+        """Run the next k starts (fewer once the time cap is reached)."""
+        model = self.model
+        t0 = time.perf_counter()
+        for x0 in self.x0s[self.done:self.done + k]:
+            if self.capped:
+                break
+            if self.jac_mode == "analytic":
+                res = least_squares(model.resid, x0, jac=model.jac, bounds=(LOWER, UPPER),
+                                    method="trf", x_scale=self.x_scale)
+            else:
+                res = least_squares(model.resid_only, x0, jac="2-point", bounds=(LOWER, UPPER),
+                                    method="trf", x_scale=self.x_scale)
+            self.nfev += res.nfev
+            self.done += 1
+            d = model.delta(res.x)
+            if d < self.best[0]:
+                self.best = (d, res.x.copy(), res.status)
+            if self.max_time is not None and self.wall + time.perf_counter() - t0 > self.max_time:
+                self.capped = True
+        self.wall += time.perf_counter() - t0
+
+    def result(self):
+        d, x, status = self.best
+        return {"delta": d, "params": dict(zip(PARAM_NAMES, map(float, x))),
+                "time_s": self.wall, "starts": self.done, "nfev": self.nfev, "status": int(status)}
+
+
 def peer_fit(model: Model, starts, seed, jac_mode, x_scale, max_time=None):
-    rng = np.random.default_rng(seed)
-    x0s = rng.uniform(LOWER, UPPER, size=(starts, 6))
-    # Uniform draws land on a bound with probability 0, but keep them strictly inside.
-    span = UPPER - LOWER
-    x0s = np.clip(x0s, LOWER + 1e-12 * span, UPPER - 1e-12 * span)
-    best = (math.inf, None, None)
-    nfev = 0
-    done = 0
-    t0 = time.perf_counter()
-    for x0 in x0s:
-        if jac_mode == "analytic":
-            res = least_squares(model.resid, x0, jac=model.jac, bounds=(LOWER, UPPER),
-                                method="trf", x_scale=x_scale)
-        else:
-            res = least_squares(model.resid_only, x0, jac="2-point", bounds=(LOWER, UPPER),
-                                method="trf", x_scale=x_scale)
-        nfev += res.nfev
-        done += 1
-        d = model.delta(res.x)
-        if d < best[0]:
-            best = (d, res.x.copy(), res.status)
-        if max_time is not None and time.perf_counter() - t0 > max_time:
-            break
-    wall = time.perf_counter() - t0
-    return {"delta": best[0], "params": dict(zip(PARAM_NAMES, map(float, best[1]))),
-            "time_s": wall, "starts": done, "nfev": nfev, "status": int(best[2])}
+    pr = PeerRun(model, starts, seed, jac_mode, x_scale, max_time)
+    pr.run(starts)
+    return pr.result()
 
 
 # ---------------------------------------------------------------------------------------------
@@ -379,10 +455,10 @@ CHECK_PARAMS = [
 ]
 
 
-def check_model(rr: Rrfit, file, log):
+def check_model(rr: Rrfit, file, log, channels=("ss", "pp")):
     ti, ts, ps = read_geometry(file)
     worst = 0.0
-    for ch in ("ss", "pp"):
+    for ch in channels:
         m = Model(ti, ts, ps, ch)
         for p in CHECK_PARAMS:
             ref = rr.eval_f(file, p, ch)
@@ -393,17 +469,70 @@ def check_model(rr: Rrfit, file, log):
                 i = int(np.argmax(np.abs(mine - ref) / np.abs(ref)))
                 raise SystemExit(
                     f"model check FAILED: {ch} {params_arg(p)}: max rel diff {rel:.3e} at row {i} "
-                    f"(theta_i {ti[i]}, theta_s {ts[i]}): numpy {mine[i]!r} vs rrfit {ref[i]!r}")
-    log(f"model check: numpy vs `rrfit eval` on {os.path.relpath(file, REPO)}, ss and pp, "
+                    f"(theta_i {ti[i]}, theta_s {ts[i]}, phi_s {ps[i]}): numpy {mine[i]!r} vs "
+                    f"rrfit {ref[i]!r}")
+    chs = " and ".join(channels) if len(channels) == 2 else ", ".join(channels)
+    log(f"model check: numpy vs `rrfit eval` on {os.path.relpath(file, REPO)}, {chs}, "
         f"{len(CHECK_PARAMS)} parameter sets x {len(ti)} rows: max rel diff {worst:.2e} "
         f"(<= 1e-9) OK")
     return worst
 
 
-def check_jacobian(file, log):
+# Out-of-plane stress geometries for the hemisphere check, beside the data's own: grazing
+# incidence and scatter, the azimuths where sin ps or cos ps vanish, both signs of ps.
+STRESS_TI = (0.0, 0.001, 10.0, 45.0, 75.0, 85.0, 89.0)
+STRESS_TS = (0.0, 5.0, 30.0, 60.0, 80.0, 89.0)
+STRESS_PS = (-179.0, -135.0, -90.0, -30.0, 1e-3, 15.0, 60.0, 90.0, 120.0, 180.0)
+
+
+def write_hemisphere_geometry(data_file, path):
+    """The distinct geometries of data_file and the stress grid, as an `rrfit eval` input."""
+    ti, ts, ps = read_geometry(data_file)
+    rows = set(zip(ti.tolist(), ts.tolist(), ps.tolist()))
+    rows |= {(a, b, c) for a in STRESS_TI for b in STRESS_TS for c in STRESS_PS}
+    with open(path, "w") as fh:
+        fh.write("theta_i_deg,theta_s_deg,phi_s_deg\n")
+        for a, b, c in sorted(rows):
+            fh.write(f"{a!r},{b!r},{c!r}\n")
+    return path
+
+
+def check_q_factors(rr: Rrfit, file, log):
+    """Q_ss, Q_sp, Q_ps, Q_pp alone (no diffuse term to hide them) against `rrfit eval`'s
+    q_* columns, at the index of every check set, where the factor is not zero by geometry."""
     ti, ts, ps = read_geometry(file)
     worst = 0.0
-    for ch in ("ss", "pp"):
+    for p in CHECK_PARAMS:
+        cols = rr.eval_columns(file, p, "ss")
+        for ch in POLARIZED:
+            m = Model(ti, ts, ps, ch)
+            n, kappa = p[4], p[5]
+            nt = complex(n, kappa)
+            em1 = complex((n - 1.0) * (n + 1.0) - kappa * kappa, 2.0 * n * kappa)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ln_q, _ = m._ln_q(nt, em1, em1 + 1.0, np.sqrt(em1 + m.ci2), np.sqrt(em1 + m.cs2),
+                                  False)
+            mine, ref = np.exp(ln_q), cols[f"q_{ch}"]
+            live = ref > 0.0
+            if not np.array_equal(live, mine > 0.0):
+                raise SystemExit(f"Q check FAILED: {ch} {params_arg(p)}: zero at different rows")
+            rel = np.abs(mine[live] - ref[live]) / ref[live]
+            worst = max(worst, float(np.max(rel)))
+            if not np.max(rel) <= 1e-9:
+                i = np.flatnonzero(live)[int(np.argmax(rel))]
+                raise SystemExit(
+                    f"Q check FAILED: Q_{ch} {params_arg(p)}: max rel diff {np.max(rel):.3e} at "
+                    f"(theta_i {ti[i]}, theta_s {ts[i]}, phi_s {ps[i]}): numpy {mine[i]!r} vs "
+                    f"rrfit {ref[i]!r}")
+    log(f"Q check: numpy Q_ss, Q_sp, Q_ps, Q_pp vs `rrfit eval` on {len(ti)} geometries x "
+        f"{len(CHECK_PARAMS)} indices: max rel diff {worst:.2e} (<= 1e-9) OK")
+    return worst
+
+
+def check_jacobian(file, log, channels=("ss", "pp")):
+    ti, ts, ps = read_geometry(file)
+    worst = 0.0
+    for ch in channels:
         m = Model(ti, ts, ps, ch, ln_x=np.zeros(len(ti)))
         for p in CHECK_PARAMS:
             p = np.array(p, dtype=float)
@@ -423,7 +552,10 @@ def check_jacobian(file, log):
             worst = max(worst, err)
     if not worst < 1e-4:
         raise SystemExit(f"Jacobian check FAILED: max scaled diff {worst:.2e}")
-    log(f"Jacobian check: analytic vs central differences, max scaled diff {worst:.1e} OK")
+    log(f"Jacobian check: analytic vs central differences"
+        + ("" if tuple(channels) == ("ss", "pp") else f" ({', '.join(channels)}, {len(ti)} rows)")
+        + f", max scaled diff {worst:.1e} OK")
+    return worst
 
 
 # ---------------------------------------------------------------------------------------------
@@ -462,6 +594,115 @@ def fmt_t(t):
     return "-" if t is None else f"{t:.3f}"
 
 
+class Bench:
+    """rrfit's seeds, its 10x run and the peer on the fits of one scene-channel."""
+
+    def __init__(self, rr: Rrfit, work, seeds, starts, x_scale, args, log):
+        self.rr, self.work, self.seeds, self.starts = rr, work, seeds, starts
+        self.x_scale, self.args, self.log = x_scale, args, log
+
+    def _rrfit(self, s, ch, seed):
+        return self.rr.fit(s, ch, seed, os.path.join(self.work, f"{s.name}_{ch}_seed{seed}.json"))[0]
+
+    def _ten_x(self, s, ch):
+        if not self.args.ten_x:
+            return None
+        jp = os.path.join(self.work, f"{s.name}_{ch}_10x.json")
+        return self.rr.fit(s, ch, 1, jp, candidates=10 * self.args.candidates)[0]
+
+    def _peer(self, model, tag, label):
+        a = self.args
+        pseed = [a.peer_seed, zlib.crc32(f"{tag}:{label}".encode())]
+        return PeerRun(model, self.starts, pseed, a.peer_jac, self.x_scale, a.peer_max_time)
+
+    def sequential(self, s, ch, pts):
+        """All rrfit seeds and the 10x run, then the peer fit by fit (the in-plane suite)."""
+        runs = [self._rrfit(s, ch, seed) for seed in range(1, self.seeds + 1)]
+        ref10 = self._ten_x(s, ch)
+        rows = []
+        for fit0 in runs[0]["fits"]:
+            label = fit0["label"]
+            model, sub = fit_model(pts, ch, fit0)
+            peer = None
+            if label == "all" or self.args.peer_per_angle == "all":
+                pr = self._peer(model, f"{s.name}:{ch}", label)
+                pr.run(self.starts)
+                peer = pr.result()
+            rows.append(self._row(s, ch, label, runs, ref10, model, sub, peer))
+        return rows
+
+    def interleaved(self, s, ch, pts):
+        """One 'all' fit: rrfit seed k, then the k-th share of the peer's starts, so that both
+        see the same machine load (the hemisphere suite, whose peer runs take minutes)."""
+        chunks = [len(c) for c in np.array_split(np.arange(self.starts), self.seeds)]
+        runs, pr, model, sub = [], None, None, None
+        for seed in range(1, self.seeds + 1):
+            runs.append(self._rrfit(s, ch, seed))
+            if pr is None:
+                fit0 = runs[0]["fits"][0]
+                model, sub = fit_model(pts, ch, fit0)
+                pr = self._peer(model, f"{s.name}:{ch}", fit0["label"])
+            pr.run(chunks[seed - 1])
+        ref10 = self._ten_x(s, ch)
+        return [self._row(s, ch, runs[0]["fits"][0]["label"], runs, ref10, model, sub,
+                          pr.result())]
+
+    def _row(self, s, ch, label, runs, ref10, model, sub, peer):
+        per_seed = [next(f for f in rep["fits"] if f["label"] == label) for rep in runs]
+        deltas = [f["log_error"] for f in per_seed]
+        times = [f["time_s"] for f in per_seed]
+        # Independent check of rrfit's reported delta at its own parameters.
+        recheck = max(abs(model.delta(np.array([f["params"][k] for k in PARAM_NAMES]))
+                          - f["log_error"]) / f["log_error"] for f in per_seed)
+        fit10 = next(f for f in ref10["fits"] if f["label"] == label) if ref10 else None
+        d10 = fit10["log_error"] if fit10 else None
+        refs = [d for d in (peer["delta"] if peer else None, d10) if d is not None]
+        ref = min(refs) if refs else None
+        seed_pass = [d <= PASS_FACTOR * ref for d in deltas] if ref is not None else []
+        worst = max(deltas)
+        med_t = statistics.median(times)
+        row = {
+            "scene": s.name, "channel": ch, "label": label,
+            "theta_i_deg": list(fit_key(per_seed[0]["theta_i_deg"])),
+            "n_points": int(sub.x.size), "rrfit_n_points": per_seed[0]["n_points"],
+            "rrfit_deltas": deltas, "rrfit_worst": worst, "rrfit_best": min(deltas),
+            "rrfit_times": times, "rrfit_median_time": med_t,
+            "rrfit_params_seed1": per_seed[0]["params"],
+            "rrfit_delta_recheck_rel": recheck,
+            "rrfit_10x_delta": d10,
+            "rrfit_10x_candidates": fit10["candidates"] if fit10 else None,
+            "peer": peer, "reference": ref,
+            "seeds_pass": int(sum(seed_pass)), "seeds": len(deltas),
+            "pass": bool(seed_pass) and all(seed_pass),
+            "excess": (worst / ref - 1.0) if ref else None,
+            "ratio": (peer["time_s"] / med_t) if peer else None,
+        }
+        row["class"] = "out-of-plane all" if s.suite == "hemisphere" else fit_class(row)
+        tag = f"{s.name}:{ch}"
+        self.log(f"  {tag:38s} {label:>8s}  peer {fmt_d(peer['delta'] if peer else None)} "
+                 f"({fmt_t(peer['time_s'] if peer else None)} s)  rrfit worst {fmt_d(worst)} "
+                 f"10x {fmt_d(d10)}  med {med_t:.3f} s  "
+                 f"{'pass' if row['pass'] else 'FAIL'} {row['seeds_pass']}/{len(deltas)}")
+        return row
+
+
+def fit_model(pts: Points, ch, fit0):
+    """The numpy model of one rrfit fit: the rows of its incident angles."""
+    sub = pts.select(np.isin(np.round(pts.ti, 9), fit_key(fit0["theta_i_deg"])))
+    return Model(sub.ti, sub.ts, sub.ps, ch, ln_x=np.log(sub.x)), sub
+
+
+CLASSES = ("per-angle", "all", "out-of-plane all")
+
+
+def fit_class(row):
+    """Fit class of issue 17: per-angle, 'all' (in-plane suite) or out-of-plane 'all'
+    (hemisphere suite). Results written before the class was recorded are in-plane."""
+    if "class" in row:
+        return row["class"]
+    return "all" if row["label"] == "all" else "per-angle"
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -477,6 +718,12 @@ def main():
     ap.add_argument("--scenes", default=None,
                     help="comma-separated scene names to run (default: all; see --list)")
     ap.add_argument("--list", action="store_true", help="list the scenes and exit")
+    ap.add_argument("--suite", default="inplane", choices=("inplane", "hemisphere", "all"),
+                    help="inplane (default: bundled in-plane data and synthetic scenes), "
+                         "hemisphere (the 'all' fits of examples/data/nist_ptfe_hemisphere.csv, "
+                         "5 channels x 4 wavelengths, mostly out of plane) or all (both)")
+    ap.add_argument("--channels", default=None,
+                    help="comma-separated channels to run of each scene (default: the scene's)")
     ap.add_argument("--no-10x", dest="ten_x", action="store_false",
                     help="skip the rrfit run with 10x the candidates")
     ap.add_argument("--candidates", type=int, default=None,
@@ -515,10 +762,14 @@ def main():
         synth_scenes.append(Scene(name, "", ("ss", "pp"),
                                   synth={"params": p, "theta_i": angles}, note=note))
     scenes += synth_scenes
+    scenes += HEMI_SCENES
     if args.list:
         for s in scenes:
             extra = (f"synthetic {params_arg(s.synth['params'])} theta_i {s.synth['theta_i']}"
                      f" ({s.note})" if s.synth else s.file)
+            if s.suite == "hemisphere":
+                extra += (f" (--suite hemisphere: {s.material} {s.wavelength} um, "
+                          f"{', '.join(s.channels)}, {s.note})")
             print(f"{s.name:32s} {extra}")
         return 0
     if args.scenes:
@@ -527,8 +778,17 @@ def main():
         if unknown:
             raise SystemExit(f"unknown scene(s): {', '.join(unknown)} (see --list)")
         scenes = [s for s in scenes if s.name in want]
-    elif args.quick:
-        scenes = [s for s in scenes if s.name in QUICK_DATA + QUICK_SYNTH]
+    else:
+        if args.suite != "all":
+            scenes = [s for s in scenes if s.suite == args.suite]
+        if args.quick:
+            scenes = [s for s in scenes if s.name in QUICK_DATA + QUICK_SYNTH + QUICK_HEMI]
+    channels = None
+    if args.channels:
+        channels = [c.strip() for c in args.channels.split(",") if c.strip()]
+        bad = [c for c in channels if c not in CHANNELS]
+        if bad:
+            raise SystemExit(f"unknown channel(s): {', '.join(bad)} (expected {', '.join(CHANNELS)})")
 
     rr_path = os.path.abspath(args.rrfit)
     if not os.access(rr_path, os.X_OK):
@@ -582,9 +842,21 @@ def main():
                     "--material", s.name, "--out", s.file])
 
     # Checks before timing.
-    first = scenes[0].file if os.path.isabs(scenes[0].file) else os.path.join(REPO, scenes[0].file)
-    model_check = check_model(rr, first, log)
-    check_jacobian(first, log)
+    inplane = [s for s in scenes if s.suite == "inplane"]
+    hemi = [s for s in scenes if s.suite == "hemisphere"]
+    model_check = None
+    if inplane:
+        first = (inplane[0].file if os.path.isabs(inplane[0].file)
+                 else os.path.join(REPO, inplane[0].file))
+        model_check = check_model(rr, first, log)
+        check_jacobian(first, log)
+    hemi_check = None
+    if hemi:
+        geo = write_hemisphere_geometry(os.path.join(REPO, HEMI_FILE),
+                                        os.path.join(work, "hemisphere_geometry.csv"))
+        hemi_check = {"f_max_rel": check_model(rr, geo, log, CHANNELS),
+                      "q_max_rel": check_q_factors(rr, geo, log),
+                      "jacobian_max_scaled": check_jacobian(geo, log, CHANNELS)}
 
     results = {
         "rrfit": version, "rrfit_path": rr_path, "rrfit_sha256": sha256_file(rr_path), "python": platform.python_version(),
@@ -597,74 +869,22 @@ def main():
         "quick": args.quick, "model_check_max_rel": model_check, "pass_factor": PASS_FACTOR,
         "speed_target": SPEED_TARGET, "fits": [],
     }
+    if hemi:
+        results["suite"] = args.suite
+        results["hemisphere_check"] = hemi_check
+    bench = Bench(rr, work, seeds, starts, x_scale, args, log)
     rows = []
     t_start = time.perf_counter()
     for s in scenes:
         path = s.file if os.path.isabs(s.file) else os.path.join(REPO, s.file)
         for ch in s.channels:
+            if channels is not None and ch not in channels:
+                continue
             pts = load_channel(path, ch, s.material, s.wavelength)
-            tag = f"{s.name}:{ch}"
-            # rrfit, seeds 1..N.
-            runs = []
-            for seed in range(1, seeds + 1):
-                jp = os.path.join(work, f"{s.name}_{ch}_seed{seed}.json")
-                rep, wall = rr.fit(s, ch, seed, jp)
-                runs.append(rep)
-            ref10 = None
-            if args.ten_x:
-                jp = os.path.join(work, f"{s.name}_{ch}_10x.json")
-                ref10, _ = rr.fit(s, ch, 1, jp, candidates=10 * args.candidates)
-            for fi, fit0 in enumerate(runs[0]["fits"]):
-                label = fit0["label"]
-                key = fit_key(fit0["theta_i_deg"])
-                is_all = label == "all"
-                per_seed = []
-                for rep in runs:
-                    fr = next(f for f in rep["fits"] if f["label"] == label)
-                    per_seed.append(fr)
-                deltas = [f["log_error"] for f in per_seed]
-                times = [f["time_s"] for f in per_seed]
-                mask = np.isin(np.round(pts.ti, 9), key)
-                sub = pts.select(mask)
-                model = Model(sub.ti, sub.ts, sub.ps, ch, ln_x=np.log(sub.x))
-                # Independent check of rrfit's reported delta at its own parameters.
-                recheck = max(abs(model.delta(np.array([f["params"][k] for k in PARAM_NAMES]))
-                                  - f["log_error"]) / f["log_error"] for f in per_seed)
-                d10 = None
-                if ref10 is not None:
-                    d10 = next(f for f in ref10["fits"] if f["label"] == label)["log_error"]
-                peer = None
-                if is_all or args.peer_per_angle == "all":
-                    pseed = [args.peer_seed, zlib.crc32(f"{tag}:{label}".encode())]
-                    peer = peer_fit(model, starts, pseed, args.peer_jac, x_scale,
-                                    args.peer_max_time)
-                refs = [d for d in (peer["delta"] if peer else None, d10) if d is not None]
-                ref = min(refs) if refs else None
-                seed_pass = [d <= PASS_FACTOR * ref for d in deltas] if ref is not None else []
-                worst = max(deltas)
-                med_t = statistics.median(times)
-                row = {
-                    "scene": s.name, "channel": ch, "label": label, "theta_i_deg": list(key),
-                    "n_points": int(sub.x.size), "rrfit_n_points": fit0["n_points"],
-                    "rrfit_deltas": deltas, "rrfit_worst": worst, "rrfit_best": min(deltas),
-                    "rrfit_times": times, "rrfit_median_time": med_t,
-                    "rrfit_params_seed1": per_seed[0]["params"],
-                    "rrfit_delta_recheck_rel": recheck,
-                    "rrfit_10x_delta": d10,
-                    "rrfit_10x_candidates": (next(f for f in ref10["fits"] if f["label"] == label)
-                                             ["candidates"] if ref10 else None),
-                    "peer": peer, "reference": ref,
-                    "seeds_pass": int(sum(seed_pass)), "seeds": len(deltas),
-                    "pass": bool(seed_pass) and all(seed_pass),
-                    "excess": (worst / ref - 1.0) if ref else None,
-                    "ratio": (peer["time_s"] / med_t) if peer else None,
-                }
+            run = bench.interleaved if s.mode == "all" else bench.sequential
+            for row in run(s, ch, pts):
                 rows.append(row)
                 results["fits"].append(row)
-                log(f"  {tag:38s} {label:>8s}  peer {fmt_d(peer['delta'] if peer else None)} "
-                    f"({fmt_t(peer['time_s'] if peer else None)} s)  rrfit worst {fmt_d(worst)} "
-                    f"10x {fmt_d(d10)}  med {med_t:.3f} s  "
-                    f"{'pass' if row['pass'] else 'FAIL'} {row['seeds_pass']}/{len(deltas)}")
             results["elapsed_s"] = time.perf_counter() - t_start
             if args.out:
                 write_json_atomic(args.out, results)
@@ -690,6 +910,28 @@ def print_table(rows):
               f"{fmt_d(p['delta'] if p else None):>9s} {fmt_d(r['rrfit_worst']):>9s} "
               f"{fmt_d(r['rrfit_10x_delta']):>9s} {ok:>6s} "
               f"{fmt_t(p['time_s'] if p else None):>8s} {r['rrfit_median_time']:8.3f} {ratio:>7s}")
+
+
+def class_summary(rows):
+    """Pass counts and time ratios per fit class (issue 17 asks for each class's median)."""
+    out = []
+    for c in CLASSES:
+        rs = [r for r in rows if fit_class(r) == c]
+        if not rs:
+            continue
+        ratios = [r["ratio"] for r in rs if r["ratio"]]
+        peer_t = [r["peer"]["time_s"] for r in rs if r["peer"]]
+        out.append({
+            "class": c, "fits": len(rs), "fits_pass": sum(r["pass"] for r in rs),
+            "fit_seeds": sum(r["seeds"] for r in rs),
+            "fit_seeds_pass": sum(r["seeds_pass"] for r in rs),
+            "median_ratio": statistics.median(ratios) if ratios else None,
+            "min_ratio": min(ratios) if ratios else None,
+            "max_ratio": max(ratios) if ratios else None,
+            "median_rrfit_s": statistics.median(t for r in rs for t in r["rrfit_times"]),
+            "median_peer_s": statistics.median(peer_t) if peer_t else None,
+        })
+    return out
 
 
 def summarize(rows, results, quick, out):
@@ -745,6 +987,13 @@ def summarize(rows, results, quick, out):
         print(f"  time: median peer/rrfit ratio {med_ratio:.1f} (target >= {SPEED_TARGET:g}); "
               f"median rrfit time per fit {statistics.median(all_t):.3f} s, "
               f"median peer time per fit {statistics.median(peer_t):.3f} s")
+    classes = class_summary(rows)
+    for c in classes:
+        print(f"  class {c['class']}: {c['fits']} fits, {c['fits_pass']}/{c['fits']} pass at "
+              f"{seeds}/{seeds} seeds ({c['fit_seeds_pass']}/{c['fit_seeds']} fit-seeds); "
+              + (f"median ratio {c['median_ratio']:.1f} (range {c['min_ratio']:.1f}-"
+                 f"{c['max_ratio']:.1f}; median rrfit {c['median_rrfit_s']:.3f} s, peer "
+                 f"{c['median_peer_s']:.3f} s)" if c["median_ratio"] is not None else "no peer"))
     print(f"  check: numpy delta at rrfit's parameters agrees with rrfit's reported delta to "
           f"{recheck:.1e} relative (worst fit)")
     verdict = ("PASS" if acc_ok and speed_ok else "FAIL")
@@ -759,7 +1008,8 @@ def summarize(rows, results, quick, out):
         "fits": n, "fits_pass": npass, "fit_seeds": seed_total, "fit_seeds_pass": seed_pass,
         "median_time_ratio": med_ratio, "accuracy_met": acc_ok, "speed_met": speed_ok,
         "verdict": verdict, "peer_better": len(peer_better), "ten_x_better": len(ten_better),
-        "rrfit_better_than_peer": len(rrfit_better), "delta_recheck_rel": recheck}})
+        "rrfit_better_than_peer": len(rrfit_better), "delta_recheck_rel": recheck,
+        "classes": classes}})
     if out:
         write_json_atomic(out, results)
         print(f"  results: {out}")
