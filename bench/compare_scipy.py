@@ -898,7 +898,8 @@ def main():
 
 def print_table(rows):
     print()
-    hdr = (f"{'scene':30s} {'ch':2s} {'fit':>6s} {'peer':>9s} {'rrfit':>9s} {'rrfit10x':>9s} "
+    cw = max([2] + [len(r["channel"]) for r in rows])
+    hdr = (f"{'scene':30s} {'ch':{cw}s} {'fit':>6s} {'peer':>9s} {'rrfit':>9s} {'rrfit10x':>9s} "
            f"{'pass':>6s} {'peer_s':>8s} {'rrfit_s':>8s} {'ratio':>7s}")
     print(hdr)
     print("-" * len(hdr))
@@ -906,7 +907,7 @@ def print_table(rows):
         p = r["peer"]
         ok = "yes" if r["pass"] else f"NO {r['seeds_pass']}/{r['seeds']}"
         ratio = f"{r['ratio']:.1f}" if r["ratio"] else "-"
-        print(f"{r['scene']:30s} {r['channel']:2s} {r['label']:>6s} "
+        print(f"{r['scene']:30s} {r['channel']:{cw}s} {r['label']:>6s} "
               f"{fmt_d(p['delta'] if p else None):>9s} {fmt_d(r['rrfit_worst']):>9s} "
               f"{fmt_d(r['rrfit_10x_delta']):>9s} {ok:>6s} "
               f"{fmt_t(p['time_s'] if p else None):>8s} {r['rrfit_median_time']:8.3f} {ratio:>7s}")
