@@ -472,7 +472,8 @@ def check_model(rr: Rrfit, file, log, channels=("ss", "pp")):
                     f"(theta_i {ti[i]}, theta_s {ts[i]}, phi_s {ps[i]}): numpy {mine[i]!r} vs "
                     f"rrfit {ref[i]!r}")
     chs = " and ".join(channels) if len(channels) == 2 else ", ".join(channels)
-    log(f"model check: numpy vs `rrfit eval` on {os.path.relpath(file, REPO)}, {chs}, "
+    shown = os.path.relpath(file, REPO) if file.startswith(REPO + os.sep) else file
+    log(f"model check: numpy vs `rrfit eval` on {shown}, {chs}, "
         f"{len(CHECK_PARAMS)} parameter sets x {len(ti)} rows: max rel diff {worst:.2e} "
         f"(<= 1e-9) OK")
     return worst
