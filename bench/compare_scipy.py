@@ -743,12 +743,12 @@ def main():
                     help="run the peer on per-angle fits too (default) or on 'all' fits only")
     ap.add_argument("--workdir", default=None,
                     help="folder for synthetic CSVs and rrfit JSON (default: a temporary one)")
-    ap.add_argument("--summarize", metavar="RESULTS.json", default=None,
-                    help="print the table and summary of an earlier run's --out file and exit")
+    ap.add_argument("--summarize", metavar="RESULTS.json", default=None, nargs="+",
+                    help="print the table and summary of earlier runs' --out files (several: "
+                         "their fits together) and exit")
     args = ap.parse_args()
     if args.summarize:
-        with open(args.summarize) as fh:
-            results = json.load(fh)
+        results = merge_results(args.summarize)
         print_table(results["fits"])
         summarize(results["fits"], results, results.get("quick", False), None)
         return 0
@@ -897,6 +897,22 @@ def main():
     return 0
 
 
+def merge_results(paths):
+    """The results of one or more --out files, fits concatenated; the settings are the first
+    file's, and a file whose binary, seeds or peer settings differ is named on stderr."""
+    with open(paths[0]) as fh:
+        results = json.load(fh)
+    for p in paths[1:]:
+        with open(p) as fh:
+            other = json.load(fh)
+        for k in ("rrfit_sha256", "seeds", "candidates", "peer"):
+            if other.get(k) != results.get(k):
+                print(f"note: {p} differs from {paths[0]} in {k}: {other.get(k)!r} vs "
+                      f"{results.get(k)!r}", file=sys.stderr)
+        results["fits"] += other["fits"]
+    return results
+
+
 def print_table(rows):
     print()
     cw = max([2] + [len(r["channel"]) for r in rows])
@@ -925,6 +941,7 @@ def class_summary(rows):
         peer_t = [r["peer"]["time_s"] for r in rs if r["peer"]]
         out.append({
             "class": c, "fits": len(rs), "fits_pass": sum(r["pass"] for r in rs),
+            "seeds": "/".join(str(n) for n in sorted({r["seeds"] for r in rs})),
             "fit_seeds": sum(r["seeds"] for r in rs),
             "fit_seeds_pass": sum(r["seeds_pass"] for r in rs),
             "median_ratio": statistics.median(ratios) if ratios else None,
@@ -991,8 +1008,9 @@ def summarize(rows, results, quick, out):
               f"median peer time per fit {statistics.median(peer_t):.3f} s")
     classes = class_summary(rows)
     for c in classes:
+        ns = c["seeds"]
         print(f"  class {c['class']}: {c['fits']} fits, {c['fits_pass']}/{c['fits']} pass at "
-              f"{seeds}/{seeds} seeds ({c['fit_seeds_pass']}/{c['fit_seeds']} fit-seeds); "
+              f"{ns}/{ns} seeds ({c['fit_seeds_pass']}/{c['fit_seeds']} fit-seeds); "
               + (f"median ratio {c['median_ratio']:.1f} (range {c['min_ratio']:.1f}-"
                  f"{c['max_ratio']:.1f}; median rrfit {c['median_rrfit_s']:.3f} s, peer "
                  f"{c['median_peer_s']:.3f} s)" if c["median_ratio"] is not None else "no peer"))
