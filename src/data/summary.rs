@@ -134,7 +134,7 @@ fn render(ds: &Dataset, suffix: &str) -> String {
         .max(8);
     let first = format!("{}{rest}\n", cut(&ds.source, room));
     let table_lines: usize = stats.blocks.iter().map(|b| 3 + b.channels.len()).sum();
-    if !stats.scattered() && 1 + table_lines <= MAX_SUMMARY_LINES {
+    if !stats.scattered() && table_lines < MAX_SUMMARY_LINES {
         let text = format!("{first}{}", render_tables(ds));
         if fits(&text) {
             return text;
