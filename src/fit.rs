@@ -2,15 +2,18 @@
 //! Levenberg-Marquardt from each of the K best basins in parallel on CPU threads, then the best
 //! by delta, with standard errors, correlations, bound flags and the error-against-time trace.
 
+use std::collections::BTreeMap;
+use std::sync::Arc;
 use std::time::Instant;
 
 use rayon::prelude::*;
 
-use crate::data::Scene;
+use crate::data::{IncidenceRange, Scene};
 use crate::gpu::GpuError;
 use crate::model::params::{RHO_D, RHO_S};
 use crate::model::{
-    Channel, Convention, EvalPoint, ModelSpec, PARAM_NAMES, ParamSpace, Params, log_error,
+    Channel, Convention, EvalPoint, ModelKind, ModelSpec, PARAM_NAMES, ParamSpace, Params,
+    log_error,
 };
 use crate::refine::{self, FitProblem, LmConfig, LmOutcome, StopReason};
 use crate::search::{self, Backend, SearchOptions, SearchProblem};
@@ -156,7 +159,7 @@ fn specular_face_start(fp: &FitProblem, a: &Answer) -> Option<Answer> {
     r.sort_by(f64::total_cmp);
     let median = r[r.len() / 2];
     p.rho_s = (p.rho_s * (-median).exp()).clamp(fp.space.lo[RHO_S], fp.space.hi[RHO_S]);
-    let log_error = log_error(fp.spec, &p, &fp.points);
+    let log_error = fp.delta(&p);
     log_error.is_finite().then_some(Answer {
         params: p,
         log_error,
@@ -254,9 +257,9 @@ fn pick_continuations(fp: &FitProblem, outcomes: &[LmOutcome], order: Vec<usize>
 /// (over all points) of its end and its best iterate, its trace reduced to its end.
 fn on_all_points(fp: &FitProblem, mut o: LmOutcome) -> LmOutcome {
     let end = o.trace.last().map_or(0.0, |p| p.0);
-    o.log_error = log_error(fp.spec, &o.params, &fp.points);
+    o.log_error = fp.delta(&o.params);
     o.cost = fp.cost(&o.params);
-    let d_best = log_error(fp.spec, &o.best_iterate.0, &fp.points);
+    let d_best = fp.delta(&o.best_iterate.0);
     o.best_iterate = if d_best < o.log_error {
         (o.best_iterate.0, d_best)
     } else {
@@ -266,6 +269,17 @@ fn on_all_points(fp: &FitProblem, mut o: LmOutcome) -> LmOutcome {
     o
 }
 
+/// How the points of a fit share its objective.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Weights {
+    /// Every point alike: delta as defined (thesis Eq. 29)
+    #[default]
+    Points,
+    /// Every incidence group (and channel) the same total weight, however finely sampled
+    Groups,
+}
+
 /// How a fit searches and refines.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FitOptions {
@@ -273,6 +287,8 @@ pub struct FitOptions {
     pub top_k: usize,
     pub seed: u64,
     pub lm: LmConfig,
+    /// The weighting of 'all' and joint fits (the search ranks unweighted either way).
+    pub weights: Weights,
 }
 
 impl FitOptions {
@@ -294,6 +310,7 @@ impl Default for FitOptions {
             top_k: 32,
             seed: 1,
             lm: LmConfig::default(),
+            weights: Weights::Points,
         }
     }
 }
@@ -306,16 +323,22 @@ pub struct Correlation {
     pub r: f64,
 }
 
-/// The outcome of one fit (one incident angle, or 'all').
+/// The outcome of one fit (one incidence group, or 'all').
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct FitResult {
-    /// The incident angle ("30") or "all".
+    /// The incidence group ("30" for a discrete angle, "10-20" for a bin) or "all".
     pub label: String,
+    /// The distinct incident angles of the points.
     pub theta_i_deg: Vec<f64>,
+    /// The incidence group's range (None for 'all').
+    pub theta_i_range: Option<IncidenceRange>,
     pub channels: Vec<Channel>,
     pub n_points: usize,
     pub params: Params,
+    /// delta as defined: the unweighted mean over the points.
     pub log_error: f64,
+    /// The weighted delta the fit minimized (`--weights groups`), None when unweighted.
+    pub weighted_log_error: Option<f64>,
     /// Free parameters at a bound, e.g. "q=lo", "kappa=hi".
     pub at_bounds: Vec<String>,
     /// Standard error per parameter (null when fixed, at a bound, or not identifiable).
@@ -340,7 +363,8 @@ pub struct FitResult {
     /// (seconds since the fit started, best delta so far) through the search and each
     /// Levenberg-Marquardt iteration.
     pub trace: Vec<(f64, f64)>,
-    /// delta of these parameters at each incident angle alone: the thesis' "30 (All)" rows.
+    /// delta of these parameters on each incidence group alone, keyed by the group's angle
+    /// (`IncidenceGroup::angle_deg`: its angle, or a bin's centre): the thesis' "30 (All)" rows.
     pub log_error_by_angle: Vec<(f64, f64)>,
 }
 
@@ -368,6 +392,31 @@ pub enum FitError {
         "fit {label}: no candidate gives a finite, positive model at all {n_points} points (check the bounds and fixed parameters)"
     )]
     NoFiniteStart { label: String, n_points: usize },
+    #[error(
+        "fit {channel}: every {channel} row lies in the plane of incidence (phi_s = 0 or 180 deg), where the rr model's Q_sp = Q_ps = 0: the model is rho_d / pi alone and says nothing of rho_s, s, q, n or kappa; fit {channel} on out-of-plane rows (phi_s other than 0 and 180), or fit ss, pp or unpolarized (alone, or with {channel} in a joint fit --channels)"
+    )]
+    CrossInPlane { channel: Channel },
+}
+
+/// The in-plane cross-polarized check: a scene of sp and/or ps only, every row in the plane of
+/// incidence, with the rr model and a diffuse term that can be positive (with rho_d = 0 the
+/// model is not finite there at all, and the search says so).
+fn check_cross_in_plane(
+    scene: &Scene,
+    spec: ModelSpec,
+    space: &ParamSpace,
+) -> Result<(), FitError> {
+    let cross_only = scene
+        .channels
+        .iter()
+        .all(|c| matches!(c, Channel::Sp | Channel::Ps));
+    let diffuse_free = space.fixed[RHO_D].is_none_or(|v| v > 0.0) && space.hi[RHO_D] > 0.0;
+    if spec.kind == ModelKind::Rr && cross_only && diffuse_free && !scene.has_out_of_plane() {
+        return Err(FitError::CrossInPlane {
+            channel: scene.channels[0],
+        });
+    }
+    Ok(())
 }
 
 /// Fits one set of points.
@@ -380,30 +429,57 @@ pub fn fit_points(
     space: &ParamSpace,
     opts: &FitOptions,
 ) -> Result<FitResult, FitError> {
+    fit_points_weighted(backend, label, theta_i_deg, spec, points, None, space, opts)
+}
+
+/// `fit_points` with point weights (mean 1, one per point; `group_weights`): the search ranks
+/// its candidates on the unweighted delta, the refinements, the polish and the choice of the
+/// answer use the weighted one; the result reports both.
+#[allow(clippy::too_many_arguments)]
+pub fn fit_points_weighted(
+    backend: &Backend<'_>,
+    label: &str,
+    theta_i_deg: Vec<f64>,
+    spec: ModelSpec,
+    points: Vec<EvalPoint>,
+    weights: Option<Vec<f64>>,
+    space: &ParamSpace,
+    opts: &FitOptions,
+) -> Result<FitResult, FitError> {
     let t0 = Instant::now();
     let mut channels: Vec<Channel> = points.iter().map(|p| p.channel).collect();
     channels.sort();
     channels.dedup();
     // The search and the probes rank on the coarse subset; everything after, and every delta
     // reported, uses all the points.
-    let (search_points, all_points) = match search::subset::coarse_subset(&points) {
+    let coarse = search::subset::coarse_subset(&points);
+    let coarse_weights: Option<Arc<[f64]>> = match (&coarse, &weights) {
+        (Some(ix), Some(w)) => Some(ix.iter().map(|&i| w[i]).collect()),
+        _ => weights.as_deref().map(Arc::from),
+    };
+    let weights: Option<Arc<[f64]>> = weights.map(Arc::from);
+    let (search_points, all_points) = match coarse {
         Some(ix) => (ix.iter().map(|&i| points[i]).collect(), Some(points)),
         None => (points, None),
     };
     let problem = SearchProblem::new(spec, search_points, space.clone());
     let found = search::run(backend, &problem, &opts.search())?;
     // The problem of all points, and the coarse one the probes run on (None: the same).
-    let (fp, mut coarse_fp) = match all_points {
+    let (mut fp, mut coarse_fp) = match all_points {
         Some(all) => (
             FitProblem::new(spec, all, space.clone()),
             Some(FitProblem::new(spec, problem.points, space.clone())),
         ),
         None => (FitProblem::new(spec, problem.points, space.clone()), None),
     };
+    fp.weights = weights.clone();
+    if let Some(c) = coarse_fp.as_mut() {
+        c.weights = coarse_weights;
+    }
     let mut top = found.top.clone();
-    if coarse_fp.is_some() {
+    if coarse_fp.is_some() || weights.is_some() {
         for c in &mut top {
-            c.log_error = log_error(spec, &c.params, &fp.points);
+            c.log_error = fp.delta(&c.params);
         }
     }
     let search_best = top
@@ -627,13 +703,23 @@ pub fn fit_points(
     let time_s = t0.elapsed().as_secs_f64();
     // The trace ends at the reported delta (the search's entries are f32 figures, the rest f64).
     trace.push((time_s, best.log_error));
+    // delta as defined, and the weighted one that was minimized.
+    let (delta, weighted_log_error) = match &weights {
+        Some(_) => (
+            log_error(spec, &best.params, &fp.points),
+            Some(best.log_error),
+        ),
+        None => (best.log_error, None),
+    };
     Ok(FitResult {
         label: label.to_string(),
         theta_i_deg,
+        theta_i_range: None,
         channels,
         n_points: fp.points.len(),
         params: best.params,
-        log_error: best.log_error,
+        log_error: delta,
+        weighted_log_error,
         at_bounds,
         stderr,
         correlations,
@@ -698,15 +784,110 @@ pub struct SceneFits {
     /// Seconds of set-up before the first fit (GPU pipeline builds), not in any fit's time_s.
     pub setup_s: f64,
     pub fits: Vec<FitResult>,
+    /// Fits not run: groups (or the whole scene) with too few points.
+    pub skipped: Vec<SkippedFit>,
+    /// How the scene's incidences were grouped, where that needs saying (one line each).
+    pub notes: Vec<String>,
+}
+
+/// No fit runs on fewer points than this many per free parameter.
+pub const MIN_POINTS_PER_FREE_PARAM: usize = 4;
+
+/// A fit that was not run, and why.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct SkippedFit {
+    /// The group's label, or "all".
+    pub label: String,
+    pub n_points: usize,
+    /// The fewest points a fit of this space runs on.
+    pub min_points: usize,
+    pub reason: String,
+}
+
+/// The fewest points a fit in `space` runs on: MIN_POINTS_PER_FREE_PARAM per free parameter.
+pub fn min_points(space: &ParamSpace) -> usize {
+    MIN_POINTS_PER_FREE_PARAM * space.free().len()
+}
+
+/// The skip record of a fit of `n_points` in `space`, or None when it may run.
+pub fn too_few_points(label: &str, n_points: usize, space: &ParamSpace) -> Option<SkippedFit> {
+    let min = min_points(space);
+    (n_points < min).then(|| SkippedFit {
+        label: label.to_string(),
+        n_points,
+        min_points: min,
+        reason: format!(
+            "{n_points} points, fewer than {MIN_POINTS_PER_FREE_PARAM} per free parameter \
+             ({min} for {} free)",
+            space.free().len()
+        ),
+    })
 }
 
 /// Formats an incident angle as the thesis' tables do ("30", "0.001", "22.5").
 pub fn angle_label(theta_i_deg: f64) -> String {
-    let s = format!("{theta_i_deg:.6}");
-    s.trim_end_matches('0').trim_end_matches('.').to_string()
+    crate::data::groups::angle_label(theta_i_deg)
 }
 
-/// Runs the per-angle and/or 'all' fits of a scene; `progress` is called after each fit.
+/// Point weights (in point order, mean 1) that give every cell of the scene, an incidence
+/// group in one channel, the same total weight: w_k = N / (cells x points of k's cell).
+/// Points in no group (outside every bin) form one more cell per channel. None when the scene
+/// has a single cell (every weight would be 1).
+pub fn group_weights(scene: &Scene) -> Option<Vec<f64>> {
+    let mut cell_of = vec![usize::MAX; scene.points.len()];
+    for (gi, g) in scene.groups().iter().enumerate() {
+        for &k in &g.points {
+            cell_of[k] = gi;
+        }
+    }
+    let keys: Vec<(usize, u32)> = scene
+        .points
+        .iter()
+        .zip(&cell_of)
+        .map(|(p, &g)| (g, p.channel.code()))
+        .collect();
+    let mut counts: BTreeMap<(usize, u32), usize> = BTreeMap::new();
+    for k in &keys {
+        *counts.entry(*k).or_default() += 1;
+    }
+    if counts.len() < 2 {
+        return None;
+    }
+    let n = scene.points.len() as f64;
+    let cells = counts.len() as f64;
+    Some(
+        keys.iter()
+            .map(|k| n / (cells * counts[k] as f64))
+            .collect(),
+    )
+}
+
+/// The weights of a fit of `scene` under `weights`.
+fn fit_weights(scene: &Scene, weights: Weights) -> Option<Vec<f64>> {
+    match weights {
+        Weights::Points => None,
+        Weights::Groups => group_weights(scene),
+    }
+}
+
+/// How many fits `fit_scene` runs on a scene in a mode (groups with too few points left out).
+pub fn planned_fits(scene: &Scene, space: &ParamSpace, mode: FitMode) -> usize {
+    let groups = scene
+        .groups()
+        .iter()
+        .filter(|g| too_few_points(&g.label, g.points.len(), space).is_none())
+        .count();
+    let all = usize::from(too_few_points("all", scene.points.len(), space).is_none());
+    match mode {
+        FitMode::PerAngle => groups,
+        FitMode::All => all,
+        FitMode::Both => groups + all,
+    }
+}
+
+/// Runs the per-group and/or 'all' fits of a scene (`Scene::groups`); a group (or the scene)
+/// with fewer than `min_points` points is not fitted but listed in `SceneFits::skipped`.
+/// `progress` is called after each fit.
 pub fn fit_scene(
     backend: &Backend<'_>,
     scene: &Scene,
@@ -716,6 +897,7 @@ pub fn fit_scene(
     opts: &FitOptions,
     progress: &mut dyn FnMut(&FitResult),
 ) -> Result<SceneFits, FitError> {
+    check_cross_in_plane(scene, spec, space)?;
     // Every fit of the scene searches with the same model, channels and space: their GPU
     // pipelines are built once, before the first fit's clock starts.
     let setup_s = search::prepare(
@@ -724,45 +906,57 @@ pub fn fit_scene(
         &opts.search(),
     )?;
     let mut fits = Vec::new();
+    let mut skipped = Vec::new();
+    let groups = scene.groups();
     if matches!(mode, FitMode::PerAngle | FitMode::Both) {
-        for &ti in &scene.theta_i_deg {
-            let sub = scene.at_incidence(ti);
-            let mut r = fit_points(
+        for g in &groups {
+            if let Some(s) = too_few_points(&g.label, g.points.len(), space) {
+                skipped.push(s);
+                continue;
+            }
+            let sub = scene.group_scene(g);
+            let mut r = fit_points_weighted(
                 backend,
-                &angle_label(ti),
-                vec![ti],
+                &g.label,
+                g.theta_i_deg.clone(),
                 spec,
                 sub.eval_points(),
+                fit_weights(&sub, opts.weights),
                 space,
                 opts,
             )?;
-            r.log_error_by_angle = vec![(ti, r.log_error)];
+            r.theta_i_range = Some(g.range);
+            r.log_error_by_angle = vec![(g.angle_deg(), r.log_error)];
             progress(&r);
             fits.push(r);
         }
     }
     if matches!(mode, FitMode::All | FitMode::Both) {
-        let mut r = fit_points(
-            backend,
-            "all",
-            scene.theta_i_deg.clone(),
-            spec,
-            scene.eval_points(),
-            space,
-            opts,
-        )?;
-        r.log_error_by_angle = scene
-            .theta_i_deg
-            .iter()
-            .map(|&ti| {
-                (
-                    ti,
-                    log_error(spec, &r.params, &scene.at_incidence(ti).eval_points()),
-                )
-            })
-            .collect();
-        progress(&r);
-        fits.push(r);
+        if let Some(s) = too_few_points("all", scene.points.len(), space) {
+            skipped.push(s);
+        } else {
+            let mut r = fit_points_weighted(
+                backend,
+                "all",
+                scene.theta_i_deg.clone(),
+                spec,
+                scene.eval_points(),
+                fit_weights(scene, opts.weights),
+                space,
+                opts,
+            )?;
+            r.log_error_by_angle = groups
+                .iter()
+                .map(|g| {
+                    (
+                        g.angle_deg(),
+                        log_error(spec, &r.params, &scene.group_scene(g).eval_points()),
+                    )
+                })
+                .collect();
+            progress(&r);
+            fits.push(r);
+        }
     }
     Ok(SceneFits {
         material: scene.material.clone(),
@@ -772,5 +966,7 @@ pub fn fit_scene(
         truncate_backscatter: scene.truncate_backscatter,
         setup_s,
         fits,
+        skipped,
+        notes: scene.grouping_note.iter().cloned().collect(),
     })
 }

@@ -416,22 +416,23 @@ fn the_full_fit_is_never_worse_than_the_specular_only_fit() {
     let face = ParamSpace::default()
         .with_fixed("rho_d=0")
         .expect("rho_d=0");
+    // 18 points: fewer than fit_scene's 4 per free parameter, so the optimizer is called
+    // directly (the same call fit_scene made for such a group).
     let fit = |space: &ParamSpace, seed: u64| {
-        fit_scene(
+        rrfit::fit::fit_points(
             &Backend::Cpu,
-            &scene,
+            "0.001",
+            vec![0.001],
             ModelSpec::default(),
+            scene.eval_points(),
             space,
-            FitMode::PerAngle,
             &FitOptions {
                 seed,
                 ..FitOptions::default()
             },
-            &mut |_| {},
         )
         .expect("fit")
-        .fits[0]
-            .log_error
+        .log_error
     };
     for seed in 1..=10 {
         let (full, specular) = (fit(&ParamSpace::default(), seed), fit(&face, seed));

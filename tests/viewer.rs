@@ -120,10 +120,12 @@ fn fixed_fit(label: &str, theta_i: Vec<f64>, params: Params, delta: f64) -> FitR
     FitResult {
         label: label.into(),
         theta_i_deg: theta_i.clone(),
+        theta_i_range: None,
         channels: vec![Channel::Pp],
         n_points: 171 * theta_i.len(),
         params,
         log_error: delta,
+        weighted_log_error: None,
         at_bounds: if label == "all" {
             vec!["q=lo".into()]
         } else {
@@ -183,6 +185,8 @@ fn fixed_run() -> FitRun {
             truncate_backscatter: false,
             setup_s: 0.0,
             fits,
+            skipped: Vec::new(),
+            notes: Vec::new(),
         },
         spec: ModelSpec::default(),
         data_file: "examples/data/glossy_paint_rr_abc.csv".into(),

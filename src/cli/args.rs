@@ -3,7 +3,7 @@
 use clap::Args;
 
 use super::InputError;
-use crate::data::SceneSelector;
+use crate::data::{GroupRule, SceneSelector, ThetaBins};
 use crate::model::Channel;
 
 /// The scene selector: which rows of a file a command works on.
@@ -18,9 +18,13 @@ pub struct SceneArgs {
     /// Channel: ss, sp, ps, pp or unpolarized (may be left out when the file holds one)
     #[arg(long)]
     pub polarization: Option<Channel>,
-    /// Incident angles in degrees, comma-separated (default: all in the file)
+    /// Incident angles in degrees, comma-separated: each selects the incidence group holding
+    /// it (default: all in the file)
     #[arg(long = "theta-i", value_name = "DEG,...")]
     pub theta_i: Option<String>,
+    /// Group scattered incidences in bins of theta_i: a width (10) or edges (0,15,30,45,60,75,90)
+    #[arg(long = "theta-i-bins", value_name = "WIDTH|EDGES")]
+    pub theta_i_bins: Option<String>,
     /// Drop rows with theta_s <= 0 (the backscatter side), as the thesis did for some materials
     #[arg(long)]
     pub truncate_backscatter: bool,
@@ -38,6 +42,12 @@ impl SceneArgs {
                 .map(|t| parse_angle_list(t, "--theta-i"))
                 .transpose()?,
             truncate_backscatter: self.truncate_backscatter,
+            grouping: match &self.theta_i_bins {
+                Some(t) => {
+                    GroupRule::Bins(ThetaBins::parse(t).map_err(|e| InputError(e.to_string()))?)
+                }
+                None => GroupRule::Discrete,
+            },
         })
     }
 }

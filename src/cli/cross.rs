@@ -74,6 +74,7 @@ pub fn run(a: CrossArgs) -> anyhow::Result<()> {
         &scene.material,
         scene.wavelength_um,
         scene.truncate_backscatter,
+        &scene.grouping,
         spec,
         &sources,
     )?;

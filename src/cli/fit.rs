@@ -8,7 +8,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use super::InputError;
 use super::args::{ModelArgs, SceneArgs, SearchSettings, backend, parse_channels};
 use crate::data::{self, Scene};
-use crate::fit::{FitMode, SceneFits, fit_scene};
+use crate::fit::{FitMode, SceneFits, fit_scene, planned_fits};
 use crate::io::write_atomic;
 use crate::model::{Convention, ModelSpec};
 use crate::report::figures::{scene_figures, scene_stem};
@@ -29,7 +29,11 @@ pub struct FitArgs {
     /// Joint fit: one parameter set for several channels, e.g. ss,pp (Mueller-consistent)
     #[arg(long, value_name = "CH,CH,...")]
     pub channels: Option<String>,
-    /// per-angle, all, or both
+    /// Weights of 'all' and joint fits: points (delta as defined) or groups (every incidence
+    /// group and channel the same total weight)
+    #[arg(long, value_enum, default_value_t = crate::fit::Weights::Points)]
+    pub weights: crate::fit::Weights,
+    /// per-angle (one fit per incidence group), all, or both
     #[arg(long, value_enum, default_value_t = FitMode::Both)]
     pub mode: FitMode,
     #[command(flatten)]
@@ -55,7 +59,10 @@ pub fn run(mut a: FitArgs) -> anyhow::Result<()> {
             PathBuf::from(EXAMPLE_FILE)
         }
     };
-    let opts = a.search.fit_options()?;
+    let opts = crate::fit::FitOptions {
+        weights: a.weights,
+        ..a.search.fit_options()?
+    };
     let ds = data::load_file(&file)?;
     let mut selector = a.scene.selector()?;
     let mut spec = a.model.spec();
@@ -75,13 +82,12 @@ pub fn run(mut a: FitArgs) -> anyhow::Result<()> {
         }
     }
     let scene = ds.select(&selector)?;
+    if let Some(note) = &scene.grouping_note {
+        eprintln!("rrfit: note: {note}");
+    }
     let space = a.model.space()?;
     let gpu = a.search.backend.open()?;
-    let n_fits = match a.mode {
-        FitMode::PerAngle => scene.theta_i_deg.len(),
-        FitMode::All => 1,
-        FitMode::Both => scene.theta_i_deg.len() + 1,
-    };
+    let n_fits = planned_fits(&scene, &space, a.mode);
     let bar = progress_bar(n_fits, a.quiet);
     let mut on_fit = |f: &crate::fit::FitResult| {
         bar.set_message(format!("fit {} delta {:.4}", f.label, f.log_error));
@@ -111,7 +117,8 @@ pub fn run(mut a: FitArgs) -> anyhow::Result<()> {
     println!();
     print!("{}", diagnostics_table(&sf).terminal());
     let data_file = file.display().to_string();
-    let report = serde_json::to_string_pretty(&report_json(&data_file, spec, &sf))?;
+    let report =
+        serde_json::to_string_pretty(&report_json(&data_file, spec, &scene.grouping, &sf))?;
     if let Some(path) = &a.json {
         write_atomic(path, report.as_bytes())?;
     }

@@ -121,7 +121,10 @@ fn exit_code(e: &anyhow::Error) -> u8 {
             || c.is::<crate::io::WriteError>()
             || matches!(
                 c.downcast_ref::<crate::fit::FitError>(),
-                Some(crate::fit::FitError::NoFiniteStart { .. })
+                Some(
+                    crate::fit::FitError::NoFiniteStart { .. }
+                        | crate::fit::FitError::CrossInPlane { .. }
+                )
             )
     });
     if input { 2 } else { 1 }

@@ -10,10 +10,12 @@
 //! Every row is validated; the first problem found is reported with its 1-based file line
 //! (the header is line 1) and column name. Nothing here panics on any input bytes.
 
+pub mod groups;
 mod load;
 mod scene;
 mod summary;
 
+pub use groups::{GroupRule, IncidenceGroup, IncidenceRange, ThetaBins};
 pub use load::{load_file, load_geometry_file, parse_bytes, parse_geometry_bytes};
 pub use scene::{Point, Scene, SceneSelector};
 pub use summary::{SceneSummary, render_summary};
@@ -163,19 +165,24 @@ pub fn same_angle(a: f64, b: f64) -> bool {
     (a - b).abs() <= ANGLE_TOL_DEG
 }
 
-/// Distinct values (first representative of each group kept), ascending.
+/// Distinct values (first representative of each group kept), ascending. `same` must be a
+/// closeness test (true within a distance, false beyond it): then a representative that is
+/// `same` as a value exists only if one of the value's two sorted neighbours is, so each value
+/// costs a binary search (files of 10^4 distinct angles).
 pub(crate) fn distinct_sorted(
     values: impl Iterator<Item = f64>,
     same: impl Fn(f64, f64) -> bool,
 ) -> Vec<f64> {
-    let mut out: Vec<f64> = Vec::new();
+    let mut sorted: Vec<f64> = Vec::new();
     for v in values {
-        if !out.iter().any(|&o| same(o, v)) {
-            out.push(v);
+        let k = sorted.partition_point(|&o| o < v);
+        let below = k.checked_sub(1).is_some_and(|j| same(sorted[j], v));
+        let above = sorted.get(k).is_some_and(|&o| same(o, v));
+        if !(below || above) {
+            sorted.insert(k, v);
         }
     }
-    out.sort_by(f64::total_cmp);
-    out
+    sorted
 }
 
 /// Shortest decimal text for a number (`20`, `0.6328`, `1e-6` style is not used).

@@ -1,6 +1,7 @@
 //! Choosing a fit scene (one material, one wavelength, one or more channels, some incident
 //! angles) from a data set.
 
+use super::groups::{GroupRule, IncidenceGroup, resolve_rule, selected_rows};
 use super::{
     DataError, Dataset, Row, distinct_sorted, fmt_num, join_nums, same_angle, same_wavelength,
 };
@@ -14,10 +15,17 @@ pub struct SceneSelector {
     pub wavelength_um: Option<f64>,
     /// Empty = "the only one in the file"; several = a joint scene holding all their points.
     pub channels: Vec<Channel>,
+    /// An angle selects the incidence group that contains it (`IncidenceGroup::contains`).
     pub theta_i_deg: Option<Vec<f64>>,
     /// Drop the backscatter side (theta_s_deg <= 0).
     pub truncate_backscatter: bool,
+    /// How the incident angles form groups (default: discrete angles, binned automatically
+    /// when there are many).
+    pub grouping: GroupRule,
 }
+
+/// A direction is out of the plane of incidence when |sin phi_s| exceeds this.
+pub const OUT_OF_PLANE_SIN: f64 = 1e-9;
 
 /// One measurement of a scene.
 #[derive(Clone, Debug)]
@@ -35,6 +43,12 @@ impl Point {
     /// The geometry in radians.
     pub fn geometry(&self) -> Geometry {
         Geometry::from_degrees(self.theta_i_deg, self.theta_s_deg, self.phi_s_deg)
+    }
+
+    /// Whether the scattered direction leaves the plane of incidence (sin phi_s != 0 and
+    /// theta_s != 0), where the rr model's Q_sp and Q_ps are not zero.
+    pub fn out_of_plane(&self) -> bool {
+        self.theta_s_deg.abs() > 0.0 && self.phi_s_deg.to_radians().sin().abs() > OUT_OF_PLANE_SIN
     }
 
     fn from_row(r: &Row) -> Self {
@@ -59,6 +73,11 @@ pub struct Scene {
     /// Distinct incident angles of the points, ascending.
     pub theta_i_deg: Vec<f64>,
     pub truncate_backscatter: bool,
+    /// How the incident angles form groups, as resolved for the whole selection (automatic
+    /// bins already chosen), so that every subset groups alike.
+    pub grouping: GroupRule,
+    /// Why the grouping is not the one asked for (the many-incidences rule), in one line.
+    pub grouping_note: Option<String>,
     /// File order.
     pub points: Vec<Point>,
 }
@@ -96,6 +115,20 @@ impl Scene {
         }
     }
 
+    /// The incidence groups of the scene, ascending (`data::groups`).
+    pub fn groups(&self) -> Vec<IncidenceGroup> {
+        super::groups::groups_of(&self.grouping, &self.points, &self.theta_i_deg)
+    }
+
+    /// The subset of one incidence group; `theta_i_deg` becomes the group's angles.
+    pub fn group_scene(&self, g: &IncidenceGroup) -> Scene {
+        Scene {
+            theta_i_deg: g.theta_i_deg.clone(),
+            points: g.points.iter().map(|&k| self.points[k].clone()).collect(),
+            ..self.clone_meta()
+        }
+    }
+
     /// The points of one channel, or `None` when the scene holds none of it.
     pub fn channel_subset(&self, channel: Channel) -> Option<Scene> {
         if !self.channels.contains(&channel) {
@@ -119,7 +152,7 @@ impl Scene {
     }
 
     /// e.g. `NIST PTFE 0.532 um pp theta_i 0.001,15,30` (channels joined by `+`; a truncated
-    /// scene ends in `theta_s>0`).
+    /// scene ends in `theta_s>0`); a binned scene lists its bins (`theta_i 0-10,10-20`).
     pub fn label(&self) -> String {
         let channels = self
             .channels
@@ -127,12 +160,20 @@ impl Scene {
             .map(|c| c.name())
             .collect::<Vec<_>>()
             .join("+");
-        let angles = self
-            .theta_i_deg
-            .iter()
-            .map(|&t| fmt_num(t))
-            .collect::<Vec<_>>()
-            .join(",");
+        let angles = match self.grouping {
+            GroupRule::Discrete => self
+                .theta_i_deg
+                .iter()
+                .map(|&t| fmt_num(t))
+                .collect::<Vec<_>>()
+                .join(","),
+            GroupRule::Bins(_) => self
+                .groups()
+                .iter()
+                .map(|g| g.label.clone())
+                .collect::<Vec<_>>()
+                .join(","),
+        };
         let mut s = format!(
             "{} {} um {} theta_i {}",
             self.material,
@@ -144,6 +185,11 @@ impl Scene {
             s.push_str(" theta_s>0");
         }
         s
+    }
+
+    /// Whether any point lies out of the plane of incidence (`Point::out_of_plane`).
+    pub fn has_out_of_plane(&self) -> bool {
+        self.points.iter().any(Point::out_of_plane)
     }
 
     /// The distinct channels actually present among the points, in `self.channels` order.
@@ -163,6 +209,8 @@ impl Scene {
             channels: self.channels.clone(),
             theta_i_deg: self.theta_i_deg.clone(),
             truncate_backscatter: self.truncate_backscatter,
+            grouping: self.grouping.clone(),
+            grouping_note: self.grouping_note.clone(),
             points: Vec::new(),
         }
     }
@@ -311,25 +359,30 @@ impl Dataset {
             .filter(|r| channels.contains(&r.channel))
             .collect();
 
-        // Incident angles.
+        // Incident angles: the grouping is resolved on every incidence of the selection, then
+        // an angle asked for selects the group holding it.
         let angles = distinct_sorted(rows.iter().map(|r| r.theta_i_deg), same_angle);
+        let (grouping, grouping_note) = resolve_rule(&sel.grouping, &angles);
         let rows: Vec<&Row> = match &sel.theta_i_deg {
-            Some(wanted) if !wanted.is_empty() => {
-                for &t in wanted {
-                    if !angles.iter().any(|&a| same_angle(a, t)) {
-                        return Err(err(format!(
-                            "no rows at incident angle theta_i = {} deg ({}{at}); the file holds \
+            Some(wanted) if !wanted.is_empty() => selected_rows(&grouping, rows, &angles, wanted)
+                .map_err(|t| {
+                err(match &grouping {
+                    GroupRule::Discrete => format!(
+                        "no rows at incident angle theta_i = {} deg ({}{at}); the file holds \
                              theta_i = {} deg: choose from these",
-                            fmt_num(t),
-                            channel_list(&channels),
-                            join_nums(&angles)
-                        )));
-                    }
-                }
-                rows.into_iter()
-                    .filter(|r| wanted.iter().any(|&t| same_angle(r.theta_i_deg, t)))
-                    .collect()
-            }
+                        fmt_num(t),
+                        channel_list(&channels),
+                        join_nums(&angles)
+                    ),
+                    GroupRule::Bins(b) => format!(
+                        "no incidence group holds theta_i = {} deg ({}{at}); the groups are \
+                             bins between theta_i = {} deg: choose an angle inside them",
+                        fmt_num(t),
+                        channel_list(&channels),
+                        join_nums(b.edges())
+                    ),
+                })
+            })?,
             _ => rows,
         };
 
@@ -356,6 +409,8 @@ impl Dataset {
             channels,
             theta_i_deg: incident_angles(&points),
             truncate_backscatter: sel.truncate_backscatter,
+            grouping,
+            grouping_note,
             points,
         })
     }

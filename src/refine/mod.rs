@@ -25,7 +25,7 @@ pub use jacobian::{DerivativesAt, LnFDerivatives, ln_f_derivatives, ln_f_gradien
 pub use lm::{ConvergedBy, LevenbergMarquardt, LmState, LmTermination, StallReason};
 pub use problem::{Coord, FitProblem, LOG_OFFSET, soft_l1};
 
-use crate::model::{PARAM_NAMES, Params, log_error};
+use crate::model::{PARAM_NAMES, Params};
 
 /// Settings of one refinement.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -74,7 +74,8 @@ pub enum StopReason {
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct LmOutcome {
     pub params: Params,
-    /// delta = mean |ln x - ln f| (`rrfit::model::log_error`) at `params`.
+    /// delta = mean |ln x - ln f| (`rrfit::model::log_error`) at `params`; the weighted delta
+    /// for a weighted problem (`FitProblem::delta`).
     pub log_error: f64,
     /// 0.5 sum r^2 at `params`.
     pub cost: f64,
@@ -100,6 +101,7 @@ type TracePoints = Arc<Mutex<Vec<(f64, DVector<f64>, f64)>>>;
 struct TraceObserver {
     start: Instant,
     soft_l1: Option<f64>,
+    weights: Option<Arc<[f64]>>,
     points: TracePoints,
 }
 
@@ -107,7 +109,7 @@ impl TraceObserver {
     fn record(&self, state: &LmState) {
         if let (Some(u), Ok(mut points)) = (state.get_param(), self.points.lock()) {
             let d = state.get_residuals().map_or(f64::INFINITY, |r| {
-                problem::delta_of_residuals(self.soft_l1, r)
+                problem::weighted_delta_of_residuals(self.soft_l1, self.weights.as_deref(), r)
             });
             points.push((self.start.elapsed().as_secs_f64(), u.clone(), d));
         }
@@ -143,7 +145,7 @@ pub fn refine(problem: &FitProblem, start: Params, config: &LmConfig) -> LmOutco
     let u0 = problem.to_internal(&start);
     let finish =
         |params: Params, iterations, evaluations, stop, trace: Vec<(f64, DVector<f64>, f64)>| {
-            let final_delta = log_error(problem.spec, &params, &problem.points);
+            let final_delta = problem.delta(&params);
             // The best point of the path by the trace's deltas; its delta is then formed exactly
             // (`log_error`), so that the reported figure never carries the trace's rounding.
             let mut best_iterate = (params, final_delta);
@@ -153,7 +155,7 @@ pub fn refine(problem: &FitProblem, start: Params, config: &LmConfig) -> LmOutco
                 .min_by(|a, b| a.2.total_cmp(&b.2))
             {
                 let p = problem.to_params(u);
-                let d = log_error(problem.spec, &p, &problem.points);
+                let d = problem.delta(&p);
                 if d < final_delta {
                     best_iterate = (p, d);
                 }
@@ -171,13 +173,7 @@ pub fn refine(problem: &FitProblem, start: Params, config: &LmConfig) -> LmOutco
         };
 
     // The one-entry trace of a refinement that never started.
-    let at_start = || {
-        vec![(
-            0.0,
-            u0.clone(),
-            log_error(problem.spec, &start, &problem.points),
-        )]
-    };
+    let at_start = || vec![(0.0, u0.clone(), problem.delta(&start))];
     if problem.points.is_empty() {
         // Nothing to fit (delta of no points is +inf): report no progress, not convergence.
         return finish(start, 0, 0, StopReason::Stalled, at_start());
@@ -198,6 +194,7 @@ pub fn refine(problem: &FitProblem, start: Params, config: &LmConfig) -> LmOutco
     let observer = TraceObserver {
         start: t0,
         soft_l1: problem.soft_l1,
+        weights: problem.weights.clone(),
         points: Arc::clone(&trace),
     };
     let result = Executor::new(problem, solver)

@@ -47,13 +47,16 @@
 //! Fixed parameters are not coordinates at all; a free parameter whose box is a single point
 //! (or empty) is treated as fixed at its lower bound.
 
+use std::sync::Arc;
+
 use argmin::core::{Error, Jacobian, Operator};
 use nalgebra::{DMatrix, DVector};
 
 use super::jacobian::{DerivativesAt, ln_f_gradient};
 use crate::model::brdf::ModelAt;
+use crate::model::brdf::abs_log_error;
 use crate::model::params::KAPPA;
-use crate::model::{EvalPoint, ModelSpec, ParamSpace, Params};
+use crate::model::{EvalPoint, ModelSpec, ParamSpace, Params, log_error};
 
 /// The offset c of each parameter's log coordinate (`None`: linear), in the parameter's units,
 /// in `PARAM_NAMES` order. Below lo + c a coordinate is linear, so c is set near the value
@@ -124,6 +127,9 @@ pub struct FitProblem {
     /// `Some(eps)`: the solver's residuals are `soft_l1(r_k, eps)`, so least squares minimizes
     /// a smoothed sum |r_k| (delta itself as eps -> 0); `None`: plain r_k.
     pub soft_l1: Option<f64>,
+    /// Point weights w_k (mean 1, one per point): the solver's residuals are sqrt(w_k) times
+    /// the above and the objective is the weighted delta `delta`; `None`: every point alike.
+    pub weights: Option<Arc<[f64]>>,
 }
 
 /// The residual transform of a smoothed absolute deviation: r~ = r sqrt(2 / (s + eps)) with
@@ -142,11 +148,23 @@ pub fn soft_l1(r: f64, eps: f64) -> (f64, f64) {
 /// finite or there are none. Equal to `log_error` at the same point up to rounding; lets the
 /// solver's trace use the residuals it already has instead of evaluating the model again.
 pub fn delta_of_residuals(soft_l1: Option<f64>, r: &DVector<f64>) -> f64 {
+    weighted_delta_of_residuals(soft_l1, None, r)
+}
+
+/// `delta_of_residuals` of a weighted problem (`FitProblem::weights`): the residuals are
+/// sqrt(w_k) times the transformed ones; the result is the weighted delta (1/N) sum w_k |r_k|.
+pub fn weighted_delta_of_residuals(
+    soft_l1: Option<f64>,
+    weights: Option<&[f64]>,
+    r: &DVector<f64>,
+) -> f64 {
     if r.is_empty() {
         return f64::INFINITY;
     }
     let mut sum = 0.0;
-    for &v in r.iter() {
+    for (k, &v) in r.iter().enumerate() {
+        let w = weights.map_or(1.0, |w| w[k]);
+        let v = if weights.is_some() { v / w.sqrt() } else { v };
         let a = match soft_l1 {
             Some(eps) => {
                 let h = 0.5 * v * v;
@@ -157,7 +175,7 @@ pub fn delta_of_residuals(soft_l1: Option<f64>, r: &DVector<f64>) -> f64 {
         if !a.is_finite() {
             return f64::INFINITY;
         }
-        sum += a;
+        sum += if weights.is_some() { w * a } else { a };
     }
     sum / r.len() as f64
 }
@@ -169,7 +187,35 @@ impl FitProblem {
             points,
             space,
             soft_l1: None,
+            weights: None,
         }
+    }
+
+    /// The objective the answer is chosen by: delta (`log_error`, bit for bit) without
+    /// weights, else the weighted delta (1/N) sum w_k |ln f_k - ln x_k| (+inf where the model
+    /// is not finite).
+    pub fn delta(&self, p: &Params) -> f64 {
+        let Some(w) = &self.weights else {
+            return log_error(self.spec, p, &self.points);
+        };
+        if self.points.is_empty() {
+            return f64::INFINITY;
+        }
+        let mut model = ModelAt::new(self.spec, p);
+        let mut sum = 0.0;
+        for (pt, &wk) in self.points.iter().zip(w.iter()) {
+            let a = abs_log_error(model.ln_f(pt.channel, &pt.terms), pt.ln_x);
+            if !a.is_finite() {
+                return f64::INFINITY;
+            }
+            sum += wk * a;
+        }
+        sum / self.points.len() as f64
+    }
+
+    /// sqrt(w_k), the factor of point k's solver residual (1 without weights).
+    fn root_weight(&self, k: usize) -> f64 {
+        self.weights.as_ref().map_or(1.0, |w| w[k].sqrt())
     }
 
     /// The solver's residual for a model residual r, and its derivative with respect to r.
@@ -286,6 +332,17 @@ impl FitProblem {
     /// r_k = ln f_k - ln x_k.
     pub fn residuals(&self, p: &Params) -> DVector<f64> {
         let mut model = ModelAt::new(self.spec, p);
+        if self.weights.is_some() {
+            return DVector::from_iterator(
+                self.points.len(),
+                self.points.iter().enumerate().map(|(k, pt)| {
+                    self.root_weight(k)
+                        * self
+                            .transform(model.ln_f(pt.channel, &pt.terms) - pt.ln_x)
+                            .0
+                }),
+            );
+        }
         DVector::from_iterator(
             self.points.len(),
             self.points.iter().map(|pt| {
@@ -306,7 +363,7 @@ impl FitProblem {
         let mut j = DMatrix::zeros(self.points.len(), 6);
         for (k, pt) in self.points.iter().enumerate() {
             let (ln_f, g) = ln_f_gradient(self.spec, p, pt.channel, &pt.terms);
-            let w = self.transform(ln_f - pt.ln_x).1;
+            let w = self.transform(ln_f - pt.ln_x).1 * self.root_weight(k);
             for (i, gi) in g.iter().enumerate() {
                 j[(k, i)] = w * *gi;
             }
@@ -329,7 +386,7 @@ impl FitProblem {
         let mut at = DerivativesAt::new(self.spec, &p);
         for (k, pt) in self.points.iter().enumerate() {
             let d = at.at(pt.channel, &pt.terms);
-            let w = self.transform(d.ln_f - pt.ln_x).1;
+            let w = self.transform(d.ln_f - pt.ln_x).1 * self.root_weight(k);
             for (c, &i) in free.iter().enumerate() {
                 let dx = match coords[c] {
                     Coord::SquaredLog { .. } => d.d_kappa2,

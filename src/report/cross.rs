@@ -1,31 +1,99 @@
 //! Cross terms (thesis Tables 5-48): parameters fitted on channel X applied to the data of
-//! channel Y, per incident angle and for the 'all' parameters.
+//! channel Y, per incidence group and for the 'all' parameters.
 
-use crate::data::{DataError, Dataset, SceneSelector};
-use crate::fit::angle_label;
-use crate::model::{Channel, ModelSpec, Params, log_error};
+use crate::data::{DataError, Dataset, GroupRule, IncidenceRange, Scene, SceneSelector};
+use crate::model::{Channel, EvalPoint, ModelSpec, Params, log_error};
 
-use super::tables::{Table, cross_label};
+use super::tables::{Table, group_row_label};
+
+/// The parameters of one incidence group's fit.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GroupFit {
+    /// The group's label ("30", "10-20").
+    pub label: String,
+    pub range: IncidenceRange,
+    pub params: Params,
+}
 
 /// The fits of one source channel, as read from a report.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SourceFits {
     pub channel: Channel,
-    /// (theta_i, parameters) of each per-angle fit.
-    pub per_angle: Vec<(f64, Params)>,
+    /// The per-group fits, ascending.
+    pub per_group: Vec<GroupFit>,
     pub all: Option<Params>,
 }
 
 /// The target channels of a source, in the thesis' column order: itself, the other of ss/pp,
-/// then unpolarized.
+/// the cross-polarized channels (where the data hold them out of plane), then unpolarized.
 pub fn targets(source: Channel) -> Vec<Channel> {
     let mut t = vec![source];
-    for c in [Channel::Ss, Channel::Pp, Channel::Unpolarized] {
+    for c in [
+        Channel::Ss,
+        Channel::Pp,
+        Channel::Sp,
+        Channel::Ps,
+        Channel::Unpolarized,
+    ] {
         if !t.contains(&c) {
             t.push(c);
         }
     }
     t
+}
+
+/// Whether a target channel's data can take cross terms: sp and ps only out of plane (in the
+/// plane of incidence the rr model's Q_sp = Q_ps = 0).
+pub fn usable_target(channel: Channel, scene: &Scene) -> bool {
+    !matches!(channel, Channel::Sp | Channel::Ps) || scene.has_out_of_plane()
+}
+
+/// The rows of a cross-term table: the incidence groups of the sources' per-group fits
+/// (ascending, one per label), else those of the first target scene.
+pub fn cross_groups(
+    sources: &[SourceFits],
+    first: Option<&Scene>,
+) -> Vec<(String, IncidenceRange)> {
+    let mut rows: Vec<(String, IncidenceRange)> = Vec::new();
+    for g in sources.iter().flat_map(|s| &s.per_group) {
+        if !rows.iter().any(|(l, _)| l == &g.label) {
+            rows.push((g.label.clone(), g.range));
+        }
+    }
+    rows.sort_by(|a, b| a.1.lo_deg.total_cmp(&b.1.lo_deg));
+    if rows.is_empty()
+        && let Some(s) = first
+    {
+        rows = s.groups().into_iter().map(|g| (g.label, g.range)).collect();
+    }
+    rows
+}
+
+/// delta of `p` on the target points inside `range` (None when there are none), or on all of
+/// them.
+pub fn cross_delta(
+    spec: ModelSpec,
+    p: &Params,
+    scene: &Scene,
+    range: Option<&IncidenceRange>,
+) -> Option<f64> {
+    let points: Vec<EvalPoint> = match range {
+        Some(r) => {
+            let pts: Vec<EvalPoint> = scene
+                .points
+                .iter()
+                .zip(scene.eval_points())
+                .filter(|(p, _)| r.contains(p.theta_i_deg))
+                .map(|(_, e)| e)
+                .collect();
+            if pts.is_empty() {
+                return None;
+            }
+            pts
+        }
+        None => scene.eval_points(),
+    };
+    Some(log_error(spec, p, &points))
 }
 
 fn short(c: Channel) -> &'static str {
@@ -35,13 +103,15 @@ fn short(c: Channel) -> &'static str {
     }
 }
 
-/// The cross-term table. Columns whose target channel the file lacks are left out.
+/// The cross-term table, one row per incidence group (grouped by `grouping`, as the fits
+/// were). Columns whose target channel the file lacks (sp, ps: out of plane) are left out.
 #[allow(clippy::too_many_arguments)]
 pub fn cross_table(
     ds: &Dataset,
     material: &str,
     wavelength_um: f64,
     truncate_backscatter: bool,
+    grouping: &GroupRule,
     spec: ModelSpec,
     sources: &[SourceFits],
 ) -> Result<Table, DataError> {
@@ -55,20 +125,6 @@ pub fn cross_table(
         })
         .map(|s| s.channel)
         .collect();
-    let mut columns: Vec<(usize, Channel)> = Vec::new();
-    for (si, s) in sources.iter().enumerate() {
-        for t in targets(s.channel) {
-            if present.contains(&t) {
-                columns.push((si, t));
-            }
-        }
-    }
-    let mut header = vec!["theta".to_string()];
-    header.extend(
-        columns
-            .iter()
-            .map(|(si, t)| format!("{}-{}", short(sources[*si].channel), short(*t))),
-    );
     let target_scene = |t: Channel| {
         ds.select(&SceneSelector {
             material: Some(material.to_string()),
@@ -76,58 +132,57 @@ pub fn cross_table(
             channels: vec![t],
             theta_i_deg: None,
             truncate_backscatter,
+            grouping: grouping.clone(),
         })
     };
-    let mut scenes = Vec::new();
-    for (_, t) in &columns {
-        scenes.push(target_scene(*t)?);
-    }
-    let mut angles: Vec<f64> = sources
-        .iter()
-        .flat_map(|s| s.per_angle.iter().map(|(t, _)| *t))
-        .collect();
-    angles.sort_by(f64::total_cmp);
-    angles.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
-    if angles.is_empty() {
-        angles = scenes
-            .first()
-            .map(|s| s.theta_i_deg.clone())
-            .unwrap_or_default();
-    }
-    let cell = |p: Option<&Params>, scene: &crate::data::Scene, ti: Option<f64>| {
-        let Some(p) = p else { return "-".to_string() };
-        let pts = match ti {
-            Some(t) if scene.theta_i_deg.iter().any(|x| (x - t).abs() < 1e-6) => {
-                scene.at_incidence(t).eval_points()
+    let mut columns: Vec<(usize, Channel, Scene)> = Vec::new();
+    for (si, s) in sources.iter().enumerate() {
+        for t in targets(s.channel) {
+            if present.contains(&t) {
+                let scene = target_scene(t)?;
+                if usable_target(t, &scene) {
+                    columns.push((si, t, scene));
+                }
             }
-            Some(_) => return "-".to_string(),
-            None => scene.eval_points(),
-        };
-        format!("{:.4}", log_error(spec, p, &pts))
+        }
+    }
+    let mut header = vec!["theta".to_string()];
+    header.extend(
+        columns
+            .iter()
+            .map(|(si, t, _)| format!("{}-{}", short(sources[*si].channel), short(*t))),
+    );
+    let groups = cross_groups(sources, columns.first().map(|c| &c.2));
+    let cell = |p: Option<&Params>, scene: &Scene, range: Option<&IncidenceRange>| match p {
+        Some(p) => {
+            cross_delta(spec, p, scene, range).map_or("-".to_string(), |d| format!("{d:.4}"))
+        }
+        None => "-".to_string(),
     };
+    let any_all = sources.iter().any(|s| s.all.is_some());
     let mut rows = Vec::new();
-    for &ti in &angles {
-        let mut row = vec![cross_label(ti, false)];
-        for ((si, _), scene) in columns.iter().zip(&scenes) {
+    for (label, range) in &groups {
+        let mut row = vec![group_row_label(label, false)];
+        for (si, _, scene) in &columns {
             let p = sources[*si]
-                .per_angle
+                .per_group
                 .iter()
-                .find(|(t, _)| (t - ti).abs() < 1e-9)
-                .map(|(_, p)| p);
-            row.push(cell(p, scene, Some(ti)));
+                .find(|g| &g.label == label)
+                .map(|g| &g.params);
+            row.push(cell(p, scene, Some(range)));
         }
         rows.push(row);
-        if sources.iter().any(|s| s.all.is_some()) {
-            let mut row = vec![cross_label(ti, true)];
-            for ((si, _), scene) in columns.iter().zip(&scenes) {
-                row.push(cell(sources[*si].all.as_ref(), scene, Some(ti)));
+        if any_all {
+            let mut row = vec![group_row_label(label, true)];
+            for (si, _, scene) in &columns {
+                row.push(cell(sources[*si].all.as_ref(), scene, Some(range)));
             }
             rows.push(row);
         }
     }
-    if sources.iter().any(|s| s.all.is_some()) {
+    if any_all {
         let mut row = vec!["all".to_string()];
-        for ((si, _), scene) in columns.iter().zip(&scenes) {
+        for (si, _, scene) in &columns {
             row.push(cell(sources[*si].all.as_ref(), scene, None));
         }
         rows.push(row);
@@ -136,9 +191,9 @@ pub fn cross_table(
         "X-Y: parameters fitted on X applied to Y data (log error delta); convention {}; \
          angles {}",
         spec.convention,
-        angles
+        groups
             .iter()
-            .map(|a| angle_label(*a))
+            .map(|(l, _)| l.as_str())
             .collect::<Vec<_>>()
             .join(", ")
     )];

@@ -4,13 +4,21 @@
 use serde::Deserialize;
 use serde_json::json;
 
+use crate::data::{GroupRule, IncidenceRange};
 use crate::fit::SceneFits;
 use crate::model::{Channel, Convention, ModelSpec, Params};
 
-use super::cross::SourceFits;
+use super::cross::{GroupFit, SourceFits};
 
 /// The report of the fits of one scene.
-pub fn report_json(data_file: &str, spec: ModelSpec, sf: &SceneFits) -> serde_json::Value {
+/// `grouping` is the scene's rule (`Scene::grouping`), so that `rrfit cross` groups the data
+/// as the fits did.
+pub fn report_json(
+    data_file: &str,
+    spec: ModelSpec,
+    grouping: &GroupRule,
+    sf: &SceneFits,
+) -> serde_json::Value {
     json!({
         "rrfit_version": env!("CARGO_PKG_VERSION"),
         "data_file": data_file,
@@ -21,9 +29,12 @@ pub fn report_json(data_file: &str, spec: ModelSpec, sf: &SceneFits) -> serde_js
             "convention": sf.convention,
             "truncate_backscatter": sf.truncate_backscatter,
             "model": spec.kind,
+            "grouping": grouping,
         },
         "setup_s": sf.setup_s,
         "fits": sf.fits,
+        "skipped": sf.skipped,
+        "notes": sf.notes,
     })
 }
 
@@ -42,12 +53,18 @@ pub struct SceneIn {
     pub channels: Vec<Channel>,
     pub convention: Convention,
     pub truncate_backscatter: bool,
+    /// Absent in reports of rrfit before incidence groups: discrete angles.
+    #[serde(default)]
+    pub grouping: GroupRule,
 }
 
 #[derive(Clone, Debug, Deserialize)]
 pub struct FitIn {
     pub label: String,
     pub theta_i_deg: Vec<f64>,
+    /// Absent in reports of rrfit before incidence groups: the fit's (first) angle.
+    #[serde(default)]
+    pub theta_i_range: Option<IncidenceRange>,
     pub params: Params,
 }
 
@@ -59,11 +76,20 @@ impl ReportIn {
         };
         Some(SourceFits {
             channel: *channel,
-            per_angle: self
+            per_group: self
                 .fits
                 .iter()
                 .filter(|f| f.label != "all")
-                .filter_map(|f| f.theta_i_deg.first().map(|t| (*t, f.params)))
+                .filter_map(|f| {
+                    let range = f
+                        .theta_i_range
+                        .or_else(|| f.theta_i_deg.first().map(|&t| IncidenceRange::angle(t)))?;
+                    Some(GroupFit {
+                        label: f.label.clone(),
+                        range,
+                        params: f.params,
+                    })
+                })
                 .collect(),
             all: self
                 .fits

@@ -87,12 +87,46 @@ fn param_cells(f: &FitResult) -> Vec<String> {
         .collect()
 }
 
-/// The parameter table of a scene: per-angle rows, each followed by its "(All)" row (the
-/// 'all' parameters and their delta at that angle), as in the thesis' Tables 3-4; then 'all'.
+/// The key of a fit's incidence group in `log_error_by_angle` (`IncidenceGroup::angle_deg`).
+fn group_angle(f: &FitResult) -> Option<f64> {
+    f.log_error_by_angle
+        .first()
+        .map(|p| p.0)
+        .or(f.theta_i_deg.first().copied())
+}
+
+/// The notes every table of a scene's fits carries: how the incidences were grouped, and the
+/// fits that were not run with the reason.
+pub fn scene_notes(sf: &SceneFits) -> Vec<String> {
+    let mut notes = sf.notes.clone();
+    if !sf.skipped.is_empty() {
+        notes.push(format!(
+            "not fitted (too few points): {}",
+            sf.skipped
+                .iter()
+                .map(|s| format!("{}: {}", s.label, s.reason))
+                .collect::<Vec<_>>()
+                .join("; ")
+        ));
+    }
+    notes
+}
+
+/// The parameter table of a scene: per-group rows, each followed by its "(All)" row (the
+/// 'all' parameters and their delta on that group), as in the thesis' Tables 3-4; then 'all'.
 pub fn parameter_table(sf: &SceneFits) -> Table {
     let mut header = vec!["theta (deg)".to_string()];
     header.extend(PARAM_NAMES.iter().map(|s| s.to_string()));
     header.push("Log. Error".into());
+    // A weighted fit (--weights groups) also shows the weighted delta it minimized.
+    let weighted = sf.fits.iter().any(|f| f.weighted_log_error.is_some());
+    if weighted {
+        header.push("Weighted".into());
+    }
+    let weighted_cell = |f: &FitResult| {
+        f.weighted_log_error
+            .map_or("-".into(), |w| format!("{w:.4}"))
+    };
     let all = sf.fits.iter().find(|f| f.label == "all");
     let mut rows = Vec::new();
     let mut flagged = Vec::new();
@@ -100,16 +134,22 @@ pub fn parameter_table(sf: &SceneFits) -> Table {
         let mut row = vec![f.label.clone()];
         row.extend(param_cells(f));
         row.push(format!("{:.4}", f.log_error));
+        if weighted {
+            row.push(weighted_cell(f));
+        }
         rows.push(row);
         if let Some(a) = all
             && let Some(&(_, d)) = a
                 .log_error_by_angle
                 .iter()
-                .find(|(t, _)| f.theta_i_deg.first().is_some_and(|x| (x - t).abs() < 1e-9))
+                .find(|(t, _)| group_angle(f).is_some_and(|x| (x - t).abs() < 1e-9))
         {
             let mut row = vec![format!("{} (All)", f.label)];
             row.extend(param_cells(a));
             row.push(format!("{d:.4}"));
+            if weighted {
+                row.push("-".into());
+            }
             rows.push(row);
         }
         for b in &f.at_bounds {
@@ -120,6 +160,9 @@ pub fn parameter_table(sf: &SceneFits) -> Table {
         let mut row = vec!["all".to_string()];
         row.extend(param_cells(a));
         row.push(format!("{:.4}", a.log_error));
+        if weighted {
+            row.push(weighted_cell(a));
+        }
         rows.push(row);
         for b in &a.at_bounds {
             flagged.push(format!("all: {b}"));
@@ -132,6 +175,14 @@ pub fn parameter_table(sf: &SceneFits) -> Table {
             flagged.join(", ")
         ));
     }
+    if weighted {
+        notes.push(
+            "Log. Error: delta, the unweighted mean over the points; Weighted: the delta with \
+             every incidence group (and channel) weighted alike, which the fit minimized"
+                .into(),
+        );
+    }
+    notes.extend(scene_notes(sf));
     Table {
         header,
         rows,
@@ -190,9 +241,14 @@ pub fn diagnostics_table(sf: &SceneFits) -> Table {
 
 /// The row label of an incident angle in cross-term tables.
 pub fn cross_label(theta_i_deg: f64, all: bool) -> String {
+    group_row_label(&angle_label(theta_i_deg), all)
+}
+
+/// The row label of an incidence group in cross-term tables ("30", "30 (All)", "10-20").
+pub fn group_row_label(group: &str, all: bool) -> String {
     if all {
-        format!("{} (All)", angle_label(theta_i_deg))
+        format!("{group} (All)")
     } else {
-        angle_label(theta_i_deg)
+        group.to_string()
     }
 }

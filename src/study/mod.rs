@@ -26,18 +26,14 @@ use std::fmt;
 use std::path::PathBuf;
 use std::time::Instant;
 
+use crate::data::IncidenceRange;
 use crate::data::{self, Dataset, Scene, SceneSelector, same_wavelength};
-use crate::fit::{FitError, FitMode, FitOptions, FitResult, SceneFits, fit_scene};
-use crate::model::{Channel, Convention, ModelSpec, ParamSpace, Params, log_error};
-use crate::report::cross::{SourceFits, targets};
+use crate::fit::{FitError, FitMode, FitOptions, FitResult, SceneFits, fit_scene, planned_fits};
+use crate::model::{Channel, Convention, ModelSpec, ParamSpace, log_error};
+use crate::report::cross::{
+    GroupFit, SourceFits, cross_delta, cross_groups, targets, usable_target,
+};
 use crate::search::Backend;
-
-/// Two incident angles of fits are the same within this many degrees (as in
-/// `report::cross::cross_table`).
-const SAME_FIT_ANGLE_DEG: f64 = 1e-9;
-/// A target scene holds an incident angle within this many degrees (as in
-/// `report::cross::cross_table` and `data::ANGLE_TOL_DEG`).
-const SAME_DATA_ANGLE_DEG: f64 = 1e-6;
 
 /// Why a study cannot start (bad options); failures during a study are [`Failure`]s instead.
 #[derive(Debug, thiserror::Error)]
@@ -183,6 +179,8 @@ pub struct ScenePlan {
     pub fitted: Vec<Channel>,
     /// The scene of the joint fit (several channels), when there is one.
     pub joint: Option<Scene>,
+    /// The space of the fits (which groups have enough points to be fitted).
+    pub space: ParamSpace,
     pub notes: Vec<String>,
 }
 
@@ -192,9 +190,10 @@ impl ScenePlan {
         format!("{} {} um", self.material, self.wavelength_um)
     }
 
-    /// Fits this scene will run (per-angle and 'all' of each fitted channel and the joint fit).
+    /// Fits this scene will run (per-group and 'all' of each fitted channel and the joint fit;
+    /// groups with too few points are not fitted).
     pub fn n_fits(&self) -> usize {
-        let per = |s: &Scene| s.theta_i_deg.len() + 1;
+        let per = |s: &Scene| planned_fits(s, &self.space, FitMode::Both);
         self.fitted
             .iter()
             .filter_map(|c| self.data.get(c))
@@ -290,6 +289,7 @@ pub fn plan_study(inputs: &Inputs, opts: &StudyOptions) -> Result<StudyPlan, Stu
                     data: BTreeMap::new(),
                     fitted: Vec::new(),
                     joint: None,
+                    space: opts.space.clone(),
                     notes: Vec::new(),
                 };
                 for &c in &wanted {
@@ -306,8 +306,12 @@ pub fn plan_study(inputs: &Inputs, opts: &StudyOptions) -> Result<StudyPlan, Stu
                         channels: vec![c],
                         theta_i_deg: None,
                         truncate_backscatter: opts.truncated(&material, c),
+                        ..Default::default()
                     };
                     match ds.select(&sel) {
+                        // A cross-term target only where it can take cross terms (sp and ps
+                        // out of plane).
+                        Ok(scene) if !asked && !usable_target(c, &scene) => {}
                         Ok(scene) => {
                             plan.data.insert(c, scene);
                         }
@@ -384,6 +388,7 @@ fn plan_joint(
         channels: chs.clone(),
         theta_i_deg: None,
         truncate_backscatter: !truncated.is_empty(),
+        ..Default::default()
     };
     match ds.select(&sel) {
         Ok(s) => Some(s),
@@ -406,10 +411,10 @@ fn plan_joint(
 pub struct CrossColumn {
     pub source: Channel,
     pub target: Channel,
-    /// delta of the source's per-angle fit at each angle of [`CrossTerms::theta_i_deg`]
-    /// (None: no fit or no target data at that angle).
+    /// delta of the source's per-group fit on each group of [`CrossTerms::groups`] (None: no
+    /// fit or no target data in that group).
     pub per_angle: Vec<Option<f64>>,
-    /// delta of the source's 'all' parameters at each angle (the thesis' "30 (All)" rows).
+    /// delta of the source's 'all' parameters on each group (the thesis' "30 (All)" rows).
     pub all_at_angle: Vec<Option<f64>>,
     /// delta of the 'all' parameters over every angle of the target data.
     pub all: Option<f64>,
@@ -439,7 +444,9 @@ pub fn cross_label(source: Channel, target: Channel) -> String {
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct CrossTerms {
     pub convention: Convention,
-    /// The incident angles of the per-angle fits, ascending.
+    /// The incidence groups of the per-group fits (label, range), ascending.
+    pub groups: Vec<(String, IncidenceRange)>,
+    /// The angle that stands for each group (`IncidenceGroup::angle_deg`).
     pub theta_i_deg: Vec<f64>,
     /// In the thesis' order: per source, itself, the other of ss/pp, then unpolarized.
     pub columns: Vec<CrossColumn>,
@@ -452,7 +459,12 @@ impl CrossTerms {
             .find(|c| c.source == source && c.target == target)
     }
 
-    /// The index of the incident angle closest to `deg` (the lower one on a tie).
+    /// The row label of group i ("30", "10-20").
+    pub fn group_label(&self, i: usize) -> &str {
+        &self.groups[i].0
+    }
+
+    /// The index of the group whose angle is closest to `deg` (the lower one on a tie).
     pub fn angle_near(&self, deg: f64) -> Option<usize> {
         self.theta_i_deg
             .iter()
@@ -462,71 +474,68 @@ impl CrossTerms {
     }
 }
 
-/// A single-channel fit as a cross-term source (the per-angle and 'all' parameters).
+/// A single-channel fit as a cross-term source (the per-group and 'all' parameters).
 pub fn source_fits(sf: &SceneFits) -> Option<SourceFits> {
     let [channel] = sf.channels.as_slice() else {
         return None;
     };
     Some(SourceFits {
         channel: *channel,
-        per_angle: sf
+        per_group: sf
             .fits
             .iter()
             .filter(|f| f.label != "all")
-            .filter_map(|f| f.theta_i_deg.first().map(|t| (*t, f.params)))
+            .filter_map(|f| {
+                let range = f
+                    .theta_i_range
+                    .or_else(|| f.theta_i_deg.first().map(|&t| IncidenceRange::angle(t)))?;
+                Some(GroupFit {
+                    label: f.label.clone(),
+                    range,
+                    params: f.params,
+                })
+            })
             .collect(),
         all: sf.fits.iter().find(|f| f.label == "all").map(|f| f.params),
     })
 }
 
-/// The cross terms of `sources` on the data in `data` (targets without data are left out):
-/// the same numbers as `report::cross::cross_table`, as values.
+/// The cross terms of `sources` on the data in `data` (targets without usable data are left
+/// out): the same numbers as `report::cross::cross_table`, as values.
 pub fn cross_terms(
     spec: ModelSpec,
     sources: &[SourceFits],
     data: &BTreeMap<Channel, Scene>,
 ) -> CrossTerms {
-    let mut angles: Vec<f64> = sources
-        .iter()
-        .flat_map(|s| s.per_angle.iter().map(|(t, _)| *t))
-        .collect();
-    angles.sort_by(f64::total_cmp);
-    angles.dedup_by(|a, b| (*a - *b).abs() < SAME_FIT_ANGLE_DEG);
-    if angles.is_empty() {
-        angles = data
-            .values()
-            .next()
-            .map(|s| s.theta_i_deg.clone())
-            .unwrap_or_default();
-    }
-    let delta = |p: &Params, scene: &Scene, ti: Option<f64>| -> Option<f64> {
-        match ti {
-            Some(t) => scene
-                .theta_i_deg
-                .iter()
-                .any(|x| (x - t).abs() < SAME_DATA_ANGLE_DEG)
-                .then(|| log_error(spec, p, &scene.at_incidence(t).eval_points())),
-            None => Some(log_error(spec, p, &scene.eval_points())),
-        }
-    };
+    let groups = cross_groups(sources, data.values().next());
+    let theta_i_deg = groups.iter().map(|(_, r)| r.angle_deg()).collect();
     let mut columns = Vec::new();
     for s in sources {
         for t in targets(s.channel) {
-            let Some(scene) = data.get(&t) else { continue };
-            let per_angle = angles
+            let Some(scene) = data.get(&t).filter(|sc| usable_target(t, sc)) else {
+                continue;
+            };
+            let per_angle = groups
                 .iter()
-                .map(|&ti| {
-                    s.per_angle
+                .map(|(label, range)| {
+                    s.per_group
                         .iter()
-                        .find(|(a, _)| (a - ti).abs() < SAME_FIT_ANGLE_DEG)
-                        .and_then(|(_, p)| delta(p, scene, Some(ti)))
+                        .find(|g| &g.label == label)
+                        .and_then(|g| cross_delta(spec, &g.params, scene, Some(range)))
                 })
                 .collect();
-            let all_at_angle = angles
+            let all_at_angle = groups
                 .iter()
-                .map(|&ti| s.all.as_ref().and_then(|p| delta(p, scene, Some(ti))))
+                .map(|(_, range)| {
+                    s.all
+                        .as_ref()
+                        .and_then(|p| cross_delta(spec, p, scene, Some(range)))
+                })
                 .collect();
-            let all = s.all.as_ref().and_then(|p| delta(p, scene, None));
+            let all = s
+                .all
+                .as_ref()
+                .and_then(|p| cross_delta(spec, p, scene, None));
             columns.push(CrossColumn {
                 source: s.channel,
                 target: t,
@@ -538,7 +547,8 @@ pub fn cross_terms(
     }
     CrossTerms {
         convention: spec.convention,
-        theta_i_deg: angles,
+        groups,
+        theta_i_deg,
         columns,
     }
 }
@@ -722,7 +732,7 @@ fn fit_one(
     failures: &mut Vec<Failure>,
     progress: &mut dyn FnMut(Progress<'_>),
 ) -> Option<SceneFits> {
-    let planned = scene.theta_i_deg.len() + 1;
+    let planned = planned_fits(scene, &opts.space, FitMode::Both);
     let mut done = 0;
     let result = fit_scene(
         backend,
@@ -752,7 +762,10 @@ fn fit_one(
                 wavelength_um: Some(plan.wavelength_um),
                 what: Some(channel_names(&scene.channels)),
                 message: e.to_string(),
-                input: matches!(e, FitError::NoFiniteStart { .. }),
+                input: matches!(
+                    e,
+                    FitError::NoFiniteStart { .. } | FitError::CrossInPlane { .. }
+                ),
             });
             None
         }

@@ -8,6 +8,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde_json::{Value, json};
 
+use crate::data::Scene;
 use crate::fit::{FitResult, SceneFits, angle_label};
 use crate::io::{WriteError, write_atomic};
 use crate::model::{Channel, ModelSpec};
@@ -418,7 +419,7 @@ fn markdown(
             s.data
                 .iter()
                 .map(|(c, sc)| {
-                    let mut t = format!("{c} (theta_i {})", angle_list(&sc.theta_i_deg));
+                    let mut t = format!("{c} (theta_i {})", group_list(sc));
                     if sc.truncate_backscatter {
                         t.push_str(", theta_s > 0 only");
                     }
@@ -487,9 +488,12 @@ fn markdown(
     md
 }
 
-fn angle_list(a: &[f64]) -> String {
-    a.iter()
-        .map(|t| angle_label(*t))
+/// The labels of a scene's incidence groups, "0.001, 15, 30" or "0-10, 10-20".
+fn group_list(scene: &Scene) -> String {
+    scene
+        .groups()
+        .iter()
+        .map(|g| g.label.as_str())
         .collect::<Vec<_>>()
         .join(", ")
 }
@@ -512,13 +516,17 @@ fn json_report(
                 .iter()
                 .filter_map(|sf| {
                     let c = sf.channels.first()?;
-                    Some((c.name().to_string(), report_json(&s.data_file, o.spec, sf)))
+                    let grouping = &s.data.get(c)?.grouping;
+                    Some((
+                        c.name().to_string(),
+                        report_json(&s.data_file, o.spec, grouping, sf),
+                    ))
                 })
                 .collect();
             let joint = s
                 .joint
                 .as_ref()
-                .map(|j| report_json(&s.data_file, o.joint_spec(), &j.fits));
+                .map(|j| report_json(&s.data_file, o.joint_spec(), &j.scene.grouping, &j.fits));
             let joint_by_channel: serde_json::Map<String, Value> = s
                 .joint
                 .iter()

@@ -2,10 +2,10 @@
 //! scenes (Tables 45-48), each comparison with a one-line summary of the kind the thesis writes
 //! ("pp-ss has lower error than ss-pp for 12 of 14 materials").
 
-use crate::fit::{FitResult, SceneFits, angle_label};
+use crate::fit::{FitResult, SceneFits};
 use crate::model::{Channel, PARAM_NAMES};
 use crate::report::cross::targets;
-use crate::report::tables::{Table, cross_label as row_label, param_cell};
+use crate::report::tables::{Table, group_row_label as row_label, param_cell};
 
 use super::{CrossTerms, SceneStudy, Study, cross_label, short};
 
@@ -36,11 +36,11 @@ pub fn cross_terms_table(c: &CrossTerms) -> Table {
     let mut header = vec!["theta".to_string()];
     header.extend(c.columns.iter().map(|col| col.label()));
     let mut rows = Vec::new();
-    for (i, &ti) in c.theta_i_deg.iter().enumerate() {
-        let mut row = vec![row_label(ti, false)];
+    for i in 0..c.groups.len() {
+        let mut row = vec![row_label(c.group_label(i), false)];
         row.extend(c.columns.iter().map(|col| cell(col.per_angle[i])));
         rows.push(row);
-        let mut row = vec![row_label(ti, true)];
+        let mut row = vec![row_label(c.group_label(i), true)];
         row.extend(c.columns.iter().map(|col| cell(col.all_at_angle[i])));
         rows.push(row);
     }
@@ -51,9 +51,9 @@ pub fn cross_terms_table(c: &CrossTerms) -> Table {
         "X-Y: parameters fitted on X applied to Y data (log error delta); convention {}; \
          angles {}",
         c.convention,
-        c.theta_i_deg
+        c.groups
             .iter()
-            .map(|a| angle_label(*a))
+            .map(|(l, _)| l.as_str())
             .collect::<Vec<_>>()
             .join(", ")
     )];
@@ -315,8 +315,8 @@ fn case_value(s: &SceneStudy, case: CrossCase, col: (Channel, Channel)) -> (Stri
     let label = match (case, near) {
         (CrossCase::AllAngles, _) => "all".to_string(),
         (_, None) => "-".to_string(),
-        (CrossCase::PerAngleNear60, Some(i)) => row_label(c.theta_i_deg[i], false),
-        (CrossCase::AllNear60, Some(i)) => row_label(c.theta_i_deg[i], true),
+        (CrossCase::PerAngleNear60, Some(i)) => row_label(c.group_label(i), false),
+        (CrossCase::AllNear60, Some(i)) => row_label(c.group_label(i), true),
     };
     let v = c.column(col.0, col.1).and_then(|x| match (case, near) {
         (CrossCase::AllAngles, _) => x.all,

@@ -305,11 +305,15 @@ struct FitRecord {
     label: String,
     theta_i_deg: Vec<f64>,
     #[serde(default)]
+    theta_i_range: Option<crate::data::IncidenceRange>,
+    #[serde(default)]
     channels: Vec<Channel>,
     #[serde(default)]
     n_points: usize,
     params: Params,
     log_error: Option<f64>,
+    #[serde(default)]
+    weighted_log_error: Option<f64>,
     #[serde(default)]
     at_bounds: Vec<String>,
     #[serde(default)]
@@ -381,9 +385,11 @@ impl FitRecord {
                 self.channels
             },
             theta_i_deg: self.theta_i_deg,
+            theta_i_range: self.theta_i_range,
             n_points: self.n_points,
             params,
             log_error: self.log_error.unwrap_or(f64::INFINITY),
+            weighted_log_error: self.weighted_log_error,
             at_bounds: self.at_bounds,
             stderr: self.stderr,
             correlations: self
@@ -444,6 +450,8 @@ fn parse_report(path: &str, value: &Value) -> Result<LoadedReport, FileError> {
             truncate_backscatter: rec.scene.truncate_backscatter,
             setup_s: rec.setup_s,
             fits,
+            skipped: Vec::new(),
+            notes: Vec::new(),
         },
     })
 }
@@ -457,7 +465,14 @@ pub fn load_report(path: &str) -> Result<LoadedReport, FileError> {
 
 /// Writes the report of a run, in the layout of `rrfit fit --json` (atomically).
 pub fn save_report(path: &str, run: &FitRun) -> Result<(), FileError> {
-    let value = report_json(&run.data_file, run.spec, &run.fits);
+    // The viewer groups by the default rule (discrete angles, automatic bins for many), which
+    // `rrfit cross` resolves alike from the same data.
+    let value = report_json(
+        &run.data_file,
+        run.spec,
+        &crate::data::GroupRule::default(),
+        &run.fits,
+    );
     let text = to_json(path, &value)?;
     write_atomic(Path::new(path.trim()), text.as_bytes())?;
     Ok(())

@@ -100,13 +100,14 @@ impl LoadedData {
     }
 }
 
-/// The scene picker: one material, wavelength and channel, some incident angles.
+/// The scene picker: one material, wavelength and channel, some incidence groups.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Selection {
     pub material: Option<String>,
     pub wavelength_um: Option<f64>,
     pub channel: Option<Channel>,
-    /// The incident angles chosen, ascending (within those the file holds).
+    /// The incidence groups chosen, by the angle that selects each (`GroupChoice::angle_deg`),
+    /// ascending.
     pub theta_i_deg: Vec<f64>,
     pub truncate_backscatter: bool,
 }
@@ -119,8 +120,16 @@ pub struct Choices {
     pub wavelengths: Vec<f64>,
     /// The channels at the selected material and wavelength.
     pub channels: Vec<Channel>,
-    /// The incident angles of the selected channel with their point counts.
-    pub angles: Vec<(f64, usize)>,
+}
+
+/// One incidence group the picker offers (`data::IncidenceGroup`), with its point count.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GroupChoice {
+    /// "20", "10-20": as the tables print it.
+    pub label: String,
+    /// The angle that selects the group (`IncidenceGroup::angle_deg`).
+    pub angle_deg: f64,
+    pub n_points: usize,
 }
 
 /// The results on show: the fits of the last run, or those of a loaded report.
@@ -137,13 +146,17 @@ pub struct FitRun {
 }
 
 impl FitRun {
-    /// The fit of one incident angle, if the run has it.
+    /// The fit of the incidence group holding an incident angle, if the run has it.
     pub fn per_angle(&self, theta_i_deg: f64) -> Option<&crate::fit::FitResult> {
         self.fits.fits.iter().find(|f| {
             f.label != "all"
-                && f.theta_i_deg
-                    .first()
-                    .is_some_and(|t| same_angle(*t, theta_i_deg))
+                && match f.theta_i_range {
+                    Some(r) => r.contains(theta_i_deg),
+                    None => f
+                        .theta_i_deg
+                        .first()
+                        .is_some_and(|t| same_angle(*t, theta_i_deg)),
+                }
         })
     }
 
@@ -252,6 +265,9 @@ pub struct Paths {
 pub struct ViewerState {
     pub data: Option<LoadedData>,
     pub selection: Selection,
+    /// The incidence groups of the selected material, wavelength and channel (formed once per
+    /// selection, not per frame).
+    pub groups: Vec<GroupChoice>,
     /// The scene of the selection (None when nothing is loaded or the selection holds no points).
     pub scene: Option<Scene>,
     /// Why the selection holds no scene.
@@ -292,6 +308,7 @@ impl ViewerState {
         Self {
             data: None,
             selection: Selection::default(),
+            groups: Vec::new(),
             scene: None,
             scene_error: None,
             scene_rev: 0,
@@ -360,12 +377,35 @@ impl ViewerState {
                 continue;
             }
             c.channels.push(e.channel);
-            if Some(e.channel) == sel.channel {
-                c.angles = e.theta_i_deg.clone();
-            }
         }
         c.wavelengths.sort_by(f64::total_cmp);
         c
+    }
+
+    /// The incidence groups of the selected material, wavelength and channel (every row, the
+    /// default grouping: discrete angles, or 10-degree bins for many incidences).
+    pub fn group_choices_for(&self, sel: &Selection) -> Vec<GroupChoice> {
+        let Some(data) = &self.data else {
+            return Vec::new();
+        };
+        let full = SceneSelector {
+            material: sel.material.clone(),
+            wavelength_um: sel.wavelength_um,
+            channels: sel.channel.into_iter().collect(),
+            ..Default::default()
+        };
+        let Ok(scene) = data.dataset.select(&full) else {
+            return Vec::new();
+        };
+        scene
+            .groups()
+            .into_iter()
+            .map(|g| GroupChoice {
+                angle_deg: g.angle_deg(),
+                n_points: g.points.len(),
+                label: g.label,
+            })
+            .collect()
     }
 
     /// The choices for the current selection.
@@ -402,12 +442,15 @@ impl ViewerState {
                 c.channels.first().copied()
             };
         }
-        let c = self.choices_for(&sel);
         let same_scene = sel.material == self.selection.material
             && sel.wavelength_um == self.selection.wavelength_um
             && sel.channel == self.selection.channel
             && self.scene_rev > 0;
-        let available: Vec<f64> = c.angles.iter().map(|&(t, _)| t).collect();
+        let available: Vec<f64> = self
+            .group_choices_for(&sel)
+            .iter()
+            .map(|g| g.angle_deg)
+            .collect();
         sel.theta_i_deg = if same_scene {
             available
                 .iter()
@@ -423,6 +466,7 @@ impl ViewerState {
     /// Takes a new selection (normalized) and selects its scene.
     pub fn set_selection(&mut self, sel: Selection) {
         let sel = self.normalize(sel);
+        self.groups = self.group_choices_for(&sel);
         self.selection = sel;
         self.reselect();
         let channels = self.choices().channels;
@@ -442,6 +486,7 @@ impl ViewerState {
             channels: self.selection.channel.into_iter().collect(),
             theta_i_deg: Some(self.selection.theta_i_deg.clone()),
             truncate_backscatter: self.selection.truncate_backscatter,
+            ..Default::default()
         }
     }
 
@@ -453,7 +498,7 @@ impl ViewerState {
             return;
         };
         if self.selection.theta_i_deg.is_empty() {
-            self.scene_error = Some("no incident angle chosen".into());
+            self.scene_error = Some("no incidence group chosen".into());
             return;
         }
         match data.dataset.select(&self.selector()) {

@@ -4,11 +4,10 @@
 //! when what it depends on changed, so moving a control costs one model evaluation per data
 //! point and curve point.
 
-use crate::data::{Scene, same_angle};
-use crate::fit::angle_label;
+use crate::data::{GroupRule, Scene};
 use crate::model::brdf::abs_log_error;
 use crate::model::{Channel, EvalPoint, ModelSpec, Params, ln_f, log_error};
-use crate::report::cross::{SourceFits, cross_table};
+use crate::report::cross::cross_table;
 use crate::report::figures::model_curve;
 use crate::report::plot::Series;
 use crate::report::tables::Table;
@@ -253,19 +252,9 @@ impl Views {
         let (Some(run), Some(data)) = (&st.results, &st.data) else {
             return;
         };
-        let [channel] = run.fits.channels.as_slice() else {
+        // A joint fit has no single source channel.
+        let Some(source) = crate::study::source_fits(&run.fits) else {
             return;
-        };
-        let source = SourceFits {
-            channel: *channel,
-            per_angle: run
-                .fits
-                .fits
-                .iter()
-                .filter(|f| f.label != "all")
-                .filter_map(|f| f.theta_i_deg.first().map(|t| (*t, f.params)))
-                .collect(),
-            all: run.all().map(|f| f.params),
         };
         // The table needs the fitted material and wavelength in the loaded file.
         self.cross_table = cross_table(
@@ -273,6 +262,9 @@ impl Views {
             &run.fits.material,
             run.fits.wavelength_um,
             run.fits.truncate_backscatter,
+            &st.scene
+                .as_ref()
+                .map_or_else(GroupRule::default, |s| s.grouping.clone()),
             run.spec,
             &[source],
         )
@@ -280,14 +272,16 @@ impl Views {
     }
 }
 
-/// Per incident angle: data and evaluation points, curves still empty.
+/// Per incidence group: data and evaluation points, curves still empty (a bin's curves are
+/// drawn at its centre).
 fn angle_views(scene: &Scene) -> Vec<AngleView> {
     scene
-        .theta_i_deg
+        .groups()
         .iter()
-        .map(|&ti| {
-            let sub = scene.at_incidence(ti);
-            let label = angle_label(ti);
+        .map(|g| {
+            let ti = g.angle_deg();
+            let sub = scene.group_scene(g);
+            let label = g.label.clone();
             let empty = |l: String| Series {
                 label: l,
                 theta_i_deg: ti,
@@ -350,11 +344,13 @@ fn cross_scene(st: &ViewerState) -> Result<Option<Scene>, String> {
     sel.channels = vec![channel];
     sel.theta_i_deg = None;
     let full = data.dataset.select(&sel).map_err(|e| e.to_string())?;
-    let angles: Vec<f64> = full
+    let groups = full.groups();
+    let angles: Vec<f64> = st
+        .selection
         .theta_i_deg
         .iter()
         .copied()
-        .filter(|&t| st.selection.theta_i_deg.iter().any(|&x| same_angle(x, t)))
+        .filter(|&t| groups.iter().any(|g| g.range.contains(t)))
         .collect();
     if angles.is_empty() {
         return Err(format!(

@@ -80,7 +80,7 @@ impl FitJob {
     pub fn start(req: FitRequest, wake: impl Fn() + Send + 'static) -> Self {
         let cancel = Arc::new(AtomicBool::new(false));
         let progress = Arc::new(Mutex::new(FitProgress {
-            total: fit_count(req.mode, req.scene.theta_i_deg.len()),
+            total: fit_count(req.mode, req.scene.groups().len()),
             ..Default::default()
         }));
         let (tx, rx) = channel();
@@ -240,15 +240,16 @@ fn run(
     if matches!(req.mode, FitMode::PerAngle | FitMode::Both) {
         parts.extend(
             scene
-                .theta_i_deg
+                .groups()
                 .iter()
-                .map(|&t| (scene.at_incidence(t), FitMode::PerAngle)),
+                .map(|g| (scene.group_scene(g), FitMode::PerAngle)),
         );
     }
     if matches!(req.mode, FitMode::All | FitMode::Both) {
         parts.push((scene.clone(), FitMode::All));
     }
     let mut fits: Vec<FitResult> = Vec::new();
+    let mut skipped = Vec::new();
     let mut setup_s = 0.0;
     let mut cancelled = false;
     for (sub, mode) in &parts {
@@ -260,9 +261,9 @@ fn run(
             p.current = match mode {
                 FitMode::All => "all".into(),
                 _ => sub
-                    .theta_i_deg
+                    .groups()
                     .first()
-                    .map(|&t| crate::fit::angle_label(t))
+                    .map(|g| g.label.clone())
                     .unwrap_or_default(),
             };
         }
@@ -284,6 +285,7 @@ fn run(
                 }
                 setup_s += sf.setup_s;
                 fits.extend(sf.fits);
+                skipped.extend(sf.skipped);
                 wake();
             }
             Err(e) => {
@@ -306,6 +308,8 @@ fn run(
                 truncate_backscatter: scene.truncate_backscatter,
                 setup_s,
                 fits,
+                skipped,
+                notes: scene.grouping_note.iter().cloned().collect(),
             },
             cancelled,
             backend: backend_name,

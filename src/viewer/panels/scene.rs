@@ -1,7 +1,6 @@
-//! The scene picker: material, wavelength, channel, incident angles, backscatter truncation.
+//! The scene picker: material, wavelength, channel, incidence groups, backscatter truncation.
 
 use crate::data::same_angle;
-use crate::fit::angle_label;
 use crate::viewer::state::ViewerState;
 
 pub fn show(ui: &mut egui::Ui, st: &mut ViewerState) {
@@ -59,11 +58,12 @@ pub fn show(ui: &mut egui::Ui, st: &mut ViewerState) {
         });
     ui.label("Incident angles");
     ui.horizontal_wrapped(|ui| {
-        for &(t, n) in &choices.angles {
+        for g in &st.groups {
+            let t = g.angle_deg;
             let mut on = sel.theta_i_deg.iter().any(|&x| same_angle(x, t));
             let r = ui
-                .checkbox(&mut on, format!("{}°", angle_label(t)))
-                .on_hover_text(format!("theta_i = {} deg: {n} points", angle_label(t)));
+                .checkbox(&mut on, format!("{}°", g.label))
+                .on_hover_text(format!("theta_i = {} deg: {} points", g.label, g.n_points));
             if r.changed() {
                 if on {
                     sel.theta_i_deg.push(t);
@@ -78,6 +78,9 @@ pub fn show(ui: &mut egui::Ui, st: &mut ViewerState) {
         &mut sel.truncate_backscatter,
         "Drop the backscatter side (theta_s <= 0)",
     );
+    if let Some(note) = st.scene.as_ref().and_then(|s| s.grouping_note.clone()) {
+        ui.weak(note);
+    }
     if sel != st.selection {
         st.set_selection(sel);
     }
