@@ -246,7 +246,9 @@ fn groups_with_too_few_points_are_skipped_and_listed_with_the_reason() {
     // Listed in the table's notes and in the JSON report.
     let table = parameter_table(&sf).terminal();
     assert!(
-        table.contains("not fitted (too few points): 60: 9 points"),
+        table.contains(
+            "not fitted (too few points: fewer than 4 per free parameter, 24 here): 60 (9 points)"
+        ),
         "{table}"
     );
     let json = report_json("groups.csv", ModelSpec::default(), &scene.grouping, &sf);
@@ -292,11 +294,15 @@ fn hemisphere(p: &Params, c: Channel, noise: f64, seed: u64) -> Vec<RowSpec> {
 /// Noise-free fits reach delta below this.
 const NOISE_FREE_DELTA: f64 = 1e-6;
 /// ... and every parameter within this relative error of the truth.
-const NOISE_FREE_PARAM_REL: f64 = 1e-4;
+const NOISE_FREE_PARAM_REL: f64 = 1e-6;
 /// With 2 % noise the fit is at least as good as the truth, to this factor.
 const NOISY_DELTA_FACTOR: f64 = 1.0 + 1e-6;
-/// ... and rho_s, s, q, n within this relative error (kappa = 0.05 barely shows in Q).
-const NOISY_PARAM_REL: f64 = 0.1;
+/// ... its lobe shape (s, q) and rho_d within this relative error (n, kappa and rho_s trade
+/// off against each other: the Fresnel level of Q is nearly one number at these angles) ...
+const NOISY_PARAM_REL: f64 = 0.05;
+/// ... and its model within this mean |ln f_fit - ln f_true| of the truth's over the points
+/// (a quarter of the noise's standard deviation).
+const NOISY_MODEL_ERROR: f64 = 0.005;
 
 fn all_fit(rows: &[RowSpec]) -> (rrfit::data::Scene, SceneFits) {
     let scene = select(&dataset(rows), GroupRule::Discrete);
@@ -350,16 +356,29 @@ fn out_of_plane_fits_recover_the_parameters_in_every_polarized_channel() {
         );
         assert!(f.log_error <= NOISY_DELTA_FACTOR * at_truth, "{c}");
         for (name, got, want) in [
-            ("rho_s", f.params.rho_s, t.rho_s),
+            ("rho_d", f.params.rho_d, t.rho_d),
             ("s", f.params.s, t.s),
             ("q", f.params.q, t.q),
-            ("n", f.params.n, t.n),
         ] {
             assert!(
                 rel(got, want) < NOISY_PARAM_REL,
                 "{c} {name} with noise: {got} against {want}"
             );
         }
+        let truth_model: Vec<rrfit::model::EvalPoint> = scene
+            .eval_points()
+            .into_iter()
+            .map(|mut p| {
+                p.ln_x = ln_f(ModelSpec::default(), &t, p.channel, &p.terms);
+                p
+            })
+            .collect();
+        let model_error = log_error(ModelSpec::default(), &f.params, &truth_model);
+        println!("{c}: model error {model_error}");
+        assert!(
+            model_error < NOISY_MODEL_ERROR,
+            "{c}: model error {model_error}"
+        );
     }
 }
 

@@ -334,8 +334,8 @@ pub(crate) fn groups_of(rule: &GroupRule, points: &[Point], angles: &[f64]) -> V
     let mut members: Vec<Vec<usize>> = vec![Vec::new(); ranges.len()];
     for (k, p) in points.iter().enumerate() {
         let t = p.theta_i_deg;
-        // The first group whose range does not end below t; it holds t or none does.
-        let j = ranges.partition_point(|(_, r)| !r.contains(t) && r.hi_deg < t);
+        // The first group that holds t or ends above it; it holds t or none does.
+        let j = ranges.partition_point(|(_, r)| !r.contains(t) && r.hi_deg <= t);
         if let Some((_, r)) = ranges.get(j)
             && r.contains(t)
         {

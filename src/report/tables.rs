@@ -1,7 +1,7 @@
 //! Parameter and cross-term tables in the thesis' layout (Tables 3-5), for the terminal and
 //! for markdown.
 
-use crate::fit::{FitResult, SceneFits, angle_label};
+use crate::fit::{FitResult, MIN_POINTS_PER_FREE_PARAM, SceneFits, angle_label};
 use crate::model::PARAM_NAMES;
 
 /// A table as rows of cells; rendered aligned for the terminal or as markdown.
@@ -99,14 +99,16 @@ fn group_angle(f: &FitResult) -> Option<f64> {
 /// fits that were not run with the reason.
 pub fn scene_notes(sf: &SceneFits) -> Vec<String> {
     let mut notes = sf.notes.clone();
-    if !sf.skipped.is_empty() {
+    if let Some(first) = sf.skipped.first() {
         notes.push(format!(
-            "not fitted (too few points): {}",
+            "not fitted (too few points: fewer than {MIN_POINTS_PER_FREE_PARAM} per free \
+             parameter, {} here): {}",
+            first.min_points,
             sf.skipped
                 .iter()
-                .map(|s| format!("{}: {}", s.label, s.reason))
+                .map(|s| format!("{} ({} points)", s.label, s.n_points))
                 .collect::<Vec<_>>()
-                .join("; ")
+                .join(", ")
         ));
     }
     notes
