@@ -548,3 +548,80 @@ fn snapshots_of_the_main_views() {
     results.extend_harness(&mut h);
     results.unwrap();
 }
+
+/// A scattered file: every row its own incident angle (uniform in [0, 80) degrees) and an
+/// out-of-plane direction, pp, from the model.
+fn scattered_file(dir: &std::path::Path, rows: usize) -> std::path::PathBuf {
+    use rand::{Rng, SeedableRng};
+    use rrfit::model::{Geometry, PointTerms, ln_f};
+    let p = Params {
+        rho_d: 0.05,
+        rho_s: 2.0,
+        s: 0.2,
+        q: 2.5,
+        n: 1.5,
+        kappa: 0.05,
+    };
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    let mut csv = String::from(
+        "material,wavelength_um,polarization,theta_i_deg,theta_s_deg,phi_s_deg,brdf\n",
+    );
+    for _ in 0..rows {
+        let ti: f64 = rng.random_range(0.0..80.0);
+        let ts: f64 = rng.random_range(5.0..80.0);
+        let ps: f64 = rng.random_range(0.0..360.0);
+        let terms = PointTerms::new(Geometry::from_degrees(ti, ts, ps));
+        let f = ln_f(ModelSpec::default(), &p, Channel::Pp, &terms).exp();
+        csv.push_str(&format!("scattered,0.5,pp,{ti},{ts},{ps},{f}\n"));
+    }
+    let path = dir.join("scattered.csv");
+    std::fs::write(&path, csv).unwrap();
+    path
+}
+
+#[test]
+fn a_scattered_file_lists_incidence_groups_not_every_angle() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = scattered_file(dir.path(), 10_000);
+    let app = ViewerApp::open(&ViewerOptions {
+        file: Some(file),
+        ..Default::default()
+    });
+    let mut h = harness(app, [1200.0, 800.0]);
+    let st = &h.state().state;
+    let scene = st.scene.as_ref().expect("the scattered scene");
+    assert_eq!(scene.theta_i_deg.len(), 10_000, "every row its own angle");
+    let note = scene
+        .grouping_note
+        .as_deref()
+        .expect("the many-incidences note");
+    assert!(note.contains("10-degree bins"), "{note}");
+    let labels: Vec<&str> = st.groups.iter().map(|g| g.label.as_str()).collect();
+    assert_eq!(
+        labels,
+        [
+            "0-10", "10-20", "20-30", "30-40", "40-50", "50-60", "60-70", "70-80"
+        ]
+    );
+    assert_eq!(st.groups.iter().map(|g| g.n_points).sum::<usize>(), 10_000);
+    // One plot series per group, not per angle.
+    assert_eq!(st.views.angles.len(), 8);
+    // A group's checkbox takes its rows out of the scene.
+    let n30 = st.groups[3].n_points;
+    h.get_by_role_and_label(Role::CheckBox, "30-40°").click();
+    h.run();
+    let st = &h.state().state;
+    assert_eq!(
+        st.scene.as_ref().map(|s| s.points.len()),
+        Some(10_000 - n30)
+    );
+    assert_eq!(st.views.angles.len(), 7);
+    assert!(
+        st.scene
+            .as_ref()
+            .unwrap()
+            .points
+            .iter()
+            .all(|p| !(30.0..40.0).contains(&p.theta_i_deg))
+    );
+}

@@ -7,7 +7,7 @@ use clap::Args;
 use super::InputError;
 use crate::data;
 use crate::model::{Convention, ModelKind, ModelSpec};
-use crate::report::cross::cross_table;
+use crate::report::cross::cross_table_grouped;
 use crate::report::json::ReportIn;
 
 #[derive(Args, Debug)]
@@ -69,7 +69,7 @@ pub fn run(a: CrossArgs) -> anyhow::Result<()> {
         kind: model,
         convention: a.convention.unwrap_or(scene.convention),
     };
-    let table = cross_table(
+    let table = cross_table_grouped(
         &ds,
         &scene.material,
         scene.wavelength_um,

@@ -103,10 +103,33 @@ fn short(c: Channel) -> &'static str {
     }
 }
 
-/// The cross-term table, one row per incidence group (grouped by `grouping`, as the fits
-/// were). Columns whose target channel the file lacks (sp, ps: out of plane) are left out.
-#[allow(clippy::too_many_arguments)]
+/// The cross-term table, one row per incidence group (the default grouping: discrete angles,
+/// automatic bins for many). Columns whose target channel the file lacks (sp, ps: out of
+/// plane) are left out.
 pub fn cross_table(
+    ds: &Dataset,
+    material: &str,
+    wavelength_um: f64,
+    truncate_backscatter: bool,
+    spec: ModelSpec,
+    sources: &[SourceFits],
+) -> Result<Table, DataError> {
+    let grouping = GroupRule::default();
+    cross_table_grouped(
+        ds,
+        material,
+        wavelength_um,
+        truncate_backscatter,
+        &grouping,
+        spec,
+        sources,
+    )
+}
+
+/// `cross_table` with the data grouped by `grouping` (as the fits were: a report's
+/// `scene.grouping`).
+#[allow(clippy::too_many_arguments)]
+pub fn cross_table_grouped(
     ds: &Dataset,
     material: &str,
     wavelength_um: f64,

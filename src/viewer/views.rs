@@ -4,7 +4,7 @@
 //! when what it depends on changed, so moving a control costs one model evaluation per data
 //! point and curve point.
 
-use crate::data::{GroupRule, Scene};
+use crate::data::Scene;
 use crate::model::brdf::abs_log_error;
 use crate::model::{Channel, EvalPoint, ModelSpec, Params, ln_f, log_error};
 use crate::report::cross::cross_table;
@@ -262,9 +262,6 @@ impl Views {
             &run.fits.material,
             run.fits.wavelength_um,
             run.fits.truncate_backscatter,
-            &st.scene
-                .as_ref()
-                .map_or_else(GroupRule::default, |s| s.grouping.clone()),
             run.spec,
             &[source],
         )
