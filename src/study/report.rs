@@ -9,7 +9,7 @@ use rayon::prelude::*;
 use serde_json::{Value, json};
 
 use crate::data::Scene;
-use crate::fit::{FitResult, SceneFits, angle_label};
+use crate::fit::{FitResult, SceneFits};
 use crate::io::{WriteError, write_atomic};
 use crate::model::{Channel, ModelSpec};
 use crate::report::figures::{model_curve, scene_figures, scene_stem};
@@ -175,21 +175,19 @@ fn cross_plot(
     };
     let all = sf.fits.iter().find(|f| f.label == "all");
     let (mut data, mut solid, mut dashed) = (Vec::new(), Vec::new(), Vec::new());
-    for &ti in &scene.theta_i_deg {
-        let a = angle_label(ti);
+    // One series per incidence group (a bin's curves at its centre).
+    for g in scene.groups() {
+        let (ti, a) = (g.angle_deg(), &g.label);
         data.push(Series {
             label: format!("{} data θi = {a}°", col.target),
             theta_i_deg: ti,
-            points: scene
-                .at_incidence(ti)
+            points: g
                 .points
                 .iter()
-                .map(|p| (p.theta_s_deg, p.brdf))
+                .map(|&k| (scene.points[k].theta_s_deg, scene.points[k].brdf))
                 .collect(),
         });
-        let per_angle = sf.fits.iter().find(|f| {
-            f.label != "all" && f.theta_i_deg.first().is_some_and(|t| (t - ti).abs() < 1e-9)
-        });
+        let per_angle = sf.fits.iter().find(|f| f.label == g.label);
         if let Some(f) = per_angle {
             solid.push(model_curve(
                 spec,
