@@ -8,7 +8,8 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde_json::{Value, json};
 
-use crate::fit::{FitResult, SceneFits, angle_label};
+use crate::data::Scene;
+use crate::fit::{FitResult, SceneFits};
 use crate::io::{WriteError, write_atomic};
 use crate::model::{Channel, ModelSpec};
 use crate::report::figures::{model_curve, scene_figures, scene_stem};
@@ -174,21 +175,19 @@ fn cross_plot(
     };
     let all = sf.fits.iter().find(|f| f.label == "all");
     let (mut data, mut solid, mut dashed) = (Vec::new(), Vec::new(), Vec::new());
-    for &ti in &scene.theta_i_deg {
-        let a = angle_label(ti);
+    // One series per incidence group (a bin's curves at its centre).
+    for g in scene.groups() {
+        let (ti, a) = (g.angle_deg(), &g.label);
         data.push(Series {
             label: format!("{} data θi = {a}°", col.target),
             theta_i_deg: ti,
-            points: scene
-                .at_incidence(ti)
+            points: g
                 .points
                 .iter()
-                .map(|p| (p.theta_s_deg, p.brdf))
+                .map(|&k| (scene.points[k].theta_s_deg, scene.points[k].brdf))
                 .collect(),
         });
-        let per_angle = sf.fits.iter().find(|f| {
-            f.label != "all" && f.theta_i_deg.first().is_some_and(|t| (t - ti).abs() < 1e-9)
-        });
+        let per_angle = sf.fits.iter().find(|f| f.label == g.label);
         if let Some(f) = per_angle {
             solid.push(model_curve(
                 spec,
@@ -418,7 +417,7 @@ fn markdown(
             s.data
                 .iter()
                 .map(|(c, sc)| {
-                    let mut t = format!("{c} (theta_i {})", angle_list(&sc.theta_i_deg));
+                    let mut t = format!("{c} (theta_i {})", group_list(sc));
                     if sc.truncate_backscatter {
                         t.push_str(", theta_s > 0 only");
                     }
@@ -487,9 +486,12 @@ fn markdown(
     md
 }
 
-fn angle_list(a: &[f64]) -> String {
-    a.iter()
-        .map(|t| angle_label(*t))
+/// The labels of a scene's incidence groups, "0.001, 15, 30" or "0-10, 10-20".
+fn group_list(scene: &Scene) -> String {
+    scene
+        .groups()
+        .iter()
+        .map(|g| g.label.as_str())
         .collect::<Vec<_>>()
         .join(", ")
 }
@@ -512,13 +514,17 @@ fn json_report(
                 .iter()
                 .filter_map(|sf| {
                     let c = sf.channels.first()?;
-                    Some((c.name().to_string(), report_json(&s.data_file, o.spec, sf)))
+                    let grouping = &s.data.get(c)?.grouping;
+                    Some((
+                        c.name().to_string(),
+                        report_json(&s.data_file, o.spec, grouping, sf),
+                    ))
                 })
                 .collect();
             let joint = s
                 .joint
                 .as_ref()
-                .map(|j| report_json(&s.data_file, o.joint_spec(), &j.fits));
+                .map(|j| report_json(&s.data_file, o.joint_spec(), &j.scene.grouping, &j.fits));
             let joint_by_channel: serde_json::Map<String, Value> = s
                 .joint
                 .iter()
