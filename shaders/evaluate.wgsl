@@ -1,5 +1,5 @@
 // The model evaluator: one invocation per (parameter set, point) pair, writing ln f, ln Q of the
-// channel and ln D. This is the GPU twin of `rrfit::model::ln_f` (src/model/brdf.rs), composed
+// channel (ln |T_ab|^2 for the facet model) and ln D. This is the GPU twin of `rrfit::model::ln_f` (src/model/brdf.rs), composed
 // from the same shared functions as the search; `rrfit stability` compares the two on a grid of
 // extreme parameters and geometries.
 // Needs shared/complex.wgsl and shared/model.wgsl before it.
@@ -7,7 +7,7 @@
 
 // Specialization (pipeline-overridable constants; keys are the @id numbers, as in search.wgsl).
 @id(0) override CHANNEL: u32 = 0u;    // 0 ss, 1 sp, 2 ps, 3 pp, 4 unpolarized, 5 per point
-@id(1) override MODEL: u32 = 0u;      // 0 rr (Eq. 27), 1 classic
+@id(1) override MODEL: u32 = 0u;      // 0 rr (Eq. 27), 1 classic, 2 priest-germer
 @id(2) override CONVENTION: u32 = 0u; // 0 thesis, 1 mueller
 
 const EVAL_CHANNEL_PER_POINT: u32 = 5u;
@@ -55,6 +55,14 @@ fn ln_f(p: EvalParams, channel: u32, pt: GpuPoint) -> f32 {
     return ln_f_parts(safe_ln(p.rho_s), ln_d, ln_index, ln_diffuse);
 }
 
+// Rust: stability::ln_polarization_factor. ln Q_ab (rr, classic) or ln |T_ab|^2 (priest-germer).
+fn ln_polarization_factor(channel: u32, em1: vec2<f32>, pt: GpuPoint) -> f32 {
+    if MODEL == 2u {
+        return ln_t2_channel(channel, em1, facet_coefficients(channel, pt), pt.cos_td, pt.cos_2td);
+    }
+    return ln_q_channel(channel, em1, pt);
+}
+
 @compute @workgroup_size(64)
 fn evaluate(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
     let id = (wid.y * config.wg_x + wid.x) * EVAL_WG + lid;
@@ -68,7 +76,7 @@ fn evaluate(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_ind
     let em1 = eps_minus_one(p.n_minus_1, p.kappa);
     results[id] = EvalOut(
         ln_f(p, channel, pt),
-        ln_q_channel(channel, em1, pt),
+        ln_polarization_factor(channel, em1, pt),
         ln_d_point(ln_d_consts(p.s, p.q), p.q, pt.tan2_th, pt.ln_1p_tan2),
         0.0,
     );

@@ -9,7 +9,7 @@
 
 // Specialization (pipeline-overridable constants; keys are the @id numbers).
 @id(0) override CHANNEL: u32 = 0u;        // 0 ss, 1 sp, 2 ps, 3 pp, 4 unpolarized, 5 per point
-@id(1) override MODEL: u32 = 0u;          // 0 rr (Eq. 27), 1 classic
+@id(1) override MODEL: u32 = 0u;          // 0 rr (Eq. 27), 1 classic, 2 priest-germer
 @id(2) override CONVENTION: u32 = 0u;     // 0 thesis, 1 mueller
 @id(3) override HAS_DIFFUSE: bool = true; // false when rho_d is fixed at 0
 @id(4) override WRITE_ALL: bool = false;  // also write every candidate's delta

@@ -27,8 +27,9 @@ use crate::gpu::GpuError;
 use crate::gpu::evaluate::{Evaluator, GpuEvalOut};
 use crate::model::complex::{C64, c_abs2, c_add, c_mul, c_scale};
 use crate::model::distribution::ln_d;
+use crate::model::facet::ln_t2_channel;
 use crate::model::q::{eps_minus_one, ln_q_channel, root_a};
-use crate::model::{Channel, EvalPoint, Geometry, ModelSpec, Params, PointTerms, ln_f};
+use crate::model::{Channel, EvalPoint, Geometry, ModelKind, ModelSpec, Params, PointTerms, ln_f};
 
 /// How many of the worst values of ln f the report lists.
 pub const WORST_KEPT: usize = 12;
@@ -405,6 +406,22 @@ fn compare(cpu: f64, gpu: f64, err: impl Fn(f64, f64) -> f64) -> (Option<f64>, [
     }
 }
 
+/// The polarization factor the report compares besides ln f: ln Q_ab (rr, classic: the
+/// Rayleigh-Rice factor the classic model does not use is still checked) or ln |T_ab|^2
+/// (priest-germer). WGSL: `ln_polarization_factor` in evaluate.wgsl.
+pub fn ln_polarization_factor(kind: ModelKind, channel: Channel, em1: C64, t: &PointTerms) -> f64 {
+    match kind {
+        ModelKind::PriestGermer => ln_t2_channel(
+            channel,
+            em1,
+            t.facet_coefficients(channel),
+            t.cos_td,
+            t.cos_2td,
+        ),
+        _ => ln_q_channel(channel, em1, t),
+    }
+}
+
 fn q_name(channel: Channel) -> &'static str {
     match channel {
         Channel::Ss => "q_ss",
@@ -454,7 +471,7 @@ pub fn run(ev: &Evaluator<'_>, spec: ModelSpec, grid: &Grid) -> Result<Stability
                     for (pi, t) in terms.iter().enumerate() {
                         let g = gpu[k * np + pi];
                         let info = PairInfo::new(spec, p, t, grid.geometries[pi], channel);
-                        let c_ln_q = ln_q_channel(channel, em1, t);
+                        let c_ln_q = ln_polarization_factor(spec.kind, channel, em1, t);
                         let (gf, gq, gd) = (g.ln_f as f64, g.ln_q as f64, g.ln_d as f64);
                         let (ef, ff) = compare(info.ln_f, gf, |c, g| (g - c).abs());
                         let (eq, fq) = compare(c_ln_q, gq, |c, g| (g - c).exp_m1().abs());

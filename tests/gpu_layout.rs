@@ -79,7 +79,17 @@ fn gpu_point_matches_wgsl() {
             ln_diffuse_scale,
             channel,
             x_pp_vacuum,
-            x_pp_conductor
+            x_pp_conductor,
+            cos_2td,
+            ln_sigma,
+            k_ss_s,
+            k_ss_p,
+            k_sp_s,
+            k_sp_p,
+            k_ps_s,
+            k_ps_p,
+            k_pp_s,
+            k_pp_p
         )
     );
 }

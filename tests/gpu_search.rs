@@ -119,7 +119,7 @@ fn extreme_grid_is_finite_on_the_gpu_where_it_is_on_the_cpu() {
         all: true,
     };
     let mut checked = 0;
-    for kind in [ModelKind::Rr, ModelKind::Classic] {
+    for kind in ModelKind::ALL {
         for channel in Channel::ALL {
             let points: Vec<EvalPoint> = geoms
                 .iter()
@@ -156,7 +156,7 @@ fn extreme_grid_is_finite_on_the_gpu_where_it_is_on_the_cpu() {
             }
         }
     }
-    assert_eq!(checked, 2 * 5 * params.len());
+    assert_eq!(checked, ModelKind::ALL.len() * 5 * params.len());
 }
 
 #[test]

@@ -192,7 +192,7 @@ fn ln_f_is_finite_on_the_extreme_grid() {
     let (params, geoms) = extreme_grid();
     let terms: Vec<PointTerms> = geoms.iter().map(|g| PointTerms::new(*g)).collect();
     let mut checked = 0;
-    for kind in [ModelKind::Rr, ModelKind::Classic] {
+    for kind in ModelKind::ALL {
         for convention in [Convention::Thesis, Convention::Mueller] {
             let spec = ModelSpec { kind, convention };
             for p in &params {

@@ -54,7 +54,7 @@ fn channel() -> impl Strategy<Value = Channel> {
 
 fn spec() -> impl Strategy<Value = ModelSpec> {
     (
-        prop::sample::select(vec![ModelKind::Rr, ModelKind::Classic]),
+        prop::sample::select(ModelKind::ALL.to_vec()),
         prop::sample::select(vec![Convention::Thesis, Convention::Mueller]),
     )
         .prop_map(|(kind, convention)| ModelSpec { kind, convention })

@@ -142,7 +142,7 @@ fn test_params() -> Vec<Params> {
 
 fn specs() -> Vec<ModelSpec> {
     let mut v = Vec::new();
-    for kind in [ModelKind::Rr, ModelKind::Classic] {
+    for kind in ModelKind::ALL {
         for convention in [Convention::Thesis, Convention::Mueller] {
             v.push(ModelSpec { kind, convention });
         }

@@ -39,8 +39,9 @@ fn announced(src: &str, marker: &str) -> Vec<String> {
         .collect()
 }
 
-const PAIRS: [(&str, &[&str]); 4] = [
+const PAIRS: [(&str, &[&str]); 5] = [
     ("shaders/shared/complex.wgsl", &["src/model/complex.rs"]),
+    ("shaders/shared/facet.wgsl", &["src/model/facet.rs"]),
     (
         "shaders/shared/model.wgsl",
         &[
@@ -79,6 +80,7 @@ fn wgsl_functions_have_rust_twins_in_the_same_order() {
 fn rust_functions_that_name_a_wgsl_twin_have_it() {
     let all_wgsl: String = [
         "shaders/shared/complex.wgsl",
+        "shaders/shared/facet.wgsl",
         "shaders/shared/model.wgsl",
         "shaders/shared/sequence.wgsl",
         "shaders/search.wgsl",

@@ -1,5 +1,5 @@
 // The model in f32. Twin of src/model/{geometry,q,distribution,brdf}.rs: same function names,
-// same order. Needs shared/complex.wgsl before it.
+// same order. Needs shared/complex.wgsl and shared/facet.wgsl before it.
 
 const PI: f32 = 3.14159265358979;
 const LN_2: f32 = 0.693147180559945;
@@ -39,6 +39,28 @@ struct GpuPoint {
     channel: u32,
     x_pp_vacuum: f32,
     x_pp_conductor: f32,
+    cos_2td: f32,
+    ln_sigma: f32,
+    // The facet model's (k_s, k_p) per channel (PointTerms::facet).
+    k_ss_s: f32,
+    k_ss_p: f32,
+    k_sp_s: f32,
+    k_sp_p: f32,
+    k_ps_s: f32,
+    k_ps_p: f32,
+    k_pp_s: f32,
+    k_pp_p: f32,
+}
+
+// Rust: PointTerms::facet_coefficients. (k_s, k_p) of a polarized channel, (0, 0) otherwise.
+fn facet_coefficients(channel: u32, pt: GpuPoint) -> vec2<f32> {
+    switch channel {
+        case 0u: { return vec2<f32>(pt.k_ss_s, pt.k_ss_p); }
+        case 1u: { return vec2<f32>(pt.k_sp_s, pt.k_sp_p); }
+        case 2u: { return vec2<f32>(pt.k_ps_s, pt.k_ps_p); }
+        case 3u: { return vec2<f32>(pt.k_pp_s, pt.k_pp_p); }
+        default: { return vec2<f32>(0.0); }
+    }
 }
 
 // ---- q.rs ----
@@ -152,9 +174,9 @@ fn ln_d(s: f32, q: f32, tan2_th: f32) -> f32 {
 
 // ---- brdf.rs ----
 
-// Rust: ln_spec_scale. model: 0 rr, 1 classic; convention: 0 thesis, 1 mueller.
+// Rust: ln_spec_scale. model: 0 rr, 1 classic, 2 priest-germer; convention: 0 thesis, 1 mueller.
 fn ln_spec_scale(model: u32, convention: u32, channel: u32) -> f32 {
-    if model == 1u {
+    if model == 1u || model == 2u {
         return 0.0;
     }
     if convention == 1u && channel != 4u {
@@ -173,6 +195,10 @@ fn ln_index_term(model: u32, convention: u32, channel: u32, em1: vec2<f32>, pt: 
     if model == 0u {
         return ln_q_channel(channel, em1, pt) + ln_spec_scale(model, convention, channel)
             - pt.ln_cos_sum2;
+    }
+    if model == 2u {
+        return ln_t2_channel(channel, em1, facet_coefficients(channel, pt), pt.cos_td, pt.cos_2td)
+            + pt.ln_sigma;
     }
     return ln_fresnel_channel(channel, em1, pt.cos_td) + pt.ln_g_sigma;
 }

@@ -101,7 +101,7 @@ pub fn parse_channels(text: &str) -> Result<Vec<Channel>, InputError> {
 /// The model, its convention and the parameter space.
 #[derive(Args, Debug, Clone, Default)]
 pub struct ModelArgs {
-    /// Model: rr (thesis Eq. 27) or classic (Blinn G, Fresnel F, sigma)
+    /// Model: rr (thesis Eq. 27), classic (Blinn G, Fresnel F, sigma) or priest-germer (facet Jones matrix)
     #[arg(long, default_value = "rr")]
     pub model: crate::model::ModelKind,
     /// Channel scale convention: thesis or mueller (see README)

@@ -22,7 +22,7 @@ pub struct EvalArgs {
     /// Channel scale convention: thesis or mueller
     #[arg(long, default_value = "thesis")]
     pub convention: Convention,
-    /// Model: rr (thesis Eq. 27) or classic (Blinn G, Fresnel F)
+    /// Model: rr (thesis Eq. 27), classic (Blinn G, Fresnel F) or priest-germer (facet Jones matrix)
     #[arg(long, default_value = "rr")]
     pub model: ModelKind,
     /// CSV with columns theta_i_deg, theta_s_deg, phi_s_deg (others ignored; a data file works)

@@ -26,7 +26,7 @@ pub struct StabilityArgs {
     /// Write stability.json and stability.md (the summary table) into this folder
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
-    /// Model: rr (thesis Eq. 27) or classic
+    /// Model: rr (thesis Eq. 27), classic or priest-germer
     #[arg(long, default_value = "rr")]
     pub model: ModelKind,
     /// Channel scale convention: thesis or mueller

@@ -47,7 +47,7 @@ pub struct SynthArgs {
     /// Channel scale convention: thesis or mueller
     #[arg(long, default_value = "thesis")]
     pub convention: Convention,
-    /// Model: rr or classic
+    /// Model: rr, classic or priest-germer
     #[arg(long, default_value = "rr")]
     pub model: ModelKind,
     /// Output CSV (written atomically)

@@ -48,11 +48,23 @@ pub struct GpuPoint {
     pub channel: u32,
     pub x_pp_vacuum: f32,
     pub x_pp_conductor: f32,
+    pub cos_2td: f32,
+    pub ln_sigma: f32,
+    /// The facet model's [k_s, k_p] per channel (`PointTerms::facet`).
+    pub k_ss_s: f32,
+    pub k_ss_p: f32,
+    pub k_sp_s: f32,
+    pub k_sp_p: f32,
+    pub k_ps_s: f32,
+    pub k_ps_p: f32,
+    pub k_pp_s: f32,
+    pub k_pp_p: f32,
 }
 
 impl GpuPoint {
     pub fn new(p: &EvalPoint, convention: Convention) -> Self {
         let t = &p.terms;
+        let k = t.facet.map(|c| c.map(|v| v as f32));
         Self {
             cos_ti: t.cos_ti as f32,
             sin_ti: t.sin_ti as f32,
@@ -70,6 +82,16 @@ impl GpuPoint {
             channel: p.channel.code(),
             x_pp_vacuum: t.x_pp_vacuum as f32,
             x_pp_conductor: t.x_pp_conductor as f32,
+            cos_2td: t.cos_2td as f32,
+            ln_sigma: t.ln_sigma as f32,
+            k_ss_s: k[0][0],
+            k_ss_p: k[0][1],
+            k_sp_s: k[1][0],
+            k_sp_p: k[1][1],
+            k_ps_s: k[2][0],
+            k_ps_p: k[2][1],
+            k_pp_s: k[3][0],
+            k_pp_p: k[3][1],
         }
     }
 }

@@ -2,10 +2,14 @@
 //! and every module can be parsed and validated by naga without a device.
 
 /// The shared files, in the order they are prepended.
-pub const SHARED: [(&str, &str); 3] = [
+pub const SHARED: [(&str, &str); 4] = [
     (
         "shared/complex.wgsl",
         include_str!("../../shaders/shared/complex.wgsl"),
+    ),
+    (
+        "shared/facet.wgsl",
+        include_str!("../../shaders/shared/facet.wgsl"),
     ),
     (
         "shared/model.wgsl",

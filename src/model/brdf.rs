@@ -1,12 +1,15 @@
-//! ln f of the thesis model (Eq. 27) and of the classic microfacet model (Eqs. 13-15), formed as
-//! a log-sum-exp of the specular and diffuse terms. WGSL twin: `shaders/shared/model.wgsl`.
+//! ln f of the thesis model (Eq. 27), of the classic microfacet model (Eqs. 13-15) and of the
+//! Priest-Germer facet model, formed as a log-sum-exp of the specular and diffuse terms.
+//! WGSL twin: `shaders/shared/model.wgsl`.
 //!
 //! Eq. 27:   f = rho_s D(th) (c_s Q_ab) / (cos ti + cos ts)^2 + c_d rho_d / pi
 //! classic:  f = rho_s G D(th) F_ab(td) sigma + c_d rho_d / pi,  sigma = 1 / (4 cos ti cos ts)
+//! PG:       f = rho_s D(th) |T_ab|^2 sigma + c_d rho_d / pi      (`model::facet`)
 //!
 //! c_s, c_d are the channel scales of the convention (MODEL.md): thesis c_s = 1/2, c_d = 1;
 //! Mueller-consistent: polarized c_s = 1, c_d = 1/2; unpolarized c_s = 1/2, c_d = 1. The
-//! classic model's Fresnel factor is a reflectance already (R_s, R_p, mean), so c_s = 1 there.
+//! classic model's Fresnel factor and PG's |T_ab|^2 are reflectances already (unpolarized:
+//! the mean), so c_s = 1 there.
 
 use std::f64::consts::{LN_2, PI};
 use std::fmt;
@@ -15,6 +18,7 @@ use std::str::FromStr;
 use super::channel::{Channel, Convention};
 use super::complex::C64;
 use super::distribution::{ln_d_consts, ln_d_point_and_ln_1p_u};
+use super::facet::ln_t2_channel;
 use super::geometry::PointTerms;
 use super::params::Params;
 pub use super::q::log_sum_exp;
@@ -29,13 +33,29 @@ pub enum ModelKind {
     Rr,
     /// The classic microfacet model (Blinn G, Fresnel F, sigma).
     Classic,
+    /// The Priest-Germer polarimetric facet model (Jones matrix of the facet, `model::facet`).
+    #[serde(rename = "priest-germer")]
+    PriestGermer,
 }
 
 impl ModelKind {
+    /// Every model, in `code` order.
+    pub const ALL: [ModelKind; 3] = [ModelKind::Rr, ModelKind::Classic, ModelKind::PriestGermer];
+
+    /// The name on the command line and in JSON.
     pub fn name(self) -> &'static str {
         match self {
             ModelKind::Rr => "rr",
             ModelKind::Classic => "classic",
+            ModelKind::PriestGermer => "priest-germer",
+        }
+    }
+    /// A longer name for menus and titles.
+    pub fn label(self) -> &'static str {
+        match self {
+            ModelKind::Rr => "Rayleigh-Rice (Eq. 27)",
+            ModelKind::Classic => "classic microfacet",
+            ModelKind::PriestGermer => "Priest-Germer facet",
         }
     }
     /// Keep in sync with the `MODEL` override in `shaders/shared/model.wgsl`.
@@ -43,6 +63,7 @@ impl ModelKind {
         match self {
             ModelKind::Rr => 0,
             ModelKind::Classic => 1,
+            ModelKind::PriestGermer => 2,
         }
     }
 }
@@ -56,11 +77,11 @@ impl fmt::Display for ModelKind {
 impl FromStr for ModelKind {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s.trim() {
-            "rr" => Ok(ModelKind::Rr),
-            "classic" => Ok(ModelKind::Classic),
-            other => Err(format!("unknown model '{other}' (expected rr or classic)")),
-        }
+        let s = s.trim();
+        ModelKind::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| format!("unknown model '{s}' (expected rr, classic or priest-germer)"))
     }
 }
 
@@ -74,7 +95,7 @@ pub struct ModelSpec {
 /// ln c_s, the specular channel scale. WGSL: `ln_spec_scale`.
 pub fn ln_spec_scale(kind: ModelKind, convention: Convention, channel: Channel) -> f64 {
     match (kind, convention, channel) {
-        (ModelKind::Classic, _, _) => 0.0,
+        (ModelKind::Classic | ModelKind::PriestGermer, _, _) => 0.0,
         (ModelKind::Rr, Convention::Mueller, c) if c.is_polarized() => 0.0,
         _ => -LN_2,
     }
@@ -89,12 +110,12 @@ pub fn ln_diffuse_scale(convention: Convention, channel: Channel) -> f64 {
 }
 
 /// The index-dependent factor of the specular term at one point, in log form:
-/// Eq. 27: ln(c_s Q_ab) - 2 ln(cos ti + cos ts); classic: ln(F_ab(td)) + ln(G sigma).
-/// Depends on (n, kappa) only. WGSL: `ln_index_term`.
+/// Eq. 27: ln(c_s Q_ab) - 2 ln(cos ti + cos ts); classic: ln(F_ab(td)) + ln(G sigma);
+/// PG: ln |T_ab|^2 + ln sigma. Depends on (n, kappa) only. WGSL: `ln_index_term`.
 pub fn ln_index_term(spec: ModelSpec, channel: Channel, em1: C64, pt: &PointTerms) -> f64 {
     let need = match spec.kind {
         ModelKind::Rr => channel_needs(channel),
-        ModelKind::Classic => [false; 4],
+        ModelKind::Classic | ModelKind::PriestGermer => [false; 4],
     };
     ln_index_term_at(spec, channel, &IncidenceQ::new(em1, pt.cos_ti, need), pt)
 }
@@ -113,6 +134,10 @@ pub fn ln_index_term_at(
                 - pt.ln_cos_sum2
         }
         ModelKind::Classic => ln_fresnel_channel(channel, inc.em1, pt.cos_td) + pt.ln_g_sigma,
+        ModelKind::PriestGermer => {
+            let k = pt.facet_coefficients(channel);
+            ln_t2_channel(channel, inc.em1, k, pt.cos_td, pt.cos_2td) + pt.ln_sigma
+        }
     }
 }
 
@@ -149,7 +174,9 @@ impl ModelAt {
         match self.inc {
             Some(inc) if inc.cos_ti.to_bits() == pt.cos_ti.to_bits() => inc,
             _ => {
-                let inc = IncidenceQ::new(self.em1, pt.cos_ti, [true; 4]);
+                // The facet model needs none of Q's parts.
+                let need = [self.spec.kind != ModelKind::PriestGermer; 4];
+                let inc = IncidenceQ::new(self.em1, pt.cos_ti, need);
                 self.inc = Some(inc);
                 inc
             }

@@ -4,6 +4,9 @@
 //! specular side) and phi_s = 0; w_i = (-sin ti, 0, cos ti), w_s = (sin ts cos ps, sin ts sin ps,
 //! cos ts). The same formulas hold for a signed theta_s at any azimuth.
 
+use super::channel::Channel;
+use super::facet::{FacetCoefficients, facet_coefficients};
+
 /// One incident/scattered direction pair, radians.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Geometry {
@@ -59,6 +62,14 @@ pub struct PointTerms {
     /// 2 ln |cos ps| and 2 ln |sin ps|: the azimuth factors of Q_ss and of Q_sp, Q_ps.
     pub ln_cos2_ps: f64,
     pub ln_sin2_ps: f64,
+    /// cos 2 td = w_i . w_s (the facet model's Fresnel r_p needs it; from cos td in f32 it
+    /// would cancel near td = 45 degrees).
+    pub cos_2td: f64,
+    /// ln sigma = -ln(4 cos ti cos ts), the facet model's cross-section conversion.
+    pub ln_sigma: f64,
+    /// The facet model's coefficients [k_s, k_p] of T_ab = k_s r_s + k_p r_p per channel
+    /// [ss, sp, ps, pp] (`model::facet`).
+    pub facet: FacetCoefficients,
 }
 
 impl PointTerms {
@@ -80,6 +91,8 @@ impl PointTerms {
             .min(two_cos_th_over_cos_td * cos_ts)
             .min(two_cos_th_over_cos_td * cos_ti);
         let sigma = 1.0 / (4.0 * cos_ti * cos_ts);
+        let w_i = [-sin_ti, 0.0, cos_ti];
+        let w_s = [sin_ts * cos_ps, hy, cos_ts];
         Self {
             cos_ti,
             sin_ti,
@@ -96,6 +109,18 @@ impl PointTerms {
             x_pp_conductor: cos_ps - sin_ti * sin_ts,
             ln_cos2_ps: 2.0 * cos_ps.abs().ln(),
             ln_sin2_ps: 2.0 * sin_ps.abs().ln(),
+            cos_2td: cos_ti * cos_ts - sin_ti * sin_ts * cos_ps,
+            ln_sigma: sigma.ln(),
+            facet: facet_coefficients(w_i, w_s, (cos_ps, sin_ps)),
+        }
+    }
+
+    /// The facet model's [k_s, k_p] of a polarized channel ([0, 0] for `Unpolarized`, whose
+    /// |T|^2 needs none).
+    pub fn facet_coefficients(&self, channel: Channel) -> [f64; 2] {
+        match channel {
+            Channel::Unpolarized => [0.0, 0.0],
+            c => self.facet[c.code() as usize],
         }
     }
 }

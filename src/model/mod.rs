@@ -5,6 +5,7 @@ pub mod brdf;
 pub mod channel;
 pub mod complex;
 pub mod distribution;
+pub mod facet;
 pub mod geometry;
 pub mod log_error;
 pub mod params;

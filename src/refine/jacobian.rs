@@ -1,5 +1,5 @@
 //! Analytic derivatives of ln f at one point with respect to the six physical parameters
-//! (rho_d, rho_s, s, q, n, kappa), for both models, both conventions and every channel, and
+//! (rho_d, rho_s, s, q, n, kappa), for the three models, both conventions and every channel, and
 //! with respect to kappa^2 (the solver's coordinate for kappa, see `problem`).
 //!
 //! ln f = logsumexp(A, B) with A = ln rho_s + ln D(s, q) + ln_index(n, kappa) and
@@ -19,6 +19,9 @@
 //! (unpolarized Q, the classic mean reflectance) takes the X-weighted mean of the channels' h.
 //! With A = sqrt(eps - 1 + cos^2 t): A' = 1 / (2 A). The channel scales c_s, c_d, the
 //! (cos ti + cos ts)^-2 factor and the classic G sigma do not depend on the parameters.
+//! The facet model's T_ab = (eps - 1)(k_s rs~ + k_p rp~) (`model::facet`) is holomorphic in
+//! eps too (k_s, k_p are real); its unpolarized |T|^2 is the mean Fresnel reflectance at td,
+//! as in the classic model.
 //!
 //! kappa^2: the model is even in kappa (Q(conj eps) = Q(eps)), so d ln f / d kappa = 0 at
 //! kappa = 0 and a solver moving in kappa is blind there; in w = kappa^2 it is not.
@@ -147,6 +150,7 @@ impl DerivativesAt {
                         q_log_derivative(channel, em1, pt, &inc)
                     }
                     ModelKind::Classic => fresnel_log_derivative(channel, em1, pt.cos_td),
+                    ModelKind::PriestGermer => facet_log_derivative(channel, em1, pt),
                 };
                 if let Some(h) = h {
                     let (n, k) = (p.n, p.kappa);
@@ -375,6 +379,38 @@ fn fresnel_log_derivative(channel: Channel, em1: C64, cos_t: f64) -> Option<Dd> 
         Channel::Sp | Channel::Ps => None,
         _ => select(channel, &x, |k| factors(if k == 0 { 0 } else { 1 })),
     }
+}
+
+/// h of the facet model's |T_ab|^2 (`model::facet`): T = (eps - 1) B, B = k_s rs~ + k_p rp~,
+/// rs~ = -1 / ds^2, ds = A + cos, rs~' = 2 A' / ds^3; rp~ = xp / dp^2, xp = (eps - 1) cos^2 +
+/// cos 2 td, dp = eps cos + A, rp~' = cos^2 / dp^2 - 2 xp (cos + A') / dp^3. Unpolarized:
+/// (R_s + R_p)/2 at td, the classic model's mean. None where B = 0 (no live term).
+fn facet_log_derivative(channel: Channel, em1: C64, pt: &PointTerms) -> Option<Dd> {
+    if channel == Channel::Unpolarized {
+        return fresnel_log_derivative(channel, em1, pt.cos_td);
+    }
+    let [k_s, k_p] = pt.facet_coefficients(channel);
+    let (c, c2) = (pt.cos_td, pt.cos_td * pt.cos_td);
+    let e = Dd { v: em1, dd: 1.0 };
+    let eps = e.add_re(1.0);
+    let (a, a1) = root(e, c);
+    let inv_ds = a.add_re(c).inv();
+    let inv_ds2 = inv_ds.mul(inv_ds);
+    let inv_dp = eps.scale(c).add(a).inv();
+    let inv_dp2 = inv_dp.mul(inv_dp);
+    let xp = e.scale(c2).add_re(pt.cos_2td);
+    let rs = inv_ds2.scale(-1.0);
+    let rs1 = a1.mul(inv_ds2).mul(inv_ds).scale(2.0);
+    let rp = xp.mul(inv_dp2);
+    let rp1 = inv_dp2
+        .scale(c2)
+        .sub(xp.mul(a1.add_re(c)).mul(inv_dp2).mul(inv_dp).scale(2.0));
+    let b = rs.scale(k_s).add(rp.scale(k_p));
+    if c_abs2(b.v) == 0.0 {
+        return None;
+    }
+    let b1 = rs1.scale(k_s).add(rp1.scale(k_p));
+    Some(e.inv().add(Dd::log_derivative(b, b1)))
 }
 
 /// The h of one channel of X = [ss, sp, ps, pp] (or of their sum for `Unpolarized`, as the

@@ -21,13 +21,11 @@ fn model_row(ui: &mut egui::Ui, st: &mut ViewerState) {
     ui.horizontal(|ui| {
         let l = ui.label("Model");
         egui::ComboBox::from_id_salt("model_kind")
-            .selected_text(match spec.kind {
-                ModelKind::Rr => "Rayleigh-Rice (Eq. 27)",
-                ModelKind::Classic => "classic microfacet",
-            })
+            .selected_text(spec.kind.label())
             .show_ui(ui, |ui| {
-                ui.selectable_value(&mut spec.kind, ModelKind::Rr, "Rayleigh-Rice (Eq. 27)");
-                ui.selectable_value(&mut spec.kind, ModelKind::Classic, "classic microfacet");
+                for kind in ModelKind::ALL {
+                    ui.selectable_value(&mut spec.kind, kind, kind.label());
+                }
             })
             .response
             .labelled_by(l.id);

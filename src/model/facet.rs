@@ -1,0 +1,118 @@
+//! The Priest-Germer polarimetric facet model (MODEL.md; NIST SCATMECH's `Facet_BRDF_Model`
+//! without shadowing): specular reflection from facets whose normal is the half vector, with
+//! the Fresnel amplitudes at the local incidence angle beta (cos beta = cos td) and the
+//! rotations between the global s/p bases and the facet's.
+//!
+//!   f_ab = rho_s D(th) |T_ab|^2 / (4 cos ti cos ts) + c_d rho_d / pi,
+//!   T_ab = k_s r_s(beta) + k_p r_p(beta),
+//!
+//! with k_s = (e_out . s_f)(s_f . e_in) and k_p = (e_out . p_f,out)(p_f,in . e_in) real
+//! coefficients of the geometry alone (`facet_coefficients`, formed once per point in f64,
+//! `PointTerms::facet`). The amplitudes are written free of cancellation,
+//! r_s = (eps - 1) rs~, rs~ = -1 / (cos + A)^2 and r_p = (eps - 1) rp~,
+//! rp~ = ((eps - 1) cos^2 + cos 2 beta) / (eps cos + A)^2, A = sqrt(eps - sin^2 beta), so that
+//! ln|T_ab|^2 = ln|eps - 1|^2 + ln|k_s rs~ + k_p rp~|^2 neither cancels for n~ near 1 nor
+//! forms (eps + 1) cos^2 - 1 in f32 near beta = 45 degrees (cos 2 beta comes from f64).
+//! Unpolarized: (ss + sp + ps + pp)/2 = (R_s + R_p)/2, because (k_s) and (k_p) are the
+//! products of two unit vectors' components in orthonormal bases (sum k_s^2 = sum k_p^2 = 1,
+//! sum k_s k_p = s_f . p_f = 0). WGSL twin: `shaders/shared/facet.wgsl`, same names, same order.
+
+use super::channel::Channel;
+use super::complex::{C64, c_add, c_add_re, c_div, c_ln_abs2, c_mul, c_scale, c_sqrt};
+
+/// [k_s, k_p] of T_ab = k_s r_s + k_p r_p for the data channels [ss, sp, ps, pp] (first letter
+/// incident, second detected; `Channel::code` order).
+pub type FacetCoefficients = [[f64; 2]; 4];
+
+type V3 = [f64; 3];
+
+fn dot(a: V3, b: V3) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+fn cross(a: V3, b: V3) -> V3 {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+/// a / |a|, or `fallback` where a is exactly 0 (a direction along z, or the retro direction
+/// for the facet: then any perpendicular s gives the same |T_ab|^2).
+fn unit_or(a: V3, fallback: V3) -> V3 {
+    let n = dot(a, a).sqrt();
+    if n == 0.0 {
+        fallback
+    } else {
+        [a[0] / n, a[1] / n, a[2] / n]
+    }
+}
+
+/// The coefficients [k_s, k_p] of every channel for w_i (pointing to the source) and w_s.
+/// Bases as MODEL.md states them, p = s x k: s_in = unit(k_in x z), s_out = unit(w_s x z),
+/// s_f = unit(k_in x h), with k_in = -w_i; `azimuth` = (cos ps, sin ps) picks s_out at
+/// theta_s = 0 (its limit from the side of phi_s). In plane the cross-polarized coefficients
+/// are exactly 0.
+pub fn facet_coefficients(w_i: V3, w_s: V3, azimuth: (f64, f64)) -> FacetCoefficients {
+    let z = [0.0, 0.0, 1.0];
+    let k_in = [-w_i[0], -w_i[1], -w_i[2]];
+    let h = [w_i[0] + w_s[0], w_i[1] + w_s[1], w_i[2] + w_s[2]];
+    let s_in = unit_or(cross(k_in, z), [0.0, -1.0, 0.0]);
+    let p_in = cross(s_in, k_in);
+    let s_out = unit_or(cross(w_s, z), [azimuth.1, -azimuth.0, 0.0]);
+    let p_out = cross(s_out, w_s);
+    let s_f = unit_or(cross(k_in, h), s_in);
+    let p_f_in = cross(s_f, k_in);
+    let p_f_out = cross(s_f, w_s);
+    // Data channel "xy": incident x (e_in), detected y (e_out).
+    let k = |e_in: V3, e_out: V3| {
+        [
+            dot(e_out, s_f) * dot(s_f, e_in),
+            dot(e_out, p_f_out) * dot(p_f_in, e_in),
+        ]
+    };
+    [
+        k(s_in, s_out),
+        k(s_in, p_out),
+        k(p_in, s_out),
+        k(p_in, p_out),
+    ]
+}
+
+/// The reduced Fresnel amplitudes [r_s / (eps - 1), r_p / (eps - 1)] at the local incidence
+/// angle beta, from cos beta and cos 2 beta. WGSL: `facet_amplitudes`.
+pub fn facet_amplitudes(em1: C64, cos_b: f64, cos_2b: f64) -> [C64; 2] {
+    let eps = c_add_re(em1, 1.0);
+    let a = c_sqrt(c_add_re(em1, cos_b * cos_b));
+    let ds = c_add_re(a, cos_b);
+    let dp = c_add(c_scale(eps, cos_b), a);
+    let xp = c_add_re(c_scale(em1, cos_b * cos_b), cos_2b);
+    [
+        c_div(C64::new(-1.0, 0.0), c_mul(ds, ds)),
+        c_div(xp, c_mul(dp, dp)),
+    ]
+}
+
+/// ln(|a|^2 + |b|^2), scaled by the largest part so that nothing overflows or underflows.
+/// WGSL: `ln_abs2_sum`.
+pub fn ln_abs2_sum(a: C64, b: C64) -> f64 {
+    let m = a.re.abs().max(a.im.abs()).max(b.re.abs()).max(b.im.abs());
+    if m == 0.0 {
+        return f64::NEG_INFINITY;
+    }
+    let (ar, ai, br, bi) = (a.re / m, a.im / m, b.re / m, b.im / m);
+    2.0 * m.ln() + (ar * ar + ai * ai + br * br + bi * bi).ln()
+}
+
+/// ln |T_ab|^2 of a channel from its coefficients [k_s, k_p] (unused for `Unpolarized`, which
+/// is ln((R_s + R_p)/2), see the module docs); -inf where T_ab = 0 (cross-polarized channels
+/// in plane, n~ = 1). WGSL: `ln_t2_channel`.
+pub fn ln_t2_channel(channel: Channel, em1: C64, k: [f64; 2], cos_b: f64, cos_2b: f64) -> f64 {
+    let r = facet_amplitudes(em1, cos_b, cos_2b);
+    let ln_e2 = c_ln_abs2(em1);
+    match channel {
+        Channel::Unpolarized => ln_e2 + ln_abs2_sum(r[0], r[1]) - std::f64::consts::LN_2,
+        _ => ln_e2 + c_ln_abs2(c_add(c_scale(r[0], k[0]), c_scale(r[1], k[1]))),
+    }
+}
