@@ -393,13 +393,14 @@ pub enum FitError {
     )]
     NoFiniteStart { label: String, n_points: usize },
     #[error(
-        "fit {channel}: every {channel} row lies in the plane of incidence (phi_s = 0 or 180 deg), where the rr model's Q_sp = Q_ps = 0: the model is rho_d / pi alone and says nothing of rho_s, s, q, n or kappa; fit {channel} on out-of-plane rows (phi_s other than 0 and 180), or fit ss, pp or unpolarized (alone, or with {channel} in a joint fit --channels)"
+        "fit {channel}: every {channel} row lies in the plane of incidence (phi_s = 0 or 180 deg), where the {model} model's cross-polarized factor is 0 (Q_sp = Q_ps = 0; Priest-Germer T_sp = T_ps = 0): the model is rho_d / pi alone and says nothing of rho_s, s, q, n or kappa; fit {channel} on out-of-plane rows (phi_s other than 0 and 180), or fit ss, pp or unpolarized (alone, or with {channel} in a joint fit --channels)"
     )]
-    CrossInPlane { channel: Channel },
+    CrossInPlane { channel: Channel, model: ModelKind },
 }
 
 /// The in-plane cross-polarized check: a scene of sp and/or ps only, every row in the plane of
-/// incidence, with the rr model and a diffuse term that can be positive (with rho_d = 0 the
+/// incidence, with a model whose cross-polarized factor vanishes there (rr, Priest-Germer) and a
+/// diffuse term that can be positive (with rho_d = 0 the
 /// model is not finite there at all, and the search says so).
 fn check_cross_in_plane(
     scene: &Scene,
@@ -411,9 +412,11 @@ fn check_cross_in_plane(
         .iter()
         .all(|c| matches!(c, Channel::Sp | Channel::Ps));
     let diffuse_free = space.fixed[RHO_D].is_none_or(|v| v > 0.0) && space.hi[RHO_D] > 0.0;
-    if spec.kind == ModelKind::Rr && cross_only && diffuse_free && !scene.has_out_of_plane() {
+    let vanishes = matches!(spec.kind, ModelKind::Rr | ModelKind::PriestGermer);
+    if vanishes && cross_only && diffuse_free && !scene.has_out_of_plane() {
         return Err(FitError::CrossInPlane {
             channel: scene.channels[0],
+            model: spec.kind,
         });
     }
     Ok(())

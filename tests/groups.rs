@@ -12,7 +12,9 @@ use rrfit::fit::{
     FitError, FitMode, FitOptions, MIN_POINTS_PER_FREE_PARAM, SceneFits, Weights, fit_scene,
     group_weights, planned_fits,
 };
-use rrfit::model::{Channel, Geometry, ModelSpec, ParamSpace, Params, PointTerms, ln_f, log_error};
+use rrfit::model::{
+    Channel, Geometry, ModelKind, ModelSpec, ParamSpace, Params, PointTerms, ln_f, log_error,
+};
 use rrfit::report::json::report_json;
 use rrfit::report::tables::parameter_table;
 use rrfit::search::Backend;
@@ -408,7 +410,8 @@ fn in_plane_cross_polarized_data_is_an_error_that_says_why() {
     assert!(matches!(
         e,
         FitError::CrossInPlane {
-            channel: Channel::Sp
+            channel: Channel::Sp,
+            model: ModelKind::Rr,
         }
     ));
     let msg = e.to_string();
