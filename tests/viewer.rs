@@ -13,8 +13,9 @@ use egui_kittest::kittest::Queryable;
 use egui_kittest::{Harness, SnapshotOptions, SnapshotResults};
 use rrfit::fit::{FitMode, FitResult, SceneFits};
 use rrfit::gpu::{GpuContext, GpuError};
-use rrfit::model::{Channel, Convention, ModelSpec, Params};
+use rrfit::model::{Channel, Convention, ModelKind, ModelSpec, Params};
 use rrfit::refine::StopReason;
+use rrfit::report::figures::model_curve;
 use rrfit::viewer::state::{BackendPref, FitRun, Tab};
 use rrfit::viewer::{ViewerApp, ViewerOptions, gpu as viewer_gpu};
 
@@ -543,4 +544,67 @@ fn snapshots_of_the_main_views() {
     h.snapshot_options("viewer_error_cross", &opts);
     results.extend_harness(&mut h);
     results.unwrap();
+}
+
+#[test]
+fn a_second_model_is_fitted_on_the_worker_and_its_curves_overlay_the_first() {
+    let mut app = example_app();
+    quick_settings(&mut app, FitMode::Both);
+    let mut h = harness(app, [1200.0, 900.0]);
+    h.get_by_role_and_label(Role::Button, "Fit").click();
+    step_until_fitted(&mut h);
+    // Pick the second model and fit it (on the worker thread, as the Fit button).
+    h.get_by_role_and_label(Role::Button, "classic")
+        .click_accesskit();
+    h.run_steps(2);
+    assert_eq!(h.state().state.overlay.model, Some(ModelKind::Classic));
+    h.get_by_role_and_label(Role::Button, "Fit second model")
+        .click_accesskit();
+    h.step();
+    assert!(h.state().is_fitting(), "the button started a run");
+    step_until_fitted(&mut h);
+    let st = &h.state().state;
+    assert!(st.error.is_none(), "{:?}", st.error);
+    // The first model's results stay; the overlay holds the second model's fits.
+    let first = st.results.as_ref().expect("first results");
+    assert_eq!(first.spec.kind, ModelKind::Rr);
+    let run = st.overlay.run.as_ref().expect("the second model's fits");
+    assert_eq!(run.spec.kind, ModelKind::Classic);
+    let labels: Vec<&str> = run.fits.fits.iter().map(|f| f.label.as_str()).collect();
+    assert_eq!(labels, ["20", "40", "60", "80", "all"]);
+    // Its curves over the scene: per angle the classic model at that angle's fit and 'all'.
+    let scene = st.scene.as_ref().expect("scene");
+    assert_eq!(st.overlay.curves.len(), scene.theta_i_deg.len());
+    let all = run.all().expect("'all' fit");
+    for (c, f) in st.overlay.curves.iter().zip(&run.fits.fits) {
+        let ch = scene.channels[0];
+        let want = model_curve(run.spec, &f.params, ch, c.theta_i_deg, String::new());
+        assert_eq!(c.per_angle.as_ref().map(|s| &s.points), Some(&want.points));
+        let want = model_curve(run.spec, &all.params, ch, c.theta_i_deg, String::new());
+        assert_eq!(c.all.as_ref().map(|s| &s.points), Some(&want.points));
+        // Not the first model's curve.
+        let rr = first.per_angle(c.theta_i_deg).unwrap();
+        let rr_curve = model_curve(first.spec, &rr.params, ch, c.theta_i_deg, String::new());
+        assert_ne!(
+            c.per_angle.as_ref().map(|s| &s.points),
+            Some(&rr_curve.points)
+        );
+    }
+    // Fewer angles of the same scene: the overlay follows them.
+    h.get_by_role_and_label(Role::CheckBox, "40°").click();
+    h.run();
+    let angles: Vec<f64> = h
+        .state()
+        .state
+        .overlay
+        .curves
+        .iter()
+        .map(|c| c.theta_i_deg)
+        .collect();
+    assert_eq!(angles, [20.0, 60.0, 80.0]);
+    // "none" drops the second model.
+    h.get_by_role_and_label(Role::Button, "none")
+        .click_accesskit();
+    h.run();
+    assert!(h.state().state.overlay.run.is_none());
 }

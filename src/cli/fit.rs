@@ -6,7 +6,8 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use super::InputError;
-use super::args::{ModelArgs, SceneArgs, SearchSettings, backend, parse_channels};
+use super::args::{SceneArgs, SearchSettings, backend, parse_channels};
+use super::compare::ModelListArgs;
 use crate::data::{self, Scene};
 use crate::fit::{FitMode, SceneFits, fit_scene};
 use crate::io::write_atomic;
@@ -25,7 +26,7 @@ pub struct FitArgs {
     #[command(flatten)]
     pub scene: SceneArgs,
     #[command(flatten)]
-    pub model: ModelArgs,
+    pub model: ModelListArgs,
     /// Joint fit: one parameter set for several channels, e.g. ss,pp (Mueller-consistent)
     #[arg(long, value_name = "CH,CH,...")]
     pub channels: Option<String>,
@@ -82,6 +83,18 @@ pub fn run(mut a: FitArgs) -> anyhow::Result<()> {
         FitMode::All => 1,
         FitMode::Both => scene.theta_i_deg.len() + 1,
     };
+    if a.model.model.is_comparison() {
+        let job = super::compare::Job {
+            file: &file,
+            scene: &scene,
+            convention: spec.convention,
+            space: &space,
+            gpu: &gpu,
+            opts: &opts,
+            fits_per_model: n_fits,
+        };
+        return super::compare::fit_models(&a, &job);
+    }
     let bar = progress_bar(n_fits, a.quiet);
     let mut on_fit = |f: &crate::fit::FitResult| {
         bar.set_message(format!("fit {} delta {:.4}", f.label, f.log_error));

@@ -3,6 +3,7 @@
 
 mod args;
 mod bench;
+mod compare;
 mod cross;
 mod eval;
 mod fit;

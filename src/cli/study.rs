@@ -9,6 +9,8 @@ use clap::Args;
 use super::InputError;
 use super::args::{ModelArgs, SearchSettings, backend, parse_channels};
 use super::fit::progress_bar;
+use crate::report::compare::ModelList;
+use crate::study::compare::{fit_other_models, planned_fits};
 use crate::study::report::{Timing, write_study};
 use crate::study::tables::comparisons;
 use crate::study::{Progress, StudyOptions, Truncation, load_inputs, plan_study, run_study};
@@ -23,6 +25,10 @@ pub struct StudyArgs {
     pub channels: String,
     #[command(flatten)]
     pub model: ModelArgs,
+    /// Compare models: fit every single-channel scene with each, e.g. rr,classic (the first is
+    /// the study's model, as --model; adds a comparison table per channel)
+    #[arg(long, value_name = "MODEL,...", conflicts_with = "model")]
+    pub models: Option<ModelList>,
     /// Drop rows with theta_s <= 0 for these: MATERIAL:CHANNEL or MATERIAL (every channel),
     /// comma-separated, e.g. "PNT 65 NIR:ss,PNT 65 VIS" (may be repeated)
     #[arg(long, value_name = "MATERIAL:CHANNEL,...")]
@@ -49,9 +55,13 @@ pub fn run(a: StudyArgs) -> anyhow::Result<()> {
             }
         }
     }
+    let mut spec = a.model.spec();
+    if let Some(m) = &a.models {
+        spec.kind = m.first();
+    }
     let opts = StudyOptions {
         channels: parse_channels(&a.channels)?,
-        spec: a.model.spec(),
+        spec,
         space: a.model.space()?,
         fit,
         truncate,
@@ -70,8 +80,10 @@ pub fn run(a: StudyArgs) -> anyhow::Result<()> {
     let gpu = a.search.backend.open()?;
     let open_s = t_open.elapsed().as_secs_f64();
 
-    let bar = progress_bar(plan.n_fits(), a.quiet);
-    let study = run_study(&backend(&gpu), plan, &opts, &mut |p| match p {
+    let models = a.models.as_ref().map(|m| m.0.clone()).unwrap_or_default();
+    let extra = planned_fits(&plan, opts.spec.kind, &models);
+    let bar = progress_bar(plan.n_fits() + extra, a.quiet);
+    let mut on_progress = |p: Progress<'_>| match p {
         Progress::Fit { scene, fit } => {
             bar.set_message(format!("{scene} {} delta {:.4}", fit.label, fit.log_error));
             bar.inc(1);
@@ -80,14 +92,20 @@ pub fn run(a: StudyArgs) -> anyhow::Result<()> {
             bar.println(format!("rrfit: warning: a fit of {scene} failed"));
             bar.inc(fits as u64);
         }
-    });
+    };
+    let mut study = run_study(&backend(&gpu), plan, &opts, &mut on_progress);
+    let t_models = Instant::now();
+    if models.len() > 1 {
+        fit_other_models(&backend(&gpu), &mut study, &models, &mut on_progress);
+    }
+    let models_s = t_models.elapsed().as_secs_f64();
     bar.finish_and_clear();
 
     std::fs::create_dir_all(&a.out).map_err(|e| crate::io::WriteError {
         path: a.out.display().to_string(),
         message: e.to_string(),
     })?;
-    let timing = Timing {
+    let mut timing = Timing {
         started,
         steps: vec![
             ("loading".into(), load_s),
@@ -102,6 +120,9 @@ pub fn run(a: StudyArgs) -> anyhow::Result<()> {
             ),
         ],
     };
+    if models.len() > 1 {
+        timing.steps.push(("other models' fits".into(), models_s));
+    }
     let written = write_study(&a.out, &study, &timing)?;
 
     println!(

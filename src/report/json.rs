@@ -5,7 +5,7 @@ use serde::Deserialize;
 use serde_json::json;
 
 use crate::fit::SceneFits;
-use crate::model::{Channel, Convention, ModelSpec, Params};
+use crate::model::{Channel, Convention, ModelKind, ModelSpec, Params};
 
 use super::cross::SourceFits;
 
@@ -23,8 +23,22 @@ pub fn report_json(data_file: &str, spec: ModelSpec, sf: &SceneFits) -> serde_js
             "model": spec.kind,
         },
         "setup_s": sf.setup_s,
-        "fits": sf.fits,
+        "fits": fit_records(spec.kind, sf),
     })
+}
+
+/// Every fit as serialized, with its model (`model`) added to the record.
+fn fit_records(kind: ModelKind, sf: &SceneFits) -> Vec<serde_json::Value> {
+    sf.fits
+        .iter()
+        .map(|f| {
+            let mut v = json!(f);
+            if let Some(m) = v.as_object_mut() {
+                m.insert("model".into(), json!(kind));
+            }
+            v
+        })
+        .collect()
 }
 
 /// What `rrfit cross` needs of a report.
@@ -42,6 +56,9 @@ pub struct SceneIn {
     pub channels: Vec<Channel>,
     pub convention: Convention,
     pub truncate_backscatter: bool,
+    /// Absent in reports written before it was recorded (the model was rr then).
+    #[serde(default)]
+    pub model: ModelKind,
 }
 
 #[derive(Clone, Debug, Deserialize)]
@@ -49,9 +66,19 @@ pub struct FitIn {
     pub label: String,
     pub theta_i_deg: Vec<f64>,
     pub params: Params,
+    /// Absent in reports written before it was recorded: the scene's model.
+    #[serde(default)]
+    pub model: Option<ModelKind>,
 }
 
 impl ReportIn {
+    /// The fits of the scene's model (a comparison report holds other models' fits too).
+    pub fn own_fits(&self) -> impl Iterator<Item = &FitIn> {
+        self.fits
+            .iter()
+            .filter(|f| f.model.is_none_or(|m| m == self.scene.model))
+    }
+
     /// The fits as a cross-term source (a report of a single channel).
     pub fn source(&self) -> Option<SourceFits> {
         let [channel] = self.scene.channels.as_slice() else {
@@ -60,16 +87,11 @@ impl ReportIn {
         Some(SourceFits {
             channel: *channel,
             per_angle: self
-                .fits
-                .iter()
+                .own_fits()
                 .filter(|f| f.label != "all")
                 .filter_map(|f| f.theta_i_deg.first().map(|t| (*t, f.params)))
                 .collect(),
-            all: self
-                .fits
-                .iter()
-                .find(|f| f.label == "all")
-                .map(|f| f.params),
+            all: self.own_fits().find(|f| f.label == "all").map(|f| f.params),
         })
     }
 }

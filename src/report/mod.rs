@@ -1,5 +1,6 @@
 //! Reports of fits: tables in the thesis' layout, the JSON report, cross terms, figures.
 
+pub mod compare;
 pub mod cross;
 pub mod figures;
 pub mod json;

@@ -18,6 +18,7 @@
 //! report.json and the figures. A failure (a file the loader rejects, a fit that cannot start,
 //! a figure that cannot be drawn) is recorded as a [`Failure`] and the study goes on.
 
+pub mod compare;
 pub mod report;
 pub mod tables;
 
@@ -595,6 +596,8 @@ pub struct Study {
     pub fit_time_s: f64,
     /// The wall time of [`run_study`] (fits and cross terms).
     pub run_time_s: f64,
+    /// The other models' fits (`rrfit study --models`, `compare::fit_other_models`).
+    pub models: compare::ModelComparison,
 }
 
 impl Study {
@@ -702,6 +705,7 @@ pub fn run_study(
         n_fits: 0,
         fit_time_s: 0.0,
         run_time_s: 0.0,
+        models: Default::default(),
     };
     study.n_fits = study.fit_results().count();
     study.fit_time_s = study.fit_results().map(|f| f.time_s).sum();

@@ -409,7 +409,7 @@ fn markdown(
         md.push('\n');
     }
 
-    for (s, f) in study.scenes.iter().zip(figs) {
+    for (i, (s, f)) in study.scenes.iter().zip(figs).enumerate() {
         md.push_str(&format!(
             "## {}, {} um\n\nData: `{}`; channels with data: {}.\n\n",
             md_escape(&s.material),
@@ -483,8 +483,20 @@ fn markdown(
                 &format!("{} joint fit", s.label()),
             );
         }
+        other_models_section(&mut md, study, i);
     }
     md
+}
+
+/// The other models' fits of scene `i` (`--models`): their tables, without figures.
+fn other_models_section(md: &mut String, study: &Study, i: usize) {
+    for (m, sf) in study.models.scene(i) {
+        let Some(&c) = sf.channels.first() else {
+            continue;
+        };
+        md.push_str(&format!("### {c} parameters, model {m}\n\n"));
+        fits_section(md, sf, &[], "");
+    }
 }
 
 fn angle_list(a: &[f64]) -> String {
@@ -506,7 +518,8 @@ fn json_report(
         .scenes
         .iter()
         .zip(figs)
-        .map(|(s, f)| {
+        .enumerate()
+        .map(|(i, (s, f))| {
             let channels: serde_json::Map<String, Value> = s
                 .fits
                 .iter()
@@ -534,7 +547,22 @@ fn json_report(
                 .map(|p| p.display().to_string())
                 .collect();
             paths.sort();
+            // With `--models`: the other models' single-channel reports, by model and channel.
+            let mut models = serde_json::Map::new();
+            for (m, sf) in study.models.scene(i) {
+                let spec = ModelSpec {
+                    kind: *m,
+                    convention: o.spec.convention,
+                };
+                if let (Some(c), Value::Object(by)) = (
+                    sf.channels.first(),
+                    models.entry(m.name()).or_insert_with(|| json!({})),
+                ) {
+                    by.insert(c.name().into(), report_json(&s.data_file, spec, sf));
+                }
+            }
             json!({
+                "models": models,
                 "data_file": s.data_file,
                 "material": s.material,
                 "wavelength_um": s.wavelength_um,
@@ -559,6 +587,7 @@ fn json_report(
         "command": "study",
         "files": study.files,
         "model": o.spec.kind,
+        "models": study.models.models,
         "convention": o.spec.convention,
         "joint_convention": o.joint_spec().convention,
         "channels": o.channels,

@@ -479,7 +479,7 @@ pub fn cross_comparison(study: &Study, case: CrossCase) -> Option<Comparison> {
 }
 
 /// Every comparison of the study, in report order: the 'all' parameters per channel (Tables
-/// 45-46), the cross terms (Tables 47-48 and over all angles), the joint fits.
+/// 45-46), the cross terms (Tables 47-48 and over all angles), the joint fits, the models.
 pub fn comparisons(study: &Study) -> Vec<Comparison> {
     let mut out: Vec<Comparison> = study
         .options
@@ -495,5 +495,13 @@ pub fn comparisons(study: &Study) -> Vec<Comparison> {
         out.extend(cross_comparison(study, case));
     }
     out.extend(joint_comparison(study));
+    // With `--models`: the models per channel across materials.
+    out.extend(
+        study
+            .options
+            .channels
+            .iter()
+            .filter_map(|&c| super::compare::model_comparison(study, c)),
+    );
     out
 }

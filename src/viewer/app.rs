@@ -9,6 +9,7 @@ use std::time::Duration;
 use crate::gpu::GpuSearcher;
 
 use super::files::DEFAULT_EXAMPLE;
+use super::overlay::FitTarget;
 use super::panels;
 use super::state::{BackendPref, FitRun, Tab, ViewerState};
 use super::worker::{FitJob, FitOutcome, FitProgress, FitRequest};
@@ -30,6 +31,8 @@ pub struct ViewerOptions {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Action {
     StartFit,
+    /// Fit the second model picked for the overlay.
+    StartOverlayFit,
     CancelFit,
 }
 
@@ -45,6 +48,8 @@ pub struct FitStatus {
 pub struct ViewerApp {
     pub state: ViewerState,
     job: Option<FitJob>,
+    /// What the run under way fills.
+    job_target: FitTarget,
     gpu: Option<Arc<GpuSearcher>>,
     gpu_note: String,
     title: String,
@@ -55,6 +60,7 @@ impl ViewerApp {
         Self {
             state,
             job: None,
+            job_target: FitTarget::Results,
             gpu: None,
             gpu_note: String::new(),
             title: String::new(),
@@ -113,6 +119,16 @@ impl ViewerApp {
 
     /// Starts a fit of the selected scene with the settings, bounds and locks on show.
     pub fn start_fit(&mut self, ctx: &egui::Context) {
+        self.start_run(ctx, FitTarget::Results);
+    }
+
+    /// Starts a fit of the selected scene with the second model picked for the overlay (the
+    /// settings, bounds and locks of the Fit button).
+    pub fn start_overlay_fit(&mut self, ctx: &egui::Context) {
+        self.start_run(ctx, FitTarget::Overlay);
+    }
+
+    fn start_run(&mut self, ctx: &egui::Context, target: FitTarget) {
         if self.job.is_some() {
             return;
         }
@@ -122,9 +138,18 @@ impl ViewerApp {
             return;
         };
         let s = &self.state.settings;
+        let mut spec = s.spec;
+        if target == FitTarget::Overlay {
+            let Some(kind) = self.state.overlay.model else {
+                self.state
+                    .fail("No second model", "pick the model to overlay first");
+                return;
+            };
+            spec.kind = kind;
+        }
         let req = FitRequest {
             scene,
-            spec: s.spec,
+            spec,
             space: self.state.fit_space(),
             mode: s.mode,
             options: s.options(),
@@ -133,6 +158,7 @@ impl ViewerApp {
         };
         let ctx = ctx.clone();
         self.job = Some(FitJob::start(req, move || ctx.request_repaint()));
+        self.job_target = target;
         self.state.error = None;
         self.state.note("fitting ...");
     }
@@ -177,14 +203,23 @@ impl ViewerApp {
                     .as_ref()
                     .map(|d| d.dataset.source.clone())
                     .unwrap_or_default();
-                let spec = self.state.settings.spec;
-                self.state.set_results(FitRun {
+                let mut spec = self.state.settings.spec;
+                if self.job_target == FitTarget::Overlay
+                    && let Some(kind) = self.state.overlay.model
+                {
+                    spec.kind = kind;
+                }
+                let run = FitRun {
                     fits,
                     spec,
                     data_file,
                     origin: format!("{n} fits on {backend} in {seconds:.1} s"),
                     note,
-                });
+                };
+                match self.job_target {
+                    FitTarget::Results => self.state.set_results(run),
+                    FitTarget::Overlay => self.state.overlay.set_run(Some(run)),
+                }
                 self.state.note(format!("fit done in {seconds:.1} s"));
             }
             FitOutcome::Failed { message } => self.state.fail("The fit failed", message),
@@ -250,6 +285,7 @@ impl ViewerApp {
         });
         match action {
             Some(Action::StartFit) => self.start_fit(&ctx),
+            Some(Action::StartOverlayFit) => self.start_overlay_fit(&ctx),
             Some(Action::CancelFit) => self.cancel_fit(),
             None => {}
         }

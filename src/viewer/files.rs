@@ -343,6 +343,9 @@ struct FitRecord {
     /// Absent in reports written before it was recorded.
     #[serde(default)]
     phase_s: crate::fit::PhaseTimes,
+    /// Absent in reports written before it was recorded: the scene's model.
+    #[serde(default)]
+    model: Option<ModelKind>,
 }
 
 #[derive(Deserialize)]
@@ -424,9 +427,13 @@ fn parse_report(path: &str, value: &Value) -> Result<LoadedReport, FileError> {
         return Err(content("the report holds no fit".into()));
     }
     let channels = rec.scene.channels.clone();
+    let model = rec.scene.model;
+    // A comparison report (`rrfit fit --model a,b`) holds every model's fits: the scene's
+    // model's are shown.
     let fits = rec
         .fits
         .into_iter()
+        .filter(|f| f.model.is_none_or(|m| m == model))
         .map(|f| f.into_result(&channels))
         .collect::<Result<Vec<_>, _>>()
         .map_err(content)?;

@@ -14,6 +14,7 @@
 pub mod app;
 pub mod files;
 pub mod gpu;
+pub mod overlay;
 pub mod panels;
 pub mod state;
 pub mod views;

@@ -278,6 +278,8 @@ pub struct ViewerState {
     pub notice: Option<String>,
     /// What the plots and tables show, computed from the fields above.
     pub views: Views,
+    /// A second model's fits and curves over the first's.
+    pub overlay: super::overlay::Overlay,
 }
 
 impl Default for ViewerState {
@@ -314,6 +316,7 @@ impl ViewerState {
             error: None,
             notice: None,
             views: Views::default(),
+            overlay: Default::default(),
         }
     }
 
@@ -562,6 +565,7 @@ impl ViewerState {
         let mut views = std::mem::take(&mut self.views);
         views.refresh(self);
         self.views = views;
+        self.overlay.refresh(self.scene.as_ref(), self.scene_rev);
     }
 
     /// The log error delta of the current parameters over the scene (inf without a scene).

@@ -1,6 +1,7 @@
 //! The fit settings, the Fit and Cancel buttons and the progress of a run.
 
 use crate::fit::FitMode;
+use crate::report::compare::all_models;
 use crate::viewer::app::{Action, FitStatus};
 use crate::viewer::panels::fmt_delta;
 use crate::viewer::state::{BackendPref, CANDIDATES_LOG2_RANGE, ViewerState};
@@ -104,6 +105,57 @@ pub fn show(
         for (label, d) in &p.finished {
             ui.weak(format!("fit {label}: delta {}", fmt_delta(*d)));
         }
+    }
+    ui.separator();
+    overlay_rows(ui, st, running).or(action)
+}
+
+/// The second model: its pick, the button that fits it, and its deltas beside the first
+/// model's.
+fn overlay_rows(ui: &mut egui::Ui, st: &mut ViewerState, running: bool) -> Option<Action> {
+    let mut action = None;
+    ui.label("Second model (dotted curves over the first's)");
+    ui.add_enabled_ui(!running, |ui| {
+        ui.horizontal_wrapped(|ui| {
+            let mut pick = st.overlay.model;
+            ui.selectable_value(&mut pick, None, "none");
+            for m in all_models() {
+                ui.selectable_value(&mut pick, Some(m), m.name());
+            }
+            st.overlay.pick(pick);
+        });
+        let can = st.scene.is_some() && st.overlay.model.is_some();
+        let r = ui
+            .add_enabled(can, egui::Button::new("Fit second model"))
+            .on_hover_text("Fit the selected scene with the second model, same settings");
+        if r.clicked() {
+            action = Some(Action::StartOverlayFit);
+        }
+    });
+    let Some(run) = st.overlay.run_on(st.scene.as_ref()) else {
+        if st.overlay.run.is_some() {
+            ui.weak("(the second model's fits were made on another scene)");
+        }
+        return action;
+    };
+    let first = st
+        .results
+        .as_ref()
+        .filter(|_| st.results_match_scene())
+        .map(|r| (r.spec.kind, &r.fits.fits));
+    for f in &run.fits.fits {
+        let mut text = format!(
+            "{} fit {}: delta {}",
+            run.spec.kind,
+            f.label,
+            fmt_delta(f.log_error)
+        );
+        if let Some((k, fits)) = first
+            && let Some(g) = fits.iter().find(|g| g.label == f.label)
+        {
+            text.push_str(&format!(" ({k} {})", fmt_delta(g.log_error)));
+        }
+        ui.weak(text);
     }
     action
 }

@@ -218,6 +218,7 @@ pub fn main_plot(ui: &mut egui::Ui, st: &mut ViewerState) {
     let show = st.show;
     brdf_plot(ui, ("brdf", st.scene_rev), st.views.log_range).show(ui, |plot_ui| {
         draw_angles(plot_ui, &st.views.angles, show, dark);
+        crate::viewer::overlay::draw(plot_ui, &st.overlay, show, dark);
     });
 }
 
