@@ -6,7 +6,7 @@ use serde_json::json;
 
 use crate::data::{GroupRule, IncidenceRange};
 use crate::fit::SceneFits;
-use crate::model::{Channel, Convention, ModelSpec, Params};
+use crate::model::{Channel, Convention, ModelKind, ModelSpec, Params};
 
 use super::cross::{GroupFit, SourceFits};
 
@@ -32,10 +32,24 @@ pub fn report_json(
             "grouping": grouping,
         },
         "setup_s": sf.setup_s,
-        "fits": sf.fits,
+        "fits": fit_records(spec.kind, sf),
         "skipped": sf.skipped,
         "notes": sf.notes,
     })
+}
+
+/// Every fit as serialized, with its model (`model`) added to the record.
+fn fit_records(kind: ModelKind, sf: &SceneFits) -> Vec<serde_json::Value> {
+    sf.fits
+        .iter()
+        .map(|f| {
+            let mut v = json!(f);
+            if let Some(m) = v.as_object_mut() {
+                m.insert("model".into(), json!(kind));
+            }
+            v
+        })
+        .collect()
 }
 
 /// What `rrfit cross` needs of a report.
@@ -56,6 +70,9 @@ pub struct SceneIn {
     /// Absent in reports of rrfit before incidence groups: discrete angles.
     #[serde(default)]
     pub grouping: GroupRule,
+    /// Absent in reports written before it was recorded (the model was rr then).
+    #[serde(default)]
+    pub model: ModelKind,
 }
 
 #[derive(Clone, Debug, Deserialize)]
@@ -66,9 +83,19 @@ pub struct FitIn {
     #[serde(default)]
     pub theta_i_range: Option<IncidenceRange>,
     pub params: Params,
+    /// Absent in reports written before it was recorded: the scene's model.
+    #[serde(default)]
+    pub model: Option<ModelKind>,
 }
 
 impl ReportIn {
+    /// The fits of the scene's model (a comparison report holds other models' fits too).
+    pub fn own_fits(&self) -> impl Iterator<Item = &FitIn> {
+        self.fits
+            .iter()
+            .filter(|f| f.model.is_none_or(|m| m == self.scene.model))
+    }
+
     /// The fits as a cross-term source (a report of a single channel).
     pub fn source(&self) -> Option<SourceFits> {
         let [channel] = self.scene.channels.as_slice() else {
@@ -77,8 +104,7 @@ impl ReportIn {
         Some(SourceFits {
             channel: *channel,
             per_group: self
-                .fits
-                .iter()
+                .own_fits()
                 .filter(|f| f.label != "all")
                 .filter_map(|f| {
                     let range = f
@@ -91,11 +117,7 @@ impl ReportIn {
                     })
                 })
                 .collect(),
-            all: self
-                .fits
-                .iter()
-                .find(|f| f.label == "all")
-                .map(|f| f.params),
+            all: self.own_fits().find(|f| f.label == "all").map(|f| f.params),
         })
     }
 }
