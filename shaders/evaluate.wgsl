@@ -58,7 +58,9 @@ fn ln_f(p: EvalParams, channel: u32, pt: GpuPoint) -> f32 {
 // Rust: stability::ln_polarization_factor. ln Q_ab (rr, classic) or ln |T_ab|^2 (priest-germer).
 fn ln_polarization_factor(channel: u32, em1: vec2<f32>, pt: GpuPoint) -> f32 {
     if MODEL == 2u {
-        return ln_t2_channel(channel, em1, facet_coefficients(channel, pt), pt.cos_td, pt.cos_2td);
+        let k = facet_coefficients(channel, pt);
+        let x_vac = facet_x_vacuum(channel, pt);
+        return ln_t2_channel(channel, em1, k, x_vac, pt.cos_td, pt.cos_2td);
     }
     return ln_q_channel(channel, em1, pt);
 }

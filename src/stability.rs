@@ -415,6 +415,7 @@ pub fn ln_polarization_factor(kind: ModelKind, channel: Channel, em1: C64, t: &P
             channel,
             em1,
             t.facet_coefficients(channel),
+            t.facet_x_vacuum(channel),
             t.cos_td,
             t.cos_2td,
         ),

@@ -6,7 +6,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rrfit::fit::{FitOptions, fit_points};
 use rrfit::model::distribution::ln_d;
-use rrfit::model::facet::ln_t2_channel;
+use rrfit::model::complex::{C64, c_add, c_scale};
+use rrfit::model::facet::{facet_amplitudes, ln_facet_reduced_t2, ln_t2_channel};
 use rrfit::model::q::{eps_minus_one, fresnel};
 use rrfit::model::{
     Channel, Convention, EvalPoint, Geometry, ModelKind, ModelSpec, PARAM_NAMES, ParamSpace,
@@ -22,6 +23,9 @@ const VECTOR_ABS_FLOOR: f64 = 1e-12;
 /// Two f64 forms of the same reflectance (the facet model's amplitudes with cos 2 td, and
 /// `model::q::ln_fresnel`): rounding only, away from a zero of R_p.
 const SAME_FORMULA_REL_TOL: f64 = 1e-11;
+/// The cancellation-free T_ab / (eps - 1) (`model::facet` module docs) against the sum
+/// k_s rs~ + k_p rp~ it rewrites, relative to the larger of the two terms: rounding only.
+const REWRITE_REL_TOL: f64 = 1e-12;
 /// A noise-free fit reaches the rounding floor of delta.
 const RECOVERY_DELTA: f64 = 1e-6;
 /// ... and the parameters within this, relative (n, kappa, s and q enter the model through
@@ -84,6 +88,7 @@ fn t2(channel: Channel, p: &Params, pt: &PointTerms) -> f64 {
         channel,
         em1,
         pt.facet_coefficients(channel),
+        pt.facet_x_vacuum(channel),
         pt.cos_td,
         pt.cos_2td,
     )
@@ -183,7 +188,7 @@ fn in_plane_facet_model_is_fresnel_at_the_local_angle() {
                     f64::NEG_INFINITY
                 );
                 let beta = (0.5 * (ti + ts)).to_radians();
-                let r = fresnel(em1, beta.cos());
+                let r = fresnel(em1, beta.cos(), (2.0 * beta).cos());
                 let (ss, pp) = (t2(Channel::Ss, &p, &pt), t2(Channel::Pp, &p, &pt));
                 assert!(
                     rel_err(ss, r[0]) <= SAME_FORMULA_REL_TOL,
@@ -284,6 +289,36 @@ fn unpolarized_is_half_the_sum_of_the_four_channels() {
             );
         }
     }
+}
+
+/// ln_facet_reduced_t2's form [x_vac + (eps - 1) c (k_p c - k_s (c (eps + 1) + 2 A) u)] v
+/// equals k_s rs~ + k_p rp~ in f64, for n~ near 1 and far from it.
+#[test]
+fn reduced_t_form_equals_the_amplitude_sum() {
+    let mut rng = ChaCha8Rng::seed_from_u64(17);
+    for g in out_of_plane(400, 23) {
+        let pt = PointTerms::new(g);
+        let n_minus_1 = 10f64.powf(rng.random_range(-6.0..2.0));
+        let kappa = [0.0, 10f64.powf(rng.random_range(-4.0..2.0))][rng.random_range(0..2)];
+        let em1 = eps_minus_one(n_minus_1, kappa);
+        let r = facet_amplitudes(em1, pt.cos_td, pt.cos_2td);
+        for c in [Channel::Ss, Channel::Sp, Channel::Ps, Channel::Pp] {
+            let [k_s, k_p] = pt.facet_coefficients(c);
+            let (ts, tp) = (c_scale(r[0], k_s), c_scale(r[1], k_p));
+            let want = c_abs(c_add(ts, tp));
+            let ln = ln_facet_reduced_t2(em1, [k_s, k_p], pt.facet_x_vacuum(c), pt.cos_td);
+            let got = (0.5 * ln).exp();
+            let scale = c_abs(ts).max(c_abs(tp));
+            assert!(
+                (got - want).abs() <= REWRITE_REL_TOL * scale,
+                "{g:?} {c} n-1={n_minus_1} kappa={kappa}: {got} vs {want}"
+            );
+        }
+    }
+}
+
+fn c_abs(z: C64) -> f64 {
+    z.re.hypot(z.im)
 }
 
 /// Out-of-plane geometries of a small goniometer run: three incident angles, scatter angles

@@ -89,7 +89,11 @@ fn gpu_point_matches_wgsl() {
             k_ps_s,
             k_ps_p,
             k_pp_s,
-            k_pp_p
+            k_pp_p,
+            x_vac_ss,
+            x_vac_sp,
+            x_vac_ps,
+            x_vac_pp
         )
     );
 }

@@ -99,7 +99,7 @@ fn specular_direction_gives_fresnel_reflectances() {
                 rel_err(q[3], rp) < tol,
                 "Q_pp vs R_p n={n} k={kappa} ti={ti}"
             );
-            let r = fresnel(em1, pt.cos_td);
+            let r = fresnel(em1, pt.cos_td, pt.cos_2td);
             assert!(
                 rel_err(r[0], rs) < tol,
                 "fresnel R_s n={n} k={kappa} ti={ti}"

@@ -50,6 +50,11 @@ struct GpuPoint {
     k_ps_p: f32,
     k_pp_s: f32,
     k_pp_p: f32,
+    // The facet model's x_vac = k_p cos 2 td - k_s per channel (PointTerms::facet_x_vacuum).
+    x_vac_ss: f32,
+    x_vac_sp: f32,
+    x_vac_ps: f32,
+    x_vac_pp: f32,
 }
 
 // Rust: PointTerms::facet_coefficients. (k_s, k_p) of a polarized channel, (0, 0) otherwise.
@@ -60,6 +65,17 @@ fn facet_coefficients(channel: u32, pt: GpuPoint) -> vec2<f32> {
         case 2u: { return vec2<f32>(pt.k_ps_s, pt.k_ps_p); }
         case 3u: { return vec2<f32>(pt.k_pp_s, pt.k_pp_p); }
         default: { return vec2<f32>(0.0); }
+    }
+}
+
+// Rust: PointTerms::facet_x_vacuum. x_vac of a polarized channel, 0 otherwise.
+fn facet_x_vacuum(channel: u32, pt: GpuPoint) -> f32 {
+    switch channel {
+        case 0u: { return pt.x_vac_ss; }
+        case 1u: { return pt.x_vac_sp; }
+        case 2u: { return pt.x_vac_ps; }
+        case 3u: { return pt.x_vac_pp; }
+        default: { return 0.0; }
     }
 }
 
@@ -124,19 +140,19 @@ fn ln_q_channel(channel: u32, em1: vec2<f32>, pt: GpuPoint) -> f32 {
 }
 
 // Rust: ln_fresnel. Returns ln of (R_s, R_p).
-fn ln_fresnel(em1: vec2<f32>, cos_t: f32) -> vec2<f32> {
+fn ln_fresnel(em1: vec2<f32>, cos_t: f32, cos_2t: f32) -> vec2<f32> {
     let eps = c_add_re(em1, 1.0);
     let a = root_a(em1, cos_t);
     let ln_ds = c_ln_abs2(c_add_re(a, cos_t));
     let ln_dp = c_ln_abs2(c_add(c_scale(eps, cos_t), a));
     let ln_e2 = c_ln_abs2(em1);
-    let xp = c_add_re(c_scale(c_add_re(em1, 2.0), cos_t * cos_t), -1.0);
+    let xp = c_add_re(c_scale(em1, cos_t * cos_t), cos_2t);
     return vec2<f32>(ln_e2 - 2.0 * ln_ds, ln_e2 + c_ln_abs2(xp) - 2.0 * ln_dp);
 }
 
 // Rust: ln_fresnel_channel
-fn ln_fresnel_channel(channel: u32, em1: vec2<f32>, cos_t: f32) -> f32 {
-    let r = ln_fresnel(em1, cos_t);
+fn ln_fresnel_channel(channel: u32, em1: vec2<f32>, cos_t: f32, cos_2t: f32) -> f32 {
+    let r = ln_fresnel(em1, cos_t, cos_2t);
     switch channel {
         case 0u: { return r.x; }
         case 3u: { return r.y; }
@@ -197,10 +213,11 @@ fn ln_index_term(model: u32, convention: u32, channel: u32, em1: vec2<f32>, pt: 
             - pt.ln_cos_sum2;
     }
     if model == 2u {
-        return ln_t2_channel(channel, em1, facet_coefficients(channel, pt), pt.cos_td, pt.cos_2td)
-            + pt.ln_sigma;
+        let k = facet_coefficients(channel, pt);
+        let x_vac = facet_x_vacuum(channel, pt);
+        return ln_t2_channel(channel, em1, k, x_vac, pt.cos_td, pt.cos_2td) + pt.ln_sigma;
     }
-    return ln_fresnel_channel(channel, em1, pt.cos_td) + pt.ln_g_sigma;
+    return ln_fresnel_channel(channel, em1, pt.cos_td, pt.cos_2td) + pt.ln_g_sigma;
 }
 
 // Rust: ln_f_parts

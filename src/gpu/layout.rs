@@ -59,12 +59,18 @@ pub struct GpuPoint {
     pub k_ps_p: f32,
     pub k_pp_s: f32,
     pub k_pp_p: f32,
+    /// The facet model's x_vac = k_p cos 2 td - k_s per channel (`PointTerms::facet_x_vacuum`).
+    pub x_vac_ss: f32,
+    pub x_vac_sp: f32,
+    pub x_vac_ps: f32,
+    pub x_vac_pp: f32,
 }
 
 impl GpuPoint {
     pub fn new(p: &EvalPoint, convention: Convention) -> Self {
         let t = &p.terms;
         let k = t.facet.map(|c| c.map(|v| v as f32));
+        let x_vac = t.facet_x_vacuum.map(|v| v as f32);
         Self {
             cos_ti: t.cos_ti as f32,
             sin_ti: t.sin_ti as f32,
@@ -92,6 +98,10 @@ impl GpuPoint {
             k_ps_p: k[2][1],
             k_pp_s: k[3][0],
             k_pp_p: k[3][1],
+            x_vac_ss: x_vac[0],
+            x_vac_sp: x_vac[1],
+            x_vac_ps: x_vac[2],
+            x_vac_pp: x_vac[3],
         }
     }
 }

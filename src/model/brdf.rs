@@ -133,10 +133,12 @@ pub fn ln_index_term_at(
             ln_q_channel_at(channel, inc, pt) + ln_spec_scale(spec.kind, spec.convention, channel)
                 - pt.ln_cos_sum2
         }
-        ModelKind::Classic => ln_fresnel_channel(channel, inc.em1, pt.cos_td) + pt.ln_g_sigma,
+        ModelKind::Classic => {
+            ln_fresnel_channel(channel, inc.em1, pt.cos_td, pt.cos_2td) + pt.ln_g_sigma
+        }
         ModelKind::PriestGermer => {
-            let k = pt.facet_coefficients(channel);
-            ln_t2_channel(channel, inc.em1, k, pt.cos_td, pt.cos_2td) + pt.ln_sigma
+            let (k, x_vac) = (pt.facet_coefficients(channel), pt.facet_x_vacuum(channel));
+            ln_t2_channel(channel, inc.em1, k, x_vac, pt.cos_td, pt.cos_2td) + pt.ln_sigma
         }
     }
 }

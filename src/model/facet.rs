@@ -11,8 +11,14 @@
 //! `PointTerms::facet`). The amplitudes are written free of cancellation,
 //! r_s = (eps - 1) rs~, rs~ = -1 / (cos + A)^2 and r_p = (eps - 1) rp~,
 //! rp~ = ((eps - 1) cos^2 + cos 2 beta) / (eps cos + A)^2, A = sqrt(eps - sin^2 beta), so that
-//! ln|T_ab|^2 = ln|eps - 1|^2 + ln|k_s rs~ + k_p rp~|^2 neither cancels for n~ near 1 nor
-//! forms (eps + 1) cos^2 - 1 in f32 near beta = 45 degrees (cos 2 beta comes from f64).
+//! ln|T_ab|^2 = ln|eps - 1|^2 + ln|k_s rs~ + k_p rp~|^2 does not cancel for n~ near 1 and
+//! never forms (eps + 1) cos^2 - 1 in f32 near beta = 45 degrees (cos 2 beta comes from f64).
+//! The sum itself is written as
+//!   k_s rs~ + k_p rp~ = [x_vac + (eps - 1) c (k_p c - k_s (c (eps + 1) + 2 A) u)] v,
+//! c = cos beta, u = 1 / (c + A)^2, v = 1 / (eps c + A)^2 (from v - u = -(eps - 1) c
+//! (c (1 + eps) + 2 A) u v), with the vacuum limit x_vac = k_p cos 2 beta - k_s formed per
+//! point in f64 (`PointTerms::facet_x_vacuum`): as k_p rp~ - k_s rs~ in f32 its two terms
+//! cancel where x_vac = 0 (n~ near 1) and near the plane at grazing angles (k_s ~ -k_p).
 //! Unpolarized: (ss + sp + ps + pp)/2 = (R_s + R_p)/2, because (k_s) and (k_p) are the
 //! products of two unit vectors' components in orthonormal bases (sum k_s^2 = sum k_p^2 = 1,
 //! sum k_s k_p = s_f . p_f = 0). WGSL twin: `shaders/shared/facet.wgsl`, same names, same order.
@@ -105,14 +111,38 @@ pub fn ln_abs2_sum(a: C64, b: C64) -> f64 {
     2.0 * m.ln() + (ar * ar + ai * ai + br * br + bi * bi).ln()
 }
 
-/// ln |T_ab|^2 of a channel from its coefficients [k_s, k_p] (unused for `Unpolarized`, which
-/// is ln((R_s + R_p)/2), see the module docs); -inf where T_ab = 0 (cross-polarized channels
-/// in plane, n~ = 1). WGSL: `ln_t2_channel`.
-pub fn ln_t2_channel(channel: Channel, em1: C64, k: [f64; 2], cos_b: f64, cos_2b: f64) -> f64 {
-    let r = facet_amplitudes(em1, cos_b, cos_2b);
+/// ln |T_ab / (eps - 1)|^2 of a polarized channel from [k_s, k_p], its vacuum limit
+/// x_vac = k_p cos 2 beta - k_s and cos beta, in the form of the module docs.
+/// WGSL: `ln_facet_reduced_t2`.
+pub fn ln_facet_reduced_t2(em1: C64, k: [f64; 2], x_vac: f64, cos_b: f64) -> f64 {
+    let a = c_sqrt(c_add_re(em1, cos_b * cos_b));
+    let ds = c_add_re(a, cos_b);
+    let dp = c_add(c_scale(c_add_re(em1, 1.0), cos_b), a);
+    // c (eps + 1) + 2 A, and k_s times it over (c + A)^2.
+    let sum = c_add(c_scale(c_add_re(em1, 2.0), cos_b), c_scale(a, 2.0));
+    let ks_term = c_div(c_scale(sum, k[0]), c_mul(ds, ds));
+    let inner = c_add_re(c_scale(ks_term, -1.0), k[1] * cos_b);
+    let w = c_add_re(c_scale(c_mul(em1, inner), cos_b), x_vac);
+    c_ln_abs2(w) - 2.0 * c_ln_abs2(dp)
+}
+
+/// ln |T_ab|^2 of a channel from its coefficients [k_s, k_p] and vacuum limit x_vac (both
+/// unused for `Unpolarized`, which is ln((R_s + R_p)/2), see the module docs); -inf where
+/// T_ab = 0 (cross-polarized channels in plane, n~ = 1). WGSL: `ln_t2_channel`.
+pub fn ln_t2_channel(
+    channel: Channel,
+    em1: C64,
+    k: [f64; 2],
+    x_vac: f64,
+    cos_b: f64,
+    cos_2b: f64,
+) -> f64 {
     let ln_e2 = c_ln_abs2(em1);
     match channel {
-        Channel::Unpolarized => ln_e2 + ln_abs2_sum(r[0], r[1]) - std::f64::consts::LN_2,
-        _ => ln_e2 + c_ln_abs2(c_add(c_scale(r[0], k[0]), c_scale(r[1], k[1]))),
+        Channel::Unpolarized => {
+            let r = facet_amplitudes(em1, cos_b, cos_2b);
+            ln_e2 + ln_abs2_sum(r[0], r[1]) - std::f64::consts::LN_2
+        }
+        _ => ln_e2 + ln_facet_reduced_t2(em1, k, x_vac, cos_b),
     }
 }

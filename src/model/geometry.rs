@@ -70,6 +70,9 @@ pub struct PointTerms {
     /// The facet model's coefficients [k_s, k_p] of T_ab = k_s r_s + k_p r_p per channel
     /// [ss, sp, ps, pp] (`model::facet`).
     pub facet: FacetCoefficients,
+    /// The vacuum limit x_vac = k_p cos 2 td - k_s of T_ab / (eps - 1) per channel, formed
+    /// here because in f32 its terms cancel (`model::facet` module docs).
+    pub facet_x_vacuum: [f64; 4],
 }
 
 impl PointTerms {
@@ -93,6 +96,8 @@ impl PointTerms {
         let sigma = 1.0 / (4.0 * cos_ti * cos_ts);
         let w_i = [-sin_ti, 0.0, cos_ti];
         let w_s = [sin_ts * cos_ps, hy, cos_ts];
+        let cos_2td = cos_ti * cos_ts - sin_ti * sin_ts * cos_ps;
+        let facet = facet_coefficients(w_i, w_s, (cos_ps, sin_ps));
         Self {
             cos_ti,
             sin_ti,
@@ -109,9 +114,10 @@ impl PointTerms {
             x_pp_conductor: cos_ps - sin_ti * sin_ts,
             ln_cos2_ps: 2.0 * cos_ps.abs().ln(),
             ln_sin2_ps: 2.0 * sin_ps.abs().ln(),
-            cos_2td: cos_ti * cos_ts - sin_ti * sin_ts * cos_ps,
+            cos_2td,
             ln_sigma: sigma.ln(),
-            facet: facet_coefficients(w_i, w_s, (cos_ps, sin_ps)),
+            facet,
+            facet_x_vacuum: facet.map(|[k_s, k_p]| k_p * cos_2td - k_s),
         }
     }
 
@@ -121,6 +127,15 @@ impl PointTerms {
         match channel {
             Channel::Unpolarized => [0.0, 0.0],
             c => self.facet[c.code() as usize],
+        }
+    }
+
+    /// The facet model's x_vac = k_p cos 2 td - k_s of a polarized channel (0 for
+    /// `Unpolarized`).
+    pub fn facet_x_vacuum(&self, channel: Channel) -> f64 {
+        match channel {
+            Channel::Unpolarized => 0.0,
+            c => self.facet_x_vacuum[c.code() as usize],
         }
     }
 }

@@ -179,27 +179,29 @@ pub fn ln_q_channel_at(channel: Channel, inc: &IncidenceQ, pt: &PointTerms) -> f
 }
 
 /// ln of the Fresnel reflectances [R_s, R_p] at local incidence t, free of cancellation:
-/// r_s = -(eps-1)/(cos + A)^2, r_p = (eps-1)((eps+1) cos^2 - 1)/(eps cos + A)^2. WGSL: `ln_fresnel`.
-pub fn ln_fresnel(em1: C64, cos_t: f64) -> [f64; 2] {
+/// r_s = -(eps-1)/(cos + A)^2, r_p = (eps-1)((eps+1) cos^2 - 1)/(eps cos + A)^2, with
+/// (eps+1) cos^2 - 1 = (eps-1) cos^2 + cos 2t and cos 2t from f64 (in f32 the first form
+/// cancels for n~ near 1 and t near 45 degrees). WGSL: `ln_fresnel`.
+pub fn ln_fresnel(em1: C64, cos_t: f64, cos_2t: f64) -> [f64; 2] {
     let eps = c_add_re(em1, 1.0);
     let a = root_a(em1, cos_t);
     let ln_ds = c_ln_abs2(c_add_re(a, cos_t));
     let ln_dp = c_ln_abs2(c_add(c_scale(eps, cos_t), a));
     let ln_e2 = c_ln_abs2(em1);
-    let xp = c_add_re(c_scale(c_add_re(em1, 2.0), cos_t * cos_t), -1.0);
+    let xp = c_add_re(c_scale(em1, cos_t * cos_t), cos_2t);
     [ln_e2 - 2.0 * ln_ds, ln_e2 + c_ln_abs2(xp) - 2.0 * ln_dp]
 }
 
-/// [R_s, R_p].
-pub fn fresnel(em1: C64, cos_t: f64) -> [f64; 2] {
-    ln_fresnel(em1, cos_t).map(f64::exp)
+/// [R_s, R_p] at local incidence t, from cos t and cos 2t.
+pub fn fresnel(em1: C64, cos_t: f64, cos_2t: f64) -> [f64; 2] {
+    ln_fresnel(em1, cos_t, cos_2t).map(f64::exp)
 }
 
 /// ln of the classic model's Fresnel factor for a channel: R_s, R_p, their mean for
 /// unpolarized light, and 0 (ln = -inf) for the cross-polarized channels (specular reflection
 /// does not depolarize). WGSL: `ln_fresnel_channel`.
-pub fn ln_fresnel_channel(channel: Channel, em1: C64, cos_t: f64) -> f64 {
-    let r = ln_fresnel(em1, cos_t);
+pub fn ln_fresnel_channel(channel: Channel, em1: C64, cos_t: f64, cos_2t: f64) -> f64 {
+    let r = ln_fresnel(em1, cos_t, cos_2t);
     match channel {
         Channel::Ss => r[0],
         Channel::Pp => r[1],

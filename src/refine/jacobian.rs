@@ -149,7 +149,9 @@ impl DerivativesAt {
                         let inc = self.incidence_h(pt.cos_ti);
                         q_log_derivative(channel, em1, pt, &inc)
                     }
-                    ModelKind::Classic => fresnel_log_derivative(channel, em1, pt.cos_td),
+                    ModelKind::Classic => {
+                        fresnel_log_derivative(channel, em1, pt.cos_td, pt.cos_2td)
+                    }
                     ModelKind::PriestGermer => facet_log_derivative(channel, em1, pt),
                 };
                 if let Some(h) = h {
@@ -355,9 +357,10 @@ fn q_log_derivative(channel: Channel, em1: C64, pt: &PointTerms, inc: &Incidence
 }
 
 /// h of the classic model's Fresnel factor at local incidence cos t (R_s, R_p, their mean).
-/// R_s = |eps - 1|^2 / |cos + A|^4, R_p = |eps - 1|^2 |(eps + 1) cos^2 - 1|^2 / |eps cos + A|^4.
-fn fresnel_log_derivative(channel: Channel, em1: C64, cos_t: f64) -> Option<Dd> {
-    let r = fresnel(em1, cos_t);
+/// R_s = |eps - 1|^2 / |cos + A|^4, R_p = |eps - 1|^2 |(eps - 1) cos^2 + cos 2t|^2 /
+/// |eps cos + A|^4.
+fn fresnel_log_derivative(channel: Channel, em1: C64, cos_t: f64, cos_2t: f64) -> Option<Dd> {
+    let r = fresnel(em1, cos_t, cos_2t);
     let e = Dd { v: em1, dd: 1.0 };
     let eps = e.add_re(1.0);
     let (a, a1) = root(e, cos_t);
@@ -367,7 +370,7 @@ fn fresnel_log_derivative(channel: Channel, em1: C64, cos_t: f64) -> Option<Dd> 
         if k == 0 {
             h_e.sub(Dd::log_derivative(a.add_re(cos_t), a1).scale(2.0))
         } else {
-            let xp = e.add_re(2.0).scale(c2).add_re(-1.0);
+            let xp = e.scale(c2).add_re(cos_2t);
             let dp = eps.scale(cos_t).add(a);
             h_e.add(Dd::log_derivative(xp, Dd::real(c2)))
                 .sub(Dd::log_derivative(dp, a1.add_re(cos_t)).scale(2.0))
@@ -387,7 +390,7 @@ fn fresnel_log_derivative(channel: Channel, em1: C64, cos_t: f64) -> Option<Dd> 
 /// (R_s + R_p)/2 at td, the classic model's mean. None where B = 0 (no live term).
 fn facet_log_derivative(channel: Channel, em1: C64, pt: &PointTerms) -> Option<Dd> {
     if channel == Channel::Unpolarized {
-        return fresnel_log_derivative(channel, em1, pt.cos_td);
+        return fresnel_log_derivative(channel, em1, pt.cos_td, pt.cos_2td);
     }
     let [k_s, k_p] = pt.facet_coefficients(channel);
     let (c, c2) = (pt.cos_td, pt.cos_td * pt.cos_td);
