@@ -59,8 +59,8 @@ fn ln_f(p: EvalParams, channel: u32, pt: GpuPoint) -> f32 {
 fn ln_polarization_factor(channel: u32, em1: vec2<f32>, pt: GpuPoint) -> f32 {
     if MODEL == 2u {
         let k = facet_coefficients(channel, pt);
-        let x_vac = facet_x_vacuum(channel, pt);
-        return ln_t2_channel(channel, em1, k, x_vac, pt.cos_td, pt.cos_2td);
+        let x = facet_limits(channel, pt);
+        return ln_t2_channel(channel, em1, k.x, x, pt.cos_td, pt.cos_2td);
     }
     return ln_q_channel(channel, em1, pt);
 }

@@ -414,8 +414,8 @@ pub fn ln_polarization_factor(kind: ModelKind, channel: Channel, em1: C64, t: &P
         ModelKind::PriestGermer => ln_t2_channel(
             channel,
             em1,
-            t.facet_coefficients(channel),
-            t.facet_x_vacuum(channel),
+            t.facet_coefficients(channel)[0],
+            t.facet_limits(channel),
             t.cos_td,
             t.cos_2td,
         ),

@@ -5,8 +5,8 @@
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rrfit::fit::{FitOptions, fit_points};
-use rrfit::model::distribution::ln_d;
 use rrfit::model::complex::{C64, c_add, c_scale};
+use rrfit::model::distribution::ln_d;
 use rrfit::model::facet::{facet_amplitudes, ln_facet_reduced_t2, ln_t2_channel};
 use rrfit::model::q::{eps_minus_one, fresnel};
 use rrfit::model::{
@@ -87,8 +87,8 @@ fn t2(channel: Channel, p: &Params, pt: &PointTerms) -> f64 {
     ln_t2_channel(
         channel,
         em1,
-        pt.facet_coefficients(channel),
-        pt.facet_x_vacuum(channel),
+        pt.facet_coefficients(channel)[0],
+        pt.facet_limits(channel),
         pt.cos_td,
         pt.cos_2td,
     )
@@ -291,7 +291,7 @@ fn unpolarized_is_half_the_sum_of_the_four_channels() {
     }
 }
 
-/// ln_facet_reduced_t2's form [x_vac + (eps - 1) c (k_p c - k_s (c (eps + 1) + 2 A) u)] v
+/// ln_facet_reduced_t2's form [x_vac + (eps - 1) c (c x_cond - 2 k_s sin^2 / (c + A))] v
 /// equals k_s rs~ + k_p rp~ in f64, for n~ near 1 and far from it.
 #[test]
 fn reduced_t_form_equals_the_amplitude_sum() {
@@ -306,7 +306,7 @@ fn reduced_t_form_equals_the_amplitude_sum() {
             let [k_s, k_p] = pt.facet_coefficients(c);
             let (ts, tp) = (c_scale(r[0], k_s), c_scale(r[1], k_p));
             let want = c_abs(c_add(ts, tp));
-            let ln = ln_facet_reduced_t2(em1, [k_s, k_p], pt.facet_x_vacuum(c), pt.cos_td);
+            let ln = ln_facet_reduced_t2(em1, k_s, pt.facet_limits(c), pt.cos_td);
             let got = (0.5 * ln).exp();
             let scale = c_abs(ts).max(c_abs(tp));
             assert!(

@@ -91,9 +91,13 @@ fn gpu_point_matches_wgsl() {
             k_pp_s,
             k_pp_p,
             x_vac_ss,
+            x_cond_ss,
             x_vac_sp,
+            x_cond_sp,
             x_vac_ps,
-            x_vac_pp
+            x_cond_ps,
+            x_vac_pp,
+            x_cond_pp
         )
     );
 }

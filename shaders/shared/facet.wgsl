@@ -25,24 +25,26 @@ fn ln_abs2_sum(a: vec2<f32>, b: vec2<f32>) -> f32 {
     return 2.0 * log(m) + log(dot(u, u) + dot(v, v));
 }
 
-// Rust: ln_facet_reduced_t2. ln |T / (eps - 1)|^2 of a polarized channel, x_vac from f64.
-fn ln_facet_reduced_t2(em1: vec2<f32>, k: vec2<f32>, x_vac: f32, cos_b: f32) -> f32 {
+// (Rust's FacetLimits arrives as x = (x_vac, x_cond), formed per point in f64.)
+
+// Rust: ln_facet_reduced_t2. ln |T / (eps - 1)|^2 of a polarized channel.
+fn ln_facet_reduced_t2(em1: vec2<f32>, k_s: f32, x: vec2<f32>, cos_b: f32) -> f32 {
     let a = c_sqrt(c_add_re(em1, cos_b * cos_b));
     let ds = c_add_re(a, cos_b);
     let dp = c_add(c_scale(c_add_re(em1, 1.0), cos_b), a);
-    let sum = c_add(c_scale(c_add_re(em1, 2.0), cos_b), c_scale(a, 2.0));
-    let ks_term = c_div(c_scale(sum, k.x), c_mul(ds, ds));
-    let inner = c_add_re(c_scale(ks_term, -1.0), k.y * cos_b);
-    let w = c_add_re(c_scale(c_mul(em1, inner), cos_b), x_vac);
+    let sin2 = 1.0 - cos_b * cos_b;
+    let ks_term = c_div(vec2<f32>(-2.0 * k_s * sin2, 0.0), ds);
+    let inner = c_add_re(ks_term, cos_b * x.y);
+    let w = c_add_re(c_scale(c_mul(em1, inner), cos_b), x.x);
     return c_ln_abs2(w) - 2.0 * c_ln_abs2(dp);
 }
 
-// Rust: ln_t2_channel. k = (k_s, k_p) and x_vac of the channel (unused for unpolarized, code 4).
+// Rust: ln_t2_channel. k_s and x = (x_vac, x_cond) of the channel (unused for unpolarized).
 fn ln_t2_channel(
     channel: u32,
     em1: vec2<f32>,
-    k: vec2<f32>,
-    x_vac: f32,
+    k_s: f32,
+    x: vec2<f32>,
     cos_b: f32,
     cos_2b: f32,
 ) -> f32 {
@@ -51,5 +53,5 @@ fn ln_t2_channel(
         let r = facet_amplitudes(em1, cos_b, cos_2b);
         return ln_e2 + ln_abs2_sum(r.xy, r.zw) - FACET_LN_2;
     }
-    return ln_e2 + ln_facet_reduced_t2(em1, k, x_vac, cos_b);
+    return ln_e2 + ln_facet_reduced_t2(em1, k_s, x, cos_b);
 }

@@ -50,11 +50,15 @@ struct GpuPoint {
     k_ps_p: f32,
     k_pp_s: f32,
     k_pp_p: f32,
-    // The facet model's x_vac = k_p cos 2 td - k_s per channel (PointTerms::facet_x_vacuum).
+    // The facet model's x_vac, x_cond per channel (PointTerms::facet_limits).
     x_vac_ss: f32,
+    x_cond_ss: f32,
     x_vac_sp: f32,
+    x_cond_sp: f32,
     x_vac_ps: f32,
+    x_cond_ps: f32,
     x_vac_pp: f32,
+    x_cond_pp: f32,
 }
 
 // Rust: PointTerms::facet_coefficients. (k_s, k_p) of a polarized channel, (0, 0) otherwise.
@@ -68,14 +72,14 @@ fn facet_coefficients(channel: u32, pt: GpuPoint) -> vec2<f32> {
     }
 }
 
-// Rust: PointTerms::facet_x_vacuum. x_vac of a polarized channel, 0 otherwise.
-fn facet_x_vacuum(channel: u32, pt: GpuPoint) -> f32 {
+// Rust: PointTerms::facet_limits. (x_vac, x_cond) of a polarized channel, (0, 0) otherwise.
+fn facet_limits(channel: u32, pt: GpuPoint) -> vec2<f32> {
     switch channel {
-        case 0u: { return pt.x_vac_ss; }
-        case 1u: { return pt.x_vac_sp; }
-        case 2u: { return pt.x_vac_ps; }
-        case 3u: { return pt.x_vac_pp; }
-        default: { return 0.0; }
+        case 0u: { return vec2<f32>(pt.x_vac_ss, pt.x_cond_ss); }
+        case 1u: { return vec2<f32>(pt.x_vac_sp, pt.x_cond_sp); }
+        case 2u: { return vec2<f32>(pt.x_vac_ps, pt.x_cond_ps); }
+        case 3u: { return vec2<f32>(pt.x_vac_pp, pt.x_cond_pp); }
+        default: { return vec2<f32>(0.0); }
     }
 }
 
@@ -214,8 +218,8 @@ fn ln_index_term(model: u32, convention: u32, channel: u32, em1: vec2<f32>, pt: 
     }
     if model == 2u {
         let k = facet_coefficients(channel, pt);
-        let x_vac = facet_x_vacuum(channel, pt);
-        return ln_t2_channel(channel, em1, k, x_vac, pt.cos_td, pt.cos_2td) + pt.ln_sigma;
+        let x = facet_limits(channel, pt);
+        return ln_t2_channel(channel, em1, k.x, x, pt.cos_td, pt.cos_2td) + pt.ln_sigma;
     }
     return ln_fresnel_channel(channel, em1, pt.cos_td, pt.cos_2td) + pt.ln_g_sigma;
 }

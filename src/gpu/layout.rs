@@ -59,18 +59,22 @@ pub struct GpuPoint {
     pub k_ps_p: f32,
     pub k_pp_s: f32,
     pub k_pp_p: f32,
-    /// The facet model's x_vac = k_p cos 2 td - k_s per channel (`PointTerms::facet_x_vacuum`).
+    /// The facet model's x_vac, x_cond per channel (`PointTerms::facet_limits`).
     pub x_vac_ss: f32,
+    pub x_cond_ss: f32,
     pub x_vac_sp: f32,
+    pub x_cond_sp: f32,
     pub x_vac_ps: f32,
+    pub x_cond_ps: f32,
     pub x_vac_pp: f32,
+    pub x_cond_pp: f32,
 }
 
 impl GpuPoint {
     pub fn new(p: &EvalPoint, convention: Convention) -> Self {
         let t = &p.terms;
         let k = t.facet.map(|c| c.map(|v| v as f32));
-        let x_vac = t.facet_x_vacuum.map(|v| v as f32);
+        let x = t.facet_limits.map(|l| [l.x_vac as f32, l.x_cond as f32]);
         Self {
             cos_ti: t.cos_ti as f32,
             sin_ti: t.sin_ti as f32,
@@ -98,10 +102,14 @@ impl GpuPoint {
             k_ps_p: k[2][1],
             k_pp_s: k[3][0],
             k_pp_p: k[3][1],
-            x_vac_ss: x_vac[0],
-            x_vac_sp: x_vac[1],
-            x_vac_ps: x_vac[2],
-            x_vac_pp: x_vac[3],
+            x_vac_ss: x[0][0],
+            x_cond_ss: x[0][1],
+            x_vac_sp: x[1][0],
+            x_cond_sp: x[1][1],
+            x_vac_ps: x[2][0],
+            x_cond_ps: x[2][1],
+            x_vac_pp: x[3][0],
+            x_cond_pp: x[3][1],
         }
     }
 }

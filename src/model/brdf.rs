@@ -137,8 +137,8 @@ pub fn ln_index_term_at(
             ln_fresnel_channel(channel, inc.em1, pt.cos_td, pt.cos_2td) + pt.ln_g_sigma
         }
         ModelKind::PriestGermer => {
-            let (k, x_vac) = (pt.facet_coefficients(channel), pt.facet_x_vacuum(channel));
-            ln_t2_channel(channel, inc.em1, k, x_vac, pt.cos_td, pt.cos_2td) + pt.ln_sigma
+            let (k, x) = (pt.facet_coefficients(channel), pt.facet_limits(channel));
+            ln_t2_channel(channel, inc.em1, k[0], x, pt.cos_td, pt.cos_2td) + pt.ln_sigma
         }
     }
 }

@@ -14,11 +14,13 @@
 //! ln|T_ab|^2 = ln|eps - 1|^2 + ln|k_s rs~ + k_p rp~|^2 does not cancel for n~ near 1 and
 //! never forms (eps + 1) cos^2 - 1 in f32 near beta = 45 degrees (cos 2 beta comes from f64).
 //! The sum itself is written as
-//!   k_s rs~ + k_p rp~ = [x_vac + (eps - 1) c (k_p c - k_s (c (eps + 1) + 2 A) u)] v,
-//! c = cos beta, u = 1 / (c + A)^2, v = 1 / (eps c + A)^2 (from v - u = -(eps - 1) c
-//! (c (1 + eps) + 2 A) u v), with the vacuum limit x_vac = k_p cos 2 beta - k_s formed per
-//! point in f64 (`PointTerms::facet_x_vacuum`): as k_p rp~ - k_s rs~ in f32 its two terms
-//! cancel where x_vac = 0 (n~ near 1) and near the plane at grazing angles (k_s ~ -k_p).
+//!   k_s rs~ + k_p rp~ = [x_vac + (eps - 1) c (c x_cond - 2 k_s sin^2 beta / (c + A))] v,
+//! c = cos beta, v = 1 / (eps c + A)^2 (from 1/(c + A)^2 = v + (eps - 1) c (c (1 + eps) +
+//! 2 A) v / (c + A)^2 and c (c (1 + eps) + 2 A) = (c + A)^2 - (eps - 1) sin^2 beta), with the
+//! vacuum limit x_vac = k_p cos 2 beta - k_s and the conductor limit x_cond = k_p - k_s
+//! formed per point in f64 (`PointTerms::facet_x_vacuum`, `facet_x_conductor`): in f32,
+//! k_s rs~ + k_p rp~ cancels where x_vac = 0 for n~ near 1, and near the plane at grazing
+//! angles, where k_s ~ k_p and r_s ~ -r_p for large |eps|.
 //! Unpolarized: (ss + sp + ps + pp)/2 = (R_s + R_p)/2, because (k_s) and (k_p) are the
 //! products of two unit vectors' components in orthonormal bases (sum k_s^2 = sum k_p^2 = 1,
 //! sum k_s k_p = s_f . p_f = 0). WGSL twin: `shaders/shared/facet.wgsl`, same names, same order.
@@ -111,29 +113,35 @@ pub fn ln_abs2_sum(a: C64, b: C64) -> f64 {
     2.0 * m.ln() + (ar * ar + ai * ai + br * br + bi * bi).ln()
 }
 
-/// ln |T_ab / (eps - 1)|^2 of a polarized channel from [k_s, k_p], its vacuum limit
-/// x_vac = k_p cos 2 beta - k_s and cos beta, in the form of the module docs.
-/// WGSL: `ln_facet_reduced_t2`.
-pub fn ln_facet_reduced_t2(em1: C64, k: [f64; 2], x_vac: f64, cos_b: f64) -> f64 {
+/// The limits of T_ab / (eps - 1) a polarized channel needs besides k_s, formed per point in
+/// f64: x_vac = k_p cos 2 beta - k_s (n~ -> 1) and x_cond = k_p - k_s (|eps| -> inf).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FacetLimits {
+    pub x_vac: f64,
+    pub x_cond: f64,
+}
+
+/// ln |T_ab / (eps - 1)|^2 of a polarized channel from k_s, its limits and cos beta, in the
+/// form of the module docs. WGSL: `ln_facet_reduced_t2`.
+pub fn ln_facet_reduced_t2(em1: C64, k_s: f64, x: FacetLimits, cos_b: f64) -> f64 {
     let a = c_sqrt(c_add_re(em1, cos_b * cos_b));
     let ds = c_add_re(a, cos_b);
     let dp = c_add(c_scale(c_add_re(em1, 1.0), cos_b), a);
-    // c (eps + 1) + 2 A, and k_s times it over (c + A)^2.
-    let sum = c_add(c_scale(c_add_re(em1, 2.0), cos_b), c_scale(a, 2.0));
-    let ks_term = c_div(c_scale(sum, k[0]), c_mul(ds, ds));
-    let inner = c_add_re(c_scale(ks_term, -1.0), k[1] * cos_b);
-    let w = c_add_re(c_scale(c_mul(em1, inner), cos_b), x_vac);
+    let sin2 = 1.0 - cos_b * cos_b;
+    let ks_term = c_div(C64::new(-2.0 * k_s * sin2, 0.0), ds);
+    let inner = c_add_re(ks_term, cos_b * x.x_cond);
+    let w = c_add_re(c_scale(c_mul(em1, inner), cos_b), x.x_vac);
     c_ln_abs2(w) - 2.0 * c_ln_abs2(dp)
 }
 
-/// ln |T_ab|^2 of a channel from its coefficients [k_s, k_p] and vacuum limit x_vac (both
-/// unused for `Unpolarized`, which is ln((R_s + R_p)/2), see the module docs); -inf where
-/// T_ab = 0 (cross-polarized channels in plane, n~ = 1). WGSL: `ln_t2_channel`.
+/// ln |T_ab|^2 of a channel from its k_s and limits (both unused for `Unpolarized`, which is
+/// ln((R_s + R_p)/2), see the module docs); -inf where T_ab = 0 (cross-polarized channels in
+/// plane, n~ = 1). WGSL: `ln_t2_channel`.
 pub fn ln_t2_channel(
     channel: Channel,
     em1: C64,
-    k: [f64; 2],
-    x_vac: f64,
+    k_s: f64,
+    x: FacetLimits,
     cos_b: f64,
     cos_2b: f64,
 ) -> f64 {
@@ -143,6 +151,6 @@ pub fn ln_t2_channel(
             let r = facet_amplitudes(em1, cos_b, cos_2b);
             ln_e2 + ln_abs2_sum(r[0], r[1]) - std::f64::consts::LN_2
         }
-        _ => ln_e2 + ln_facet_reduced_t2(em1, k, x_vac, cos_b),
+        _ => ln_e2 + ln_facet_reduced_t2(em1, k_s, x, cos_b),
     }
 }

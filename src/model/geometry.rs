@@ -5,7 +5,7 @@
 //! cos ts). The same formulas hold for a signed theta_s at any azimuth.
 
 use super::channel::Channel;
-use super::facet::{FacetCoefficients, facet_coefficients};
+use super::facet::{FacetCoefficients, FacetLimits, facet_coefficients};
 
 /// One incident/scattered direction pair, radians.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -70,9 +70,9 @@ pub struct PointTerms {
     /// The facet model's coefficients [k_s, k_p] of T_ab = k_s r_s + k_p r_p per channel
     /// [ss, sp, ps, pp] (`model::facet`).
     pub facet: FacetCoefficients,
-    /// The vacuum limit x_vac = k_p cos 2 td - k_s of T_ab / (eps - 1) per channel, formed
-    /// here because in f32 its terms cancel (`model::facet` module docs).
-    pub facet_x_vacuum: [f64; 4],
+    /// The limits x_vac = k_p cos 2 td - k_s and x_cond = k_p - k_s of T_ab / (eps - 1) per
+    /// channel, formed here because in f32 their terms cancel (`model::facet` module docs).
+    pub facet_limits: [FacetLimits; 4],
 }
 
 impl PointTerms {
@@ -117,7 +117,10 @@ impl PointTerms {
             cos_2td,
             ln_sigma: sigma.ln(),
             facet,
-            facet_x_vacuum: facet.map(|[k_s, k_p]| k_p * cos_2td - k_s),
+            facet_limits: facet.map(|[k_s, k_p]| FacetLimits {
+                x_vac: k_p * cos_2td - k_s,
+                x_cond: k_p - k_s,
+            }),
         }
     }
 
@@ -130,12 +133,15 @@ impl PointTerms {
         }
     }
 
-    /// The facet model's x_vac = k_p cos 2 td - k_s of a polarized channel (0 for
+    /// The facet model's limits of T_ab / (eps - 1) of a polarized channel (zeros for
     /// `Unpolarized`).
-    pub fn facet_x_vacuum(&self, channel: Channel) -> f64 {
+    pub fn facet_limits(&self, channel: Channel) -> FacetLimits {
         match channel {
-            Channel::Unpolarized => 0.0,
-            c => self.facet_x_vacuum[c.code() as usize],
+            Channel::Unpolarized => FacetLimits {
+                x_vac: 0.0,
+                x_cond: 0.0,
+            },
+            c => self.facet_limits[c.code() as usize],
         }
     }
 }
