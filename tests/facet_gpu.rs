@@ -22,16 +22,13 @@ const DELTA_ABS_TOL: f64 = 1e-5;
 /// paths, at most (tests/gpu_search.rs measured 7 in 65,536 on the rr model).
 const PATH_DIVERGENCE_MAX_FRACTION: f64 = 1e-3;
 const CANDIDATES: u64 = 1 << 14;
-/// What the facet model's f32 twin reaches on the grid of `rrfit stability`, with a margin. It
-/// misses the report's target of 1e-3 (README, "Numerical stability"): at n~ = 1 + 1e-6 the
-/// vacuum limit of T_ss/(eps - 1), (k_p cos 2td - k_s)/(4 cos^2 td), has zeros where its two
-/// terms cancel in f32 (lavapipe: 0.33 at theta_i 10, theta_s 30, phi_s 90 deg), and the
-/// cross-polarized channels 0.1 deg from the plane at grazing angles cancel likewise (2.4e-2).
-/// A wrong formula in either twin is off by O(1) or more almost everywhere.
-const FACET_MAX_LN_F: f64 = 0.5;
-/// ... and outside the regions of the report (lavapipe: 1.9e-3, sp at n~ = 1 + 1e-6,
-/// phi_s = 179.9 deg, grazing).
-const FACET_ELSEWHERE_LN_F: f64 = 5e-3;
+/// The report's target for the facet model's f32 twin on the grid of `rrfit stability` (README,
+/// "Numerical stability"; lavapipe: 3.2e-4, sp 0.1 deg from the plane at grazing angles near a
+/// zero of T_sp). Without the limits x_vac and x_cond from f64 it was 0.33 (T_ss at
+/// n~ = 1 + 1e-6) and 2.7e-3 (ps at kappa = 100, grazing, 0.1 deg from the plane).
+const FACET_MAX_LN_F: f64 = 1e-3;
+/// ... and outside the regions of the report (lavapipe: 3.1e-5), as for the rr model.
+const FACET_ELSEWHERE_LN_F: f64 = 1e-4;
 
 fn pg(convention: Convention) -> ModelSpec {
     ModelSpec {

@@ -18,7 +18,10 @@ use rrfit::data::{self, SceneSelector};
 use rrfit::fit::{AT_BOUND_FRACTION, FitMode, FitOptions, fit_scene};
 use rrfit::gpu::GpuError;
 use rrfit::gpu::evaluate::Evaluator;
-use rrfit::model::{Channel, EvalPoint, Geometry, ModelSpec, PARAM_NAMES, ParamSpace, PointTerms};
+use rrfit::model::{
+    Channel, Convention, EvalPoint, Geometry, ModelKind, ModelSpec, PARAM_NAMES, ParamSpace,
+    PointTerms,
+};
 use rrfit::search::Backend;
 use rrfit::stability::Grid;
 use tempfile::TempDir;
@@ -118,6 +121,29 @@ fn stability_command_meets_its_targets_and_writes_the_report() {
     assert_eq!(
         std::fs::read_to_string(dir.path().join("out/stability.json")).unwrap(),
         text
+    );
+}
+
+/// The classic model's Fresnel r_p numerator (eps + 1) cos^2 td - 1 cancels in f32 for n~ near
+/// 1 and td near 45 deg (0.36 in ln f); written (eps - 1) cos^2 td + cos 2td with cos 2td from
+/// f64 it meets the same targets as the rr model (lavapipe: 6.0e-5, 1.3e-5 elsewhere).
+#[test]
+fn classic_model_meets_the_stability_targets() {
+    let Some(gpu) = common::gpu() else { return };
+    let ev = Evaluator::new(gpu.context()).expect("evaluator");
+    let spec = ModelSpec {
+        kind: ModelKind::Classic,
+        convention: Convention::Thesis,
+    };
+    let report = rrfit::stability::run(&ev, spec, &Grid::standard()).expect("report");
+    assert_eq!(report.nonfinite_unexpected, 0);
+    assert_eq!(report.nonfinite_mismatch, 0);
+    let max = report.max_abs_err_ln_f;
+    assert!(max <= TARGET_LN_F, "max |ln f_gpu - ln f_cpu| = {max:e}");
+    let elsewhere = report.elsewhere.max_abs_err_ln_f;
+    assert!(
+        elsewhere <= ELSEWHERE_LN_F,
+        "outside the regions: {elsewhere:e}"
     );
 }
 
