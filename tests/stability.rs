@@ -474,7 +474,8 @@ fn commands(dir: &Path) -> Vec<(&'static str, Vec<String>)> {
     ]
 }
 
-/// A small valid data set and a fit report of it, for `cross`.
+/// A small valid data set, good.csv (33 points a channel: more than 4 per free parameter, so
+/// it is fitted), and the report.json of its 'all' fit, for `cross`.
 fn good_report(dir: &Path) {
     let out = rrfit_in(
         dir,
@@ -485,7 +486,7 @@ fn good_report(dir: &Path) {
             "--theta-i",
             "30",
             "--theta-s",
-            "-80:80:10",
+            "-80:80:5",
             "--channels",
             "ss,pp",
             "--out",
