@@ -9,7 +9,14 @@ use super::args::{parse_angle_list, parse_channels};
 use crate::io::write_atomic;
 use crate::model::brdf::ModelKind;
 use crate::model::{Convention, ModelSpec, ParamSpace, Params};
-use crate::synth::{SynthSpec, generate, to_csv};
+use crate::synth::{IncidenceRange, SynthGeometry, SynthSpec, generate_with, to_csv};
+
+/// Default signed scatter angles of the in-plane grid.
+const DEFAULT_THETA_S: &str = "-85:85:1";
+/// Finest hemisphere step (degrees): 0.5 gives about 10^5 directions per incident angle.
+const MIN_STEP_DEG: f64 = 0.5;
+/// At most this many random directions.
+const MAX_RANDOM: usize = 1_000_000;
 
 #[derive(Args, Debug)]
 pub struct SynthArgs {
@@ -19,13 +26,22 @@ pub struct SynthArgs {
     /// Incident angles in degrees: 20,60,75 or start:stop:step
     #[arg(long = "theta-i", default_value = "20,40,60,80")]
     pub theta_i: String,
-    /// Signed scatter angles in degrees: start:stop:step (stop included) or a list
+    /// Signed scatter angles in degrees of the in-plane grid: start:stop:step (stop included)
+    /// or a list [default: -85:85:1]
+    #[arg(long = "theta-s", allow_hyphen_values = true)]
+    pub theta_s: Option<String>,
+    /// Scattering directions: inplane (the --theta-s grid), hemisphere:STEP (rings every STEP
+    /// degrees of theta_s, azimuths about STEP degrees apart) or random:N (N seeded directions,
+    /// each with its own theta_i)
     #[arg(
-        long = "theta-s",
-        default_value = "-85:85:1",
-        allow_hyphen_values = true
+        long,
+        default_value = "inplane",
+        value_name = "inplane|hemisphere:STEP|random:N"
     )]
-    pub theta_s: String,
+    pub geometry: String,
+    /// random:N only: theta_i uniform in LO:HI degrees [default: the span of --theta-i]
+    #[arg(long = "theta-i-range", value_name = "LO:HI")]
+    pub theta_i_range: Option<String>,
     /// Channels to write: ss,sp,ps,pp,unpolarized
     #[arg(long, default_value = "ss,pp,unpolarized")]
     pub channels: String,
@@ -64,7 +80,19 @@ pub fn run(a: SynthArgs) -> anyhow::Result<()> {
     if let Some(t) = theta_i_deg.iter().find(|t| !(0.0..90.0).contains(*t)) {
         return Err(InputError(format!("--theta-i: {t} is outside [0, 90)")).into());
     }
-    let theta_s_deg = parse_angle_list(&a.theta_s, "--theta-s")?;
+    if theta_i_deg.is_empty() {
+        return Err(InputError("--theta-i: no incident angle given".into()).into());
+    }
+    let geometry = parse_geometry(&a.geometry, a.theta_i_range.as_deref(), &theta_i_deg)?;
+    if a.theta_s.is_some() && geometry != SynthGeometry::InPlane {
+        return Err(InputError(format!(
+            "--theta-s sets the in-plane grid; --geometry {} makes its own directions: leave one out",
+            a.geometry
+        ))
+        .into());
+    }
+    let theta_s_text = a.theta_s.as_deref().unwrap_or(DEFAULT_THETA_S);
+    let theta_s_deg = parse_angle_list(theta_s_text, "--theta-s")?;
     if let Some(t) = theta_s_deg.iter().find(|t| t.abs() >= 90.0) {
         return Err(InputError(format!("--theta-s: |{t}| must be below 90")).into());
     }
@@ -95,8 +123,83 @@ pub fn run(a: SynthArgs) -> anyhow::Result<()> {
         floor: a.floor,
         seed: a.seed,
     };
-    let rows = generate(&spec).map_err(|e| InputError(e.to_string()))?;
+    let rows = generate_with(&spec, &geometry).map_err(|e| InputError(e.to_string()))?;
     write_atomic(&a.out, to_csv(&spec, &rows).as_bytes())?;
     eprintln!("wrote {} rows to {}", rows.len(), a.out.display());
     Ok(())
+}
+
+/// `--geometry` with `--theta-i-range` (random:N only; default the span of `theta_i_deg`).
+fn parse_geometry(
+    text: &str,
+    range: Option<&str>,
+    theta_i_deg: &[f64],
+) -> Result<SynthGeometry, InputError> {
+    let bad = |why: &str| {
+        InputError(format!(
+            "--geometry {text}: {why} (expected inplane, hemisphere:STEP or random:N)"
+        ))
+    };
+    let (kind, arg) = match text.trim().split_once(':') {
+        Some((k, v)) => (k.trim(), Some(v.trim())),
+        None => (text.trim(), None),
+    };
+    let geometry = match (kind, arg) {
+        ("inplane", None) => SynthGeometry::InPlane,
+        ("hemisphere", Some(v)) => {
+            let step_deg: f64 = v.parse().map_err(|_| bad("STEP is not a number"))?;
+            if !(MIN_STEP_DEG..=45.0).contains(&step_deg) {
+                return Err(bad(&format!(
+                    "STEP must be within [{MIN_STEP_DEG}, 45] degrees"
+                )));
+            }
+            SynthGeometry::Hemisphere { step_deg }
+        }
+        ("random", Some(v)) => {
+            let count: usize = v.parse().map_err(|_| bad("N is not a whole number"))?;
+            if !(1..=MAX_RANDOM).contains(&count) {
+                return Err(bad(&format!("N must be within 1..={MAX_RANDOM}")));
+            }
+            let theta_i = match range {
+                Some(r) => parse_range(r)?,
+                None => span(theta_i_deg),
+            };
+            SynthGeometry::Random { count, theta_i }
+        }
+        _ => return Err(bad("unknown geometry")),
+    };
+    if range.is_some() && !matches!(geometry, SynthGeometry::Random { .. }) {
+        return Err(InputError(
+            "--theta-i-range scatters the incidence of --geometry random:N only".into(),
+        ));
+    }
+    Ok(geometry)
+}
+
+/// `LO:HI` in degrees, 0 <= LO <= HI < 90.
+fn parse_range(text: &str) -> Result<IncidenceRange, InputError> {
+    let bad = || {
+        InputError(format!(
+            "--theta-i-range {text}: expected LO:HI in degrees with 0 <= LO <= HI < 90"
+        ))
+    };
+    let (lo, hi) = text.split_once(':').ok_or_else(bad)?;
+    let (lo, hi): (f64, f64) = (
+        lo.trim().parse().map_err(|_| bad())?,
+        hi.trim().parse().map_err(|_| bad())?,
+    );
+    if !(0.0 <= lo && lo <= hi && hi < 90.0) {
+        return Err(bad());
+    }
+    Ok(IncidenceRange { lo, hi })
+}
+
+/// The range from the smallest to the largest of the (validated, non-empty) angles.
+fn span(theta_i_deg: &[f64]) -> IncidenceRange {
+    let lo = theta_i_deg.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = theta_i_deg
+        .iter()
+        .copied()
+        .fold(f64::NEG_INFINITY, f64::max);
+    IncidenceRange { lo, hi }
 }
