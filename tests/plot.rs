@@ -298,3 +298,304 @@ fn many_series_and_long_labels() {
     fit_plot(&p, "many", &data, &data, &data).unwrap();
     assert_png(&p);
 }
+
+// ---------------------------------------------------------------------------------------------
+// Hemisphere figures: pixels where they belong.
+
+/// Marker centres are drawn unblended: exactly the scale's colour.
+const COLOUR_TOL: i32 = 0;
+/// The colour bars are filled row by row; their end rows hold the end colours exactly.
+const BAR_TOL: i32 = 0;
+
+/// The decoded RGB pixels of a PNG: (width, height, rows of RGB).
+fn read_rgb(path: &Path) -> (u32, u32, Vec<u8>) {
+    let file = std::io::BufReader::new(std::fs::File::open(path).expect("PNG written"));
+    let mut reader = png::Decoder::new(file).read_info().expect("a PNG");
+    let mut buf = vec![0; reader.output_buffer_size().expect("a buffer size")];
+    let info = reader.next_frame(&mut buf).expect("one frame");
+    let channels = match info.color_type {
+        png::ColorType::Rgb => 3,
+        png::ColorType::Rgba => 4,
+        other => panic!("unexpected colour type {other:?}"),
+    };
+    let rgb = buf[..info.buffer_size()]
+        .chunks(channels)
+        .flat_map(|p| [p[0], p[1], p[2]])
+        .collect();
+    (info.width, info.height, rgb)
+}
+
+fn pixel(img: &(u32, u32, Vec<u8>), (x, y): (i32, i32)) -> [u8; 3] {
+    let i = 3 * (y as usize * img.0 as usize + x as usize);
+    [img.2[i], img.2[i + 1], img.2[i + 2]]
+}
+
+fn assert_colour(got: [u8; 3], want: RGBColor, tol: i32, what: &str) {
+    let want = [want.0, want.1, want.2];
+    let close = got
+        .iter()
+        .zip(want)
+        .all(|(g, w)| (i32::from(*g) - i32::from(w)).abs() <= tol);
+    assert!(close, "{what}: pixel {got:?}, expected {want:?}");
+}
+
+use plotters::style::RGBColor;
+use rrfit::report::plot::{
+    ColourBar, HEMI_HEIGHT, HEMI_WIDTH, HemiPanel, HemisphereFigure, PolarSample, colour_bar_box,
+    diverging, hemisphere_pixel, hemisphere_plot, residual_half_range, viridis,
+};
+
+/// Three directions far apart: the brightest up (phi_s = 90), the dimmest at the backscatter
+/// side, one forward; the model below, equal to, and above the data.
+fn three_samples() -> Vec<PolarSample> {
+    vec![
+        PolarSample {
+            theta_s_deg: 45.0,
+            phi_s_deg: 90.0,
+            data: 1.0,
+            model: 0.5,
+        },
+        PolarSample {
+            theta_s_deg: 60.0,
+            phi_s_deg: 180.0,
+            data: 0.01,
+            model: 0.01,
+        },
+        PolarSample {
+            theta_s_deg: 20.0,
+            phi_s_deg: -30.0,
+            data: 0.1,
+            model: 0.2,
+        },
+    ]
+}
+
+fn write_three(path: &Path) {
+    let samples = three_samples();
+    hemisphere_plot(
+        path,
+        &HemisphereFigure {
+            title: "three directions",
+            model_label: "model",
+            samples: &samples,
+            theta_i_deg: (30.0, 30.0),
+        },
+    )
+    .unwrap();
+}
+
+#[test]
+fn hemisphere_markers_sit_at_their_polar_position_in_their_colour() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("hemi.png");
+    write_three(&path);
+    let img = read_rgb(&path);
+    assert_eq!((img.0, img.1), (HEMI_WIDTH, HEMI_HEIGHT));
+    // The colour scale spans the data and model values: 10^-2 .. 10^0.
+    let at = |panel, ts, phi| pixel(&img, hemisphere_pixel(panel, ts, phi));
+    assert_colour(
+        at(HemiPanel::Data, 45.0, 90.0),
+        viridis(1.0),
+        COLOUR_TOL,
+        "data max",
+    );
+    assert_colour(
+        at(HemiPanel::Data, 60.0, 180.0),
+        viridis(0.0),
+        COLOUR_TOL,
+        "data min",
+    );
+    assert_colour(
+        at(HemiPanel::Data, 20.0, -30.0),
+        viridis(0.5),
+        COLOUR_TOL,
+        "data 0.1",
+    );
+    // log10 0.5 = -0.301: t = 0.8495.
+    let t = (0.5f64.log10() + 2.0) / 2.0;
+    assert_colour(
+        at(HemiPanel::Model, 45.0, 90.0),
+        viridis(t),
+        COLOUR_TOL,
+        "model 0.5",
+    );
+    // Mirrored positions hold no marker (phi_s = 90 is up, not down).
+    assert_ne!(
+        at(HemiPanel::Data, 45.0, -90.0),
+        at(HemiPanel::Data, 45.0, 90.0)
+    );
+    // Residuals ln 2, 0, -ln 2 on a scale of +-0.8 (ln 2 rounded up): red, white, blue.
+    let half = residual_half_range(&three_samples()).unwrap();
+    assert_eq!(half, 0.8);
+    let t = 0.5 + 2f64.ln() / (2.0 * half);
+    assert_colour(
+        at(HemiPanel::Residual, 45.0, 90.0),
+        diverging(t),
+        COLOUR_TOL,
+        "residual +",
+    );
+    assert_colour(
+        at(HemiPanel::Residual, 60.0, 180.0),
+        diverging(0.5),
+        COLOUR_TOL,
+        "residual 0",
+    );
+    let t = 0.5 - 2f64.ln() / (2.0 * half);
+    assert_colour(
+        at(HemiPanel::Residual, 20.0, -30.0),
+        diverging(t),
+        COLOUR_TOL,
+        "residual -",
+    );
+}
+
+#[test]
+fn hemisphere_colour_bars_run_from_low_to_high() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("hemi.png");
+    write_three(&path);
+    let img = read_rgb(&path);
+    for (bar, low, high) in [
+        (ColourBar::Brdf, viridis(0.0), viridis(1.0)),
+        (ColourBar::Residual, diverging(0.0), diverging(1.0)),
+    ] {
+        let ((x0, top), (x1, bottom)) = colour_bar_box(bar);
+        let x = (x0 + x1) / 2;
+        assert_colour(pixel(&img, (x, top)), high, BAR_TOL, "bar top");
+        assert_colour(pixel(&img, (x, bottom)), low, BAR_TOL, "bar bottom");
+    }
+    // The residual bar's middle is the near-white centre of the diverging scale.
+    let ((x0, top), (_, bottom)) = colour_bar_box(ColourBar::Residual);
+    let mid = pixel(&img, (x0 + 5, (top + bottom) / 2));
+    assert!(mid.iter().all(|&c| c > 230), "residual bar middle {mid:?}");
+}
+
+#[test]
+fn hemisphere_with_nothing_to_plot_still_writes_a_figure() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("empty.png");
+    let bad = [PolarSample {
+        theta_s_deg: f64::NAN,
+        phi_s_deg: 0.0,
+        data: -1.0,
+        model: f64::INFINITY,
+    }];
+    for samples in [&bad[..], &[]] {
+        hemisphere_plot(
+            &path,
+            &HemisphereFigure {
+                title: "",
+                model_label: "model",
+                samples,
+                theta_i_deg: (f64::NAN, f64::NAN),
+            },
+        )
+        .unwrap();
+        let img = read_rgb(&path);
+        assert_eq!((img.0, img.1), (HEMI_WIDTH, HEMI_HEIGHT));
+    }
+}
+
+/// Runs the binary in `dir`; panics with its stderr when it fails.
+fn rrfit_ok(dir: &Path, args: &[&str]) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_rrfit"))
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .expect("rrfit runs");
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+fn pngs(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".png"))
+        .collect();
+    names.sort();
+    names
+}
+
+const SYNTH_PARAMS: &str = "rho_d=0.05,rho_s=1.3,s=0.2,q=2,n=1.5,kappa=0.01";
+const QUICK_FIT: [&str; 8] = [
+    "--candidates",
+    "1024",
+    "--top-k",
+    "2",
+    "--backend",
+    "cpu",
+    "--quiet",
+    "--mode",
+];
+
+#[test]
+fn fit_out_writes_a_hemisphere_per_incidence_and_the_in_plane_slice() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    rrfit_ok(
+        d,
+        &[
+            "synth",
+            "--params",
+            SYNTH_PARAMS,
+            "--theta-i",
+            "0,45",
+            "--geometry",
+            "hemisphere:15",
+            "--channels",
+            "sp",
+            "--out",
+            "h.csv",
+        ],
+    );
+    let mut args = vec!["fit", "h.csv", "--out", "out"];
+    args.extend(QUICK_FIT);
+    args.push("all");
+    rrfit_ok(d, &args);
+    assert_eq!(
+        pngs(&d.join("out")),
+        vec![
+            "synthetic_1um_sp_sp_fit.png",
+            "synthetic_1um_sp_sp_hemisphere_0.png",
+            "synthetic_1um_sp_sp_hemisphere_45.png",
+            "synthetic_1um_sp_sp_residuals.png",
+            "synthetic_1um_sp_trace.png",
+        ]
+    );
+    let img = read_rgb(&d.join("out/synthetic_1um_sp_sp_hemisphere_45.png"));
+    assert_eq!((img.0, img.1), (HEMI_WIDTH, HEMI_HEIGHT));
+
+    // Scattered incidence without in-plane rows: 10-degree spans, no curve figure.
+    rrfit_ok(
+        d,
+        &[
+            "synth",
+            "--params",
+            SYNTH_PARAMS,
+            "--geometry",
+            "random:400",
+            "--theta-i-range",
+            "20:40",
+            "--channels",
+            "pp",
+            "--out",
+            "r.csv",
+        ],
+    );
+    let mut args = vec!["fit", "r.csv", "--out", "rand"];
+    args.extend(QUICK_FIT);
+    args.push("all");
+    rrfit_ok(d, &args);
+    assert_eq!(
+        pngs(&d.join("rand")),
+        vec![
+            "synthetic_1um_pp_pp_hemisphere_20-30.png",
+            "synthetic_1um_pp_pp_hemisphere_30-40.png",
+            "synthetic_1um_pp_trace.png",
+        ]
+    );
+}

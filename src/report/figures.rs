@@ -1,13 +1,19 @@
-//! The figures of a scene's fits: data against the per-angle (solid) and 'all' (dashed)
-//! model curves, residuals, and error against run time.
+//! The figures of a scene's fits: in-plane data against the per-angle (solid) and 'all'
+//! (dashed) model curves, residuals, error against run time, and for out-of-plane data the
+//! hemisphere of each incidence span (data, model, residual).
 
 use std::path::{Path, PathBuf};
 
-use crate::data::Scene;
-use crate::fit::{SceneFits, angle_label};
+use crate::data::{Point, Scene};
+use crate::fit::{FitResult, SceneFits, angle_label};
 use crate::model::{Channel, Geometry, ModelSpec, Params, PointTerms, ln_f};
 
-use super::plot::{PlotError, Series, fit_plot, residual_plot, trace_plot};
+use super::hemisphere::{
+    IncidenceSpan, has_out_of_plane, hemisphere_samples, in_plane_theta_s, incidence_spans,
+};
+use super::plot::{
+    HemisphereFigure, PlotError, Series, fit_plot, hemisphere_plot, residual_plot, trace_plot,
+};
 
 /// Signed theta_s of the model curves: -89.5 to 89.5 degrees in 0.5 degree steps.
 fn curve_angles() -> impl Iterator<Item = f64> {
@@ -43,8 +49,10 @@ pub fn scene_stem(sf: &SceneFits) -> String {
         .collect()
 }
 
-/// Writes `<stem>_<channel>_fit.png`, `_residuals.png` per channel and `<stem>_trace.png`;
-/// returns the paths written.
+/// Writes `<stem>_<channel>_fit.png`, `_residuals.png` per channel (of the in-plane rows; left
+/// out for a channel with out-of-plane rows only), `<stem>_<channel>_hemisphere_<span>.png`
+/// per incidence span of a channel with out-of-plane rows, and `<stem>_trace.png`; returns the
+/// paths written.
 pub fn scene_figures(
     dir: &Path,
     scene: &Scene,
@@ -55,18 +63,37 @@ pub fn scene_figures(
     let all = sf.fits.iter().find(|f| f.label == "all");
     let mut written = Vec::new();
     for &c in &scene.channels {
+        let out_of_plane = has_out_of_plane(scene.points.iter().filter(|p| p.channel == c));
+        if out_of_plane {
+            written.extend(hemisphere_figures(dir, &stem, scene, sf, spec, c)?);
+        }
+        let in_plane = |p: &&Point| in_plane_theta_s(p.theta_s_deg, p.phi_s_deg).is_some();
+        if out_of_plane
+            && !scene
+                .points
+                .iter()
+                .filter(|p| p.channel == c)
+                .any(|p| in_plane(&p))
+        {
+            continue;
+        }
         let mut data = Vec::new();
         let mut solid = Vec::new();
         let mut dashed = Vec::new();
         let mut residuals = Vec::new();
         for &ti in &scene.theta_i_deg {
             let sub = scene.at_incidence(ti);
-            let pts: Vec<_> = sub.points.iter().filter(|p| p.channel == c).collect();
+            let pts: Vec<_> = sub
+                .points
+                .iter()
+                .filter(|p| p.channel == c)
+                .filter(in_plane)
+                .collect();
             let a = angle_label(ti);
             data.push(Series {
                 label: format!("data theta_i = {a}°"),
                 theta_i_deg: ti,
-                points: pts.iter().map(|p| (p.theta_s_deg, p.brdf)).collect(),
+                points: pts.iter().map(|p| (signed(p), p.brdf)).collect(),
             });
             let per_angle = sf.fits.iter().find(|f| {
                 f.label != "all" && f.theta_i_deg.first().is_some_and(|t| (t - ti).abs() < 1e-9)
@@ -98,13 +125,16 @@ pub fn scene_figures(
                         .iter()
                         .map(|p| {
                             let t = PointTerms::new(p.geometry());
-                            (p.theta_s_deg, p.brdf.ln() - ln_f(spec, &f.params, c, &t))
+                            (signed(p), p.brdf.ln() - ln_f(spec, &f.params, c, &t))
                         })
                         .collect(),
                 });
             }
         }
-        let title = format!("{} {} um {c}", sf.material, sf.wavelength_um);
+        let mut title = format!("{} {} um {c}", sf.material, sf.wavelength_um);
+        if out_of_plane {
+            title.push_str(" (in-plane rows)");
+        }
         let path = dir.join(format!("{stem}_{}_fit.png", c.name()));
         fit_plot(&path, &title, &data, &solid, &dashed)?;
         written.push(path);
@@ -127,5 +157,79 @@ pub fn scene_figures(
         &traces,
     )?;
     written.push(path);
+    Ok(written)
+}
+
+/// The signed theta_s of an in-plane point.
+fn signed(p: &Point) -> f64 {
+    in_plane_theta_s(p.theta_s_deg, p.phi_s_deg).unwrap_or(p.theta_s_deg)
+}
+
+/// The fit a hemisphere figure of `span` shows: the span's own fit (labelled as the span),
+/// else the 'all' fit.
+pub fn span_fit<'a>(sf: &'a SceneFits, span: &IncidenceSpan) -> Option<&'a FitResult> {
+    let label = span.label();
+    sf.fits
+        .iter()
+        .find(|f| f.label == label)
+        .or_else(|| sf.fits.iter().find(|f| f.label == "all"))
+}
+
+/// `<stem>_<channel>_hemisphere_<span>.png` for each incidence span of channel `c`.
+fn hemisphere_figures(
+    dir: &Path,
+    stem: &str,
+    scene: &Scene,
+    sf: &SceneFits,
+    spec: ModelSpec,
+    c: Channel,
+) -> Result<Vec<PathBuf>, PlotError> {
+    let angles: Vec<f64> = scene
+        .points
+        .iter()
+        .filter(|p| p.channel == c)
+        .map(|p| p.theta_i_deg)
+        .collect();
+    let mut written = Vec::new();
+    for span in incidence_spans(&angles) {
+        let Some(fit) = span_fit(sf, &span) else {
+            continue;
+        };
+        let model = |p: &Point| ln_f(spec, &fit.params, c, &PointTerms::new(p.geometry())).exp();
+        let samples = hemisphere_samples(&scene.points, c, span, model);
+        let which = if fit.label == "all" {
+            "'all' fit"
+        } else {
+            "own fit"
+        };
+        let delta = samples.iter().map(|s| s.residual().abs()).sum::<f64>() / samples.len() as f64;
+        let title = format!(
+            "{} {} um {c}, theta_i {}°: {which}, delta = {delta:.4}",
+            sf.material,
+            sf.wavelength_um,
+            span.label()
+        );
+        let model_label = format!("model ({which})");
+        let hi = if span.is_single() {
+            span.hi
+        } else {
+            span.hi.min(90.0)
+        };
+        let path = dir.join(format!(
+            "{stem}_{}_hemisphere_{}.png",
+            c.name(),
+            span.label()
+        ));
+        hemisphere_plot(
+            &path,
+            &HemisphereFigure {
+                title: &title,
+                model_label: &model_label,
+                samples: &samples,
+                theta_i_deg: (span.lo, hi),
+            },
+        )?;
+        written.push(path);
+    }
     Ok(written)
 }

@@ -2,6 +2,7 @@
 
 pub mod cross;
 pub mod figures;
+pub mod hemisphere;
 pub mod json;
 pub mod plot;
 pub mod tables;

@@ -21,6 +21,13 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use plotters::style::{FontStyle, register_font};
 
+mod hemisphere;
+pub use hemisphere::{
+    ColourBar, HEMI_HEIGHT, HEMI_WIDTH, HemiPanel, HemisphereFigure, PolarSample, brdf_log_range,
+    brdf_ticks, colour_bar_box, diverging, hemisphere_pixel, hemisphere_plot, residual_half_range,
+    residual_ticks, viridis,
+};
+
 /// One curve or marker set: x = signed theta_s in degrees, y = BRDF in 1/sr (> 0; plotted on a
 /// log axis). In [`residual_plot`] y is a residual instead (any sign, linear axis).
 #[derive(Debug, Clone, PartialEq)]
@@ -99,8 +106,17 @@ fn ensure_font() -> Result<(), PlotError> {
         .map_err(PlotError::Font)
 }
 
-/// Renders `draw` into a temporary PNG next to `path`, then renames it onto `path`.
+/// Renders `draw` into a temporary `WIDTH` x `HEIGHT` PNG next to `path`, then renames it onto
+/// `path`.
 fn write_png<F>(path: &Path, draw: F) -> Result<(), PlotError>
+where
+    F: FnOnce(&Area<'_>) -> DrawResult,
+{
+    write_png_sized(path, (WIDTH, HEIGHT), draw)
+}
+
+/// As [`write_png`], at any size.
+fn write_png_sized<F>(path: &Path, size: (u32, u32), draw: F) -> Result<(), PlotError>
 where
     F: FnOnce(&Area<'_>) -> DrawResult,
 {
@@ -122,7 +138,7 @@ where
         message: e.to_string(),
     })?;
     let drawn = (|| -> DrawResult {
-        let root = BitMapBackend::new(tmp.path(), (WIDTH, HEIGHT)).into_drawing_area();
+        let root = BitMapBackend::new(tmp.path(), size).into_drawing_area();
         root.fill(&WHITE).map_err(msg)?;
         draw(&root)?;
         root.present().map_err(msg)
