@@ -544,3 +544,133 @@ fn snapshots_of_the_main_views() {
     results.extend_harness(&mut h);
     results.unwrap();
 }
+
+// ---------------------------------------------------------------------------------------------
+// The hemisphere view of out-of-plane data.
+
+use rrfit::model::{Geometry, PointTerms, ln_f};
+use rrfit::synth::{
+    IncidenceRange, SynthGeometry, SynthSpec, generate_with, ring_angles, ring_azimuths, to_csv,
+};
+use rrfit::viewer::hemi_view::PlotKind;
+
+/// The view's model against the model at the same direction written as (|theta_s|, 180):
+/// sin and cos of pi round.
+const MODEL_REL_TOL: f64 = 1e-12;
+
+/// A synthetic out-of-plane file (channel pp) in `dir`.
+fn out_of_plane_file(dir: &std::path::Path, geometry: &SynthGeometry) -> std::path::PathBuf {
+    let spec = SynthSpec {
+        material: "synthetic".into(),
+        wavelength_um: 1.0,
+        params: Params {
+            rho_d: 0.02,
+            rho_s: 1.0,
+            s: 0.15,
+            q: 2.0,
+            n: 1.5,
+            kappa: 0.01,
+        },
+        model: ModelSpec::default(),
+        theta_i_deg: vec![0.0, 30.0, 60.0],
+        theta_s_deg: Vec::new(),
+        channels: vec![Channel::Pp],
+        noise: 0.02,
+        floor: 0.0,
+        seed: 1,
+    };
+    let rows = generate_with(&spec, geometry).expect("rows");
+    let path = dir.join("hemisphere.csv");
+    std::fs::write(&path, to_csv(&spec, &rows)).unwrap();
+    path
+}
+
+fn open_file(path: std::path::PathBuf) -> ViewerApp {
+    ViewerApp::open(&ViewerOptions {
+        file: Some(path),
+        ..Default::default()
+    })
+}
+
+#[test]
+fn the_hemisphere_view_is_offered_and_drawn_for_an_out_of_plane_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let step = 10.0;
+    let path = out_of_plane_file(dir.path(), &SynthGeometry::Hemisphere { step_deg: step });
+    let mut h = harness(open_file(path), [1400.0, 900.0]);
+    let per_angle: usize = ring_angles(step)
+        .iter()
+        .map(|&t| ring_azimuths(t, step))
+        .sum();
+    {
+        let st = &h.state().state;
+        assert!(st.error.is_none(), "{:?}", st.error);
+        assert!(st.views.out_of_plane);
+        assert_eq!(st.views.plot_kind(st.plot), PlotKind::Hemisphere);
+        let hemi = &st.views.hemi;
+        assert_eq!(hemi.spans.len(), 3);
+        assert_eq!(hemi.samples.len(), per_angle);
+        for (k, layer) in hemi.layers.iter().enumerate() {
+            let n: usize = layer.iter().map(|l| l.points.len()).sum();
+            assert_eq!(n, per_angle, "panel {k} draws every direction");
+        }
+    }
+    // The view draws its panels and colour bars.
+    h.get_by_label("residual ln x - ln f");
+    h.get_by_label("BRDF (1/sr)");
+
+    // The third span is theta_i = 60: the model panel holds the current parameters' model
+    // there (evaluated here at the polar direction, backscatter as phi_s = 180).
+    h.state_mut().state.plot.span = 2;
+    h.run();
+    let st = &h.state().state;
+    let hemi = &st.views.hemi;
+    assert_eq!(hemi.samples.len(), per_angle);
+    for s in &hemi.samples {
+        let t = PointTerms::new(Geometry::from_degrees(60.0, s.theta_s_deg, s.phi_s_deg));
+        let f = ln_f(st.settings.spec, &st.params, Channel::Pp, &t).exp();
+        assert!(((s.model - f) / f).abs() < MODEL_REL_TOL, "{s:?}: {f}");
+    }
+
+    // The in-plane curves are offered too, with the in-plane rows only: 0 and +-10 .. +-80.
+    h.get_by_label("in-plane curves").click();
+    h.run();
+    let st = &h.state().state;
+    assert_eq!(st.views.plot_kind(st.plot), PlotKind::Curves);
+    assert_eq!(st.views.angles[0].data.points.len(), 17);
+    h.get_by_label("hemisphere").click();
+    h.run();
+    let st = &h.state().state;
+    assert_eq!(st.views.plot_kind(st.plot), PlotKind::Hemisphere);
+}
+
+#[test]
+fn the_hemisphere_view_of_ten_thousand_rows_is_built_once_per_change() {
+    let dir = tempfile::tempdir().unwrap();
+    let geometry = SynthGeometry::Random {
+        count: 10_000,
+        theta_i: IncidenceRange { lo: 0.0, hi: 70.0 },
+    };
+    let path = out_of_plane_file(dir.path(), &geometry);
+    let mut h = harness(open_file(path), [1400.0, 900.0]);
+    let rebuilds = |h: &Harness<'_, ViewerApp>| h.state().state.views.hemi.rebuilds;
+    let (spans, first) = {
+        let hemi = &h.state().state.views.hemi;
+        (hemi.spans.len(), hemi.samples.len())
+    };
+    // Scattered incidence is shown in 10-degree spans.
+    assert_eq!(spans, 7);
+    assert!(first > 0 && first < 10_000, "{first}");
+    let r0 = rebuilds(&h);
+    h.run_steps(5);
+    assert_eq!(rebuilds(&h), r0, "frames without a change rebuild nothing");
+    let model_before = h.state().state.views.hemi.layers[1].clone();
+    h.get_by_role_and_label(Role::Slider, "n")
+        .set_value_accesskit(3.0);
+    h.run();
+    let after = rebuilds(&h);
+    assert!(after > r0, "a parameter change rebuilds the view");
+    assert_ne!(h.state().state.views.hemi.layers[1], model_before);
+    h.run_steps(5);
+    assert_eq!(rebuilds(&h), after);
+}

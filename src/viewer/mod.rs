@@ -5,7 +5,8 @@
 //! State and computing are kept apart from the UI:
 //! - `state`: plain structs (selection, parameters and locks, settings, results, error panel)
 //!   and the actions on them;
-//! - `views`: what the plots and tables show, computed from the state, no UI;
+//! - `views`: what the plots and tables show, computed from the state, no UI (`hemi_view`:
+//!   the hemisphere view of out-of-plane scenes);
 //! - `worker`: the fit pipeline (`fit::fit_scene`) on a thread, with progress and cancel;
 //! - `files`: data files (bundled examples built in), parameter sets, reports, PNG export;
 //! - `gpu`: eframe's device opened with the search's limits and shared with it;
@@ -14,6 +15,7 @@
 pub mod app;
 pub mod files;
 pub mod gpu;
+pub mod hemi_view;
 pub mod panels;
 pub mod state;
 pub mod views;

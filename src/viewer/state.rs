@@ -8,6 +8,7 @@ use crate::fit::{FitMode, FitOptions, SceneFits};
 use crate::model::params::ParamError;
 use crate::model::{Channel, ModelSpec, PARAM_NAMES, ParamSpace, Params};
 
+use super::hemi_view::PlotChoice;
 use super::views::Views;
 
 /// Where the parameters start: a glossy dielectric, inside every default bound.
@@ -271,6 +272,8 @@ pub struct ViewerState {
     pub cross_channel: Option<Channel>,
     pub residual_source: ResidualSource,
     pub show: Show,
+    /// The main plot: curves or hemisphere, and the hemisphere's incidence span.
+    pub plot: PlotChoice,
     pub tab: Tab,
     pub paths: Paths,
     pub error: Option<ErrorReport>,
@@ -304,6 +307,7 @@ impl ViewerState {
             cross_channel: None,
             residual_source: ResidualSource::default(),
             show: Show::default(),
+            plot: PlotChoice::default(),
             tab: Tab::default(),
             paths: Paths {
                 png: "rrfit_view.png".into(),

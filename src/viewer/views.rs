@@ -1,18 +1,21 @@
 //! What the plots and tables show, computed from the state with no UI: per incident angle the
 //! data, the model curve of the current parameters, the fitted curves, the residuals and the
-//! log error; the cross-term view; the traces of the last fit. Each part is recomputed only
-//! when what it depends on changed, so moving a control costs one model evaluation per data
-//! point and curve point.
+//! log error; the cross-term view; the traces of the last fit; the hemisphere view of
+//! out-of-plane scenes (`hemi_view`). Each part is recomputed only when what it depends on
+//! changed, so moving a control costs one model evaluation per data point and curve point.
+//! The curves show the in-plane rows; an angle without any gets no curves.
 
-use crate::data::{Scene, same_angle};
+use crate::data::{Point, Scene, same_angle};
 use crate::fit::angle_label;
 use crate::model::brdf::abs_log_error;
-use crate::model::{Channel, EvalPoint, ModelSpec, Params, ln_f, log_error};
+use crate::model::{Channel, EvalPoint, ModelSpec, Params, PointTerms, ln_f, log_error};
 use crate::report::cross::{SourceFits, cross_table};
 use crate::report::figures::model_curve;
+use crate::report::hemisphere::{has_out_of_plane, in_plane_theta_s};
 use crate::report::plot::Series;
 use crate::report::tables::Table;
 
+use super::hemi_view::{HemiView, PlotChoice, PlotKind};
 use super::state::{ResidualSource, ViewerState};
 
 /// One incident angle of a scene.
@@ -21,7 +24,7 @@ pub struct AngleView {
     pub theta_i_deg: f64,
     /// "20", "0.001": the angle as the tables print it.
     pub label: String,
-    /// The measurements: (theta_s, BRDF).
+    /// The in-plane measurements: (signed theta_s, BRDF).
     pub data: Series,
     /// The model of the current parameters: (theta_s, f).
     pub current: Series,
@@ -31,9 +34,11 @@ pub struct AngleView {
     pub all: Option<Series>,
     /// (theta_s, ln x - ln f) for the chosen residual source; empty where it has no fit.
     pub residuals: Vec<[f64; 2]>,
-    /// delta of the current parameters at this angle.
+    /// delta of the current parameters at this angle (every row, in plane or not).
     pub delta: f64,
     points: Vec<EvalPoint>,
+    /// The evaluation points of `data`, in its order.
+    in_plane: Vec<EvalPoint>,
 }
 
 /// The current parameters applied to another channel of the same material and wavelength.
@@ -94,6 +99,10 @@ pub struct Views {
     pub cross_table: Option<Table>,
     /// (label, [(seconds, delta)]) of each fit on show.
     pub traces: Vec<(String, Vec<[f64; 2]>)>,
+    /// Whether the scene holds rows out of the plane of incidence.
+    pub out_of_plane: bool,
+    /// The hemisphere view (kept up to date while it is on show).
+    pub hemi: HemiView,
 }
 
 impl Views {
@@ -103,6 +112,19 @@ impl Views {
         self.refresh_curves(st);
         self.refresh_cross(st);
         self.refresh_table(st);
+        if self.plot_kind(st.plot) == PlotKind::Hemisphere {
+            self.hemi.refresh(st);
+        }
+    }
+
+    /// The main plot on show: the choice where the scene offers it, else the hemisphere for an
+    /// out-of-plane scene and the curves for an in-plane one.
+    pub fn plot_kind(&self, choice: PlotChoice) -> PlotKind {
+        match (self.out_of_plane, choice.kind) {
+            (false, _) => PlotKind::Curves,
+            (true, Some(k)) => k,
+            (true, None) => PlotKind::Hemisphere,
+        }
     }
 
     fn refresh_geometry(&mut self, st: &ViewerState) {
@@ -112,6 +134,10 @@ impl Views {
         self.geometry_rev = Some(st.scene_rev);
         self.curve_key = None;
         self.angles = st.scene.as_ref().map(angle_views).unwrap_or_default();
+        self.out_of_plane = st
+            .scene
+            .as_ref()
+            .is_some_and(|s| has_out_of_plane(&s.points));
         self.n_points = self.angles.iter().map(|a| a.points.len()).sum();
         self.log_range = log_range(&self.angles);
     }
@@ -142,6 +168,10 @@ impl Views {
         let p = st.params;
         let run = st.results.as_ref().filter(|_| key.results_match);
         for a in &mut self.angles {
+            a.delta = log_error(spec, &p, &a.points);
+            if a.data.points.is_empty() {
+                continue;
+            }
             a.current = model_curve(
                 spec,
                 &p,
@@ -149,7 +179,6 @@ impl Views {
                 a.theta_i_deg,
                 format!("model {}°", a.label),
             );
-            a.delta = log_error(spec, &p, &a.points);
             if results_changed {
                 a.per_angle = run.and_then(|r| {
                     r.per_angle(a.theta_i_deg).map(|f| {
@@ -173,7 +202,7 @@ impl Views {
             };
             a.residuals = match source {
                 Some((spec, params)) => a
-                    .points
+                    .in_plane
                     .iter()
                     .zip(&a.data.points)
                     .map(|(pt, &(ts, _))| {
@@ -234,9 +263,12 @@ impl Views {
         let p = st.params;
         if let Some(cross) = &mut self.cross {
             for a in &mut cross.angles {
+                a.delta = log_error(spec, &p, &a.points);
+                if a.data.points.is_empty() {
+                    continue;
+                }
                 let label = format!("model {}°", a.label);
                 a.current = model_curve(spec, &p, cross.channel, a.theta_i_deg, label);
-                a.delta = log_error(spec, &p, &a.points);
             }
             cross.delta = scene_delta(spec, &p, &cross.angles);
         }
@@ -280,32 +312,61 @@ impl Views {
     }
 }
 
-/// Per incident angle: data and evaluation points, curves still empty.
+/// The points of each of the scene's (ascending, distinct) incident angles, in one pass.
+fn points_by_angle(scene: &Scene) -> Vec<Vec<&Point>> {
+    let angles = &scene.theta_i_deg;
+    let mut out: Vec<Vec<&Point>> = vec![Vec::new(); angles.len()];
+    for p in &scene.points {
+        let k = angles.partition_point(|&t| t < p.theta_i_deg && !same_angle(t, p.theta_i_deg));
+        if let Some(v) = out
+            .get_mut(k)
+            .filter(|_| same_angle(angles[k], p.theta_i_deg))
+        {
+            v.push(p);
+        }
+    }
+    out
+}
+
+fn eval_point(p: &Point) -> EvalPoint {
+    EvalPoint {
+        terms: PointTerms::new(p.geometry()),
+        channel: p.channel,
+        ln_x: p.brdf.ln(),
+    }
+}
+
+/// Per incident angle: data (in plane) and evaluation points (all), curves still empty.
 fn angle_views(scene: &Scene) -> Vec<AngleView> {
     scene
         .theta_i_deg
         .iter()
-        .map(|&ti| {
-            let sub = scene.at_incidence(ti);
+        .zip(points_by_angle(scene))
+        .map(|(&ti, pts)| {
             let label = angle_label(ti);
             let empty = |l: String| Series {
                 label: l,
                 theta_i_deg: ti,
                 points: Vec::new(),
             };
+            let in_plane: Vec<(f64, &Point)> = pts
+                .iter()
+                .filter_map(|p| in_plane_theta_s(p.theta_s_deg, p.phi_s_deg).map(|ts| (ts, *p)))
+                .collect();
             AngleView {
                 theta_i_deg: ti,
                 data: Series {
                     label: format!("data {label}°"),
                     theta_i_deg: ti,
-                    points: sub.points.iter().map(|p| (p.theta_s_deg, p.brdf)).collect(),
+                    points: in_plane.iter().map(|(ts, p)| (*ts, p.brdf)).collect(),
                 },
                 current: empty(format!("model {label}°")),
                 per_angle: None,
                 all: None,
                 residuals: Vec::new(),
                 delta: f64::INFINITY,
-                points: sub.eval_points(),
+                points: pts.iter().map(|p| eval_point(p)).collect(),
+                in_plane: in_plane.iter().map(|(_, p)| eval_point(p)).collect(),
                 label,
             }
         })

@@ -1,17 +1,19 @@
 //! The plots (egui_plot): log BRDF against signed theta_s with the data as markers and the
 //! model curves (current parameters solid and wider, per-angle fits solid, 'all' fit dashed,
 //! one colour per incident angle, as in the CLI's figures); the residuals ln x - ln f; the
-//! error against time of the last fit. The BRDF axis shows log10 values labelled as powers of
-//! ten.
+//! error against time of the last fit; for out-of-plane scenes the hemisphere (data, model
+//! and residual as polar plots of colour-coded markers with their colour bars, as in the
+//! CLI's hemisphere figures). The BRDF axis shows log10 values labelled as powers of ten.
 
 use egui_plot::{
     GridInput, GridMark, HoverPosition, Legend, Line, LineStyle, Plot, PlotPoints, Points,
     uniform_grid_spacer,
 };
 
-use crate::report::plot::Series;
-use crate::viewer::panels::{angle_color, angle_marker};
-use crate::viewer::state::{Show, ViewerState};
+use crate::report::plot::{Series, brdf_ticks, diverging, residual_ticks, viridis};
+use crate::viewer::hemi_view::{ColourLayer, LEVELS, PlotKind, level_centre, polar_xy};
+use crate::viewer::panels::{angle_color, angle_marker, fmt_delta};
+use crate::viewer::state::{ResidualSource, Show, ViewerState};
 use crate::viewer::views::AngleView;
 
 /// "1e-3" at whole decades, else three significant digits.
@@ -211,8 +213,13 @@ fn plot_header(ui: &mut egui::Ui, st: &mut ViewerState) {
     });
 }
 
-/// The main plot: data, current model, fits.
+/// The main plot: data, current model, fits; or the hemisphere of an out-of-plane scene.
 pub fn main_plot(ui: &mut egui::Ui, st: &mut ViewerState) {
+    plot_kind_choice(ui, st);
+    if st.views.plot_kind(st.plot) == PlotKind::Hemisphere {
+        hemisphere_view(ui, st);
+        return;
+    }
     plot_header(ui, st);
     let dark = ui.visuals().dark_mode;
     let show = st.show;
@@ -329,5 +336,270 @@ pub fn cross_plot(ui: &mut egui::Ui, st: &ViewerState) {
     )
     .show(ui, |plot_ui| {
         draw_angles(plot_ui, &cross.angles, show, dark);
+    });
+}
+
+/// Curves or hemisphere, offered where the scene has out-of-plane rows.
+fn plot_kind_choice(ui: &mut egui::Ui, st: &mut ViewerState) {
+    if !st.views.out_of_plane {
+        return;
+    }
+    let before = st.views.plot_kind(st.plot);
+    let mut kind = before;
+    ui.horizontal(|ui| {
+        ui.label("Plot:");
+        ui.selectable_value(&mut kind, PlotKind::Hemisphere, "hemisphere")
+            .on_hover_text("Data, model and residual over the scattering hemisphere");
+        ui.selectable_value(&mut kind, PlotKind::Curves, "in-plane curves")
+            .on_hover_text("The rows in the plane of incidence against signed theta_s");
+    });
+    if kind != before {
+        st.plot.kind = Some(kind);
+        st.refresh_views();
+    }
+}
+
+/// The span, the model on show and the delta above the hemisphere plots.
+fn hemisphere_header(ui: &mut egui::Ui, st: &mut ViewerState) {
+    let before = (st.plot.span, st.residual_source);
+    ui.horizontal_wrapped(|ui| {
+        let hemi = &st.views.hemi;
+        let current = hemi
+            .spans
+            .get(hemi.span)
+            .map(|s| format!("{}°", s.label()))
+            .unwrap_or_else(|| "-".into());
+        let l = ui.label("theta_i");
+        egui::ComboBox::from_id_salt("hemi_span")
+            .selected_text(current)
+            .show_ui(ui, |ui| {
+                for (i, s) in hemi.spans.iter().enumerate() {
+                    ui.selectable_value(&mut st.plot.span, i, format!("{}°", s.label()));
+                }
+            })
+            .response
+            .labelled_by(l.id);
+        let l = ui.label("model");
+        egui::ComboBox::from_id_salt("hemi_model")
+            .selected_text(st.residual_source.name())
+            .show_ui(ui, |ui| {
+                for r in ResidualSource::ALL {
+                    ui.selectable_value(&mut st.residual_source, r, r.name());
+                }
+            })
+            .response
+            .labelled_by(l.id);
+        let hemi = &st.views.hemi;
+        ui.label(format!(
+            "{} directions, delta {}",
+            hemi.samples.len(),
+            fmt_delta(hemi.delta)
+        ));
+    });
+    if (st.plot.span, st.residual_source) != before {
+        st.refresh_views();
+    }
+}
+
+/// Width of a colour bar with its labels.
+const BAR_SPACE: f32 = 78.0;
+
+/// Data, model and residual over the hemisphere, with the BRDF and residual colour bars.
+fn hemisphere_view(ui: &mut egui::Ui, st: &mut ViewerState) {
+    hemisphere_header(ui, st);
+    let title = st.scene.as_ref().map(|s| s.label()).unwrap_or_default();
+    ui.label(egui::RichText::new(title).strong());
+    let hemi = &st.views.hemi;
+    if hemi.samples.is_empty() {
+        ui.weak("no rows of this channel at the chosen incidence");
+        return;
+    }
+    let spacing = ui.spacing().item_spacing.x;
+    let width = ui.available_width() - 2.0 * BAR_SPACE - 5.0 * spacing;
+    let size = (width / 3.0).min(ui.available_height() - 30.0).max(120.0);
+    let radius = marker_radius(hemi.samples.len(), size);
+    let dark = ui.visuals().dark_mode;
+    let specular = hemi
+        .spans
+        .get(hemi.span)
+        .map(|s| (s.lo, s.hi.min(90.0)))
+        .unwrap_or((f64::NAN, f64::NAN));
+    let model_caption = format!("model: {}", hemi.model_label);
+    let panels = [
+        ("hemi_data", "data"),
+        ("hemi_model", model_caption.as_str()),
+        ("hemi_residual", "residual ln x - ln f"),
+    ];
+    let plot = |ui: &mut egui::Ui, k: usize| {
+        let (id, caption) = panels[k];
+        polar_plot(
+            ui,
+            id,
+            caption,
+            &hemi.layers[k],
+            size,
+            radius,
+            specular,
+            dark,
+        );
+    };
+    ui.horizontal_top(|ui| {
+        plot(ui, 0);
+        plot(ui, 1);
+        let brdf = hemi.log_range.map(viewer_brdf_ticks).unwrap_or_default();
+        colour_bar(ui, "BRDF (1/sr)", size, &brdf, viridis);
+        plot(ui, 2);
+        let res = hemi.residual_half.map(residual_ticks).unwrap_or_default();
+        colour_bar(ui, "ln x - ln f", size, &res, diverging);
+    });
+    ui.weak(
+        "radius theta_s (0-90°), angle phi_s from the forward direction (0° right, source at \
+         180°); + the specular direction",
+    );
+}
+
+/// The ticks of the PNG's BRDF colour bar, labelled "2e-2" (the window's font has no
+/// superscripts).
+fn viewer_brdf_ticks((lo, hi): (f64, f64)) -> Vec<(f64, String)> {
+    brdf_ticks(lo, hi)
+        .into_iter()
+        .map(|(t, _)| (t, format!("{:.0e}", 10f64.powf(lo + t * (hi - lo)))))
+        .collect()
+}
+
+/// Half the spacing of n directions over a disc of `size` pixels, within 1.5 and 6 points.
+fn marker_radius(n: usize, size: f32) -> f32 {
+    let r = 0.5 * size / 2.0 * (std::f32::consts::PI / n.max(1) as f32).sqrt();
+    r.clamp(1.5, 6.0)
+}
+
+fn color_of(rgb: [u8; 3]) -> egui::Color32 {
+    egui::Color32::from_rgb(rgb[0], rgb[1], rgb[2])
+}
+
+/// One polar plot: rings at 30, 60, 90 degrees, spokes every 45, the layers' markers.
+fn polar_plot(
+    ui: &mut egui::Ui,
+    id: &str,
+    caption: &str,
+    layers: &[ColourLayer],
+    size: f32,
+    radius: f32,
+    specular: (f64, f64),
+    dark: bool,
+) {
+    ui.vertical(|ui| {
+        ui.label(caption);
+        let grid = ui_gray(dark).gamma_multiply(0.6);
+        Plot::new(id)
+            .width(size)
+            .height(size)
+            .data_aspect(1.0)
+            .show_axes(false)
+            .show_grid(false)
+            .default_x_bounds(-100.0, 100.0)
+            .default_y_bounds(-100.0, 100.0)
+            .label_formatter(|h| {
+                let (name, p) = match h {
+                    HoverPosition::NearDataPoint {
+                        plot_name,
+                        position,
+                        ..
+                    } => (format!("{plot_name}\n"), position),
+                    HoverPosition::Elsewhere { position } => (String::new(), position),
+                };
+                let ts = p.x.hypot(p.y);
+                let phi = p.y.atan2(p.x).to_degrees();
+                Some(format!("{name}theta_s = {ts:.1} deg\nphi_s = {phi:.1} deg"))
+            })
+            .show(ui, |plot_ui| {
+                for ts in [30.0, 60.0, 90.0] {
+                    let ring: PlotPoints<'_> = (0..=120)
+                        .map(|k| polar_xy(ts, 3.0 * f64::from(k)))
+                        .collect();
+                    plot_ui.line(Line::new("", ring).color(grid).width(1.0));
+                    plot_ui.text(egui_plot::Text::new(
+                        "",
+                        polar_xy(ts + 4.0, 112.5).into(),
+                        format!("{ts:.0}°"),
+                    ));
+                }
+                for k in 0..8 {
+                    let phi = 45.0 * f64::from(k);
+                    let spoke: PlotPoints<'_> = vec![[0.0, 0.0], polar_xy(90.0, phi)].into();
+                    plot_ui.line(Line::new("", spoke).color(grid).width(0.5));
+                }
+                let specular: PlotPoints<'_> =
+                    vec![polar_xy(specular.0, 0.0), polar_xy(specular.1, 0.0)].into();
+                plot_ui.points(
+                    Points::new("specular direction", specular)
+                        .shape(egui_plot::MarkerShape::Plus)
+                        .color(ui_gray(dark))
+                        .radius(6.0),
+                );
+                for l in layers {
+                    plot_ui.points(
+                        Points::new(layer_name(l), l.points.clone())
+                            .color(color_of(l.rgb))
+                            .radius(radius)
+                            .filled(true),
+                    );
+                }
+            });
+    });
+}
+
+fn layer_name(l: &ColourLayer) -> String {
+    format!("level {} of {LEVELS}", l.level + 1)
+}
+
+/// A vertical colour bar of `colour(t)`, t = 0 at the bottom, with its ticks.
+fn colour_bar(
+    ui: &mut egui::Ui,
+    caption: &str,
+    height: f32,
+    ticks: &[(f64, String)],
+    colour: fn(f64) -> plotters::style::RGBColor,
+) {
+    ui.vertical(|ui| {
+        ui.label(caption);
+        let (rect, _) = ui.allocate_exact_size(egui::vec2(BAR_SPACE, height), egui::Sense::hover());
+        let bar = egui::Rect::from_min_size(
+            rect.min + egui::vec2(4.0, 8.0),
+            egui::vec2(16.0, height - 16.0),
+        );
+        let painter = ui.painter_at(rect);
+        let steps = 2 * LEVELS;
+        for k in 0..steps {
+            let t0 = k as f32 / steps as f32;
+            let t1 = (k + 1) as f32 / steps as f32;
+            let c = colour(level_centre(k * LEVELS / steps));
+            let r = egui::Rect::from_x_y_ranges(
+                bar.x_range(),
+                (bar.bottom() - t1 * bar.height())..=(bar.bottom() - t0 * bar.height()),
+            );
+            painter.rect_filled(r, 0.0, egui::Color32::from_rgb(c.0, c.1, c.2));
+        }
+        let text = ui.visuals().text_color();
+        painter.rect_stroke(
+            bar,
+            0.0,
+            egui::Stroke::new(1.0, text),
+            egui::StrokeKind::Outside,
+        );
+        for (t, label) in ticks {
+            let y = bar.bottom() - *t as f32 * bar.height();
+            painter.line_segment(
+                [egui::pos2(bar.right(), y), egui::pos2(bar.right() + 4.0, y)],
+                egui::Stroke::new(1.0, text),
+            );
+            painter.text(
+                egui::pos2(bar.right() + 6.0, y),
+                egui::Align2::LEFT_CENTER,
+                label,
+                egui::FontId::proportional(11.0),
+                text,
+            );
+        }
     });
 }
