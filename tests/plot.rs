@@ -419,7 +419,11 @@ fn hemisphere_markers_sit_at_their_polar_position_in_their_colour() {
         COLOUR_TOL,
         "model 0.5",
     );
-    // Mirrored positions hold no marker (phi_s = 90 is up, not down).
+    // Forward (phi_s = 0) is to the right of the centre, phi_s = 90 above it.
+    let centre = hemisphere_pixel(HemiPanel::Data, 0.0, 0.0);
+    assert!(hemisphere_pixel(HemiPanel::Data, 45.0, 0.0).0 > centre.0);
+    assert!(hemisphere_pixel(HemiPanel::Data, 45.0, 90.0).1 < centre.1);
+    // Mirrored positions hold no marker.
     assert_ne!(
         at(HemiPanel::Data, 45.0, -90.0),
         at(HemiPanel::Data, 45.0, 90.0)

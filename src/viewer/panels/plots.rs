@@ -432,16 +432,13 @@ fn hemisphere_view(ui: &mut egui::Ui, st: &mut ViewerState) {
     ];
     let plot = |ui: &mut egui::Ui, k: usize| {
         let (id, caption) = panels[k];
-        polar_plot(
-            ui,
-            id,
-            caption,
-            &hemi.layers[k],
+        let look = PolarLook {
             size,
             radius,
             specular,
             dark,
-        );
+        };
+        polar_plot(ui, id, caption, &hemi.layers[k], look);
     };
     ui.horizontal_top(|ui| {
         plot(ui, 0);
@@ -477,17 +474,24 @@ fn color_of(rgb: [u8; 3]) -> egui::Color32 {
     egui::Color32::from_rgb(rgb[0], rgb[1], rgb[2])
 }
 
-/// One polar plot: rings at 30, 60, 90 degrees, spokes every 45, the layers' markers.
-fn polar_plot(
-    ui: &mut egui::Ui,
-    id: &str,
-    caption: &str,
-    layers: &[ColourLayer],
+/// How a polar plot is drawn: its size, the marker radius (points), the specular
+/// direction's theta_s range and the theme.
+#[derive(Clone, Copy)]
+struct PolarLook {
     size: f32,
     radius: f32,
     specular: (f64, f64),
     dark: bool,
-) {
+}
+
+/// One polar plot: rings at 30, 60, 90 degrees, spokes every 45, the layers' markers.
+fn polar_plot(ui: &mut egui::Ui, id: &str, caption: &str, layers: &[ColourLayer], look: PolarLook) {
+    let PolarLook {
+        size,
+        radius,
+        specular,
+        dark,
+    } = look;
     ui.vertical(|ui| {
         ui.label(caption);
         let grid = ui_gray(dark).gamma_multiply(0.6);
