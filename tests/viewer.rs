@@ -13,8 +13,9 @@ use egui_kittest::kittest::Queryable;
 use egui_kittest::{Harness, SnapshotOptions, SnapshotResults};
 use rrfit::fit::{FitMode, FitResult, SceneFits};
 use rrfit::gpu::{GpuContext, GpuError};
-use rrfit::model::{Channel, Convention, ModelSpec, Params};
+use rrfit::model::{Channel, Convention, ModelKind, ModelSpec, Params};
 use rrfit::refine::StopReason;
+use rrfit::report::figures::model_curve;
 use rrfit::viewer::state::{BackendPref, FitRun, Tab};
 use rrfit::viewer::{ViewerApp, ViewerOptions, gpu as viewer_gpu};
 
@@ -120,10 +121,12 @@ fn fixed_fit(label: &str, theta_i: Vec<f64>, params: Params, delta: f64) -> FitR
     FitResult {
         label: label.into(),
         theta_i_deg: theta_i.clone(),
+        theta_i_range: None,
         channels: vec![Channel::Pp],
         n_points: 171 * theta_i.len(),
         params,
         log_error: delta,
+        weighted_log_error: None,
         at_bounds: if label == "all" {
             vec!["q=lo".into()]
         } else {
@@ -183,6 +186,8 @@ fn fixed_run() -> FitRun {
             truncate_backscatter: false,
             setup_s: 0.0,
             fits,
+            skipped: Vec::new(),
+            notes: Vec::new(),
         },
         spec: ModelSpec::default(),
         data_file: "examples/data/glossy_paint_rr_abc.csv".into(),
@@ -673,4 +678,144 @@ fn the_hemisphere_view_of_ten_thousand_rows_is_built_once_per_change() {
     assert_ne!(h.state().state.views.hemi.layers[1], model_before);
     h.run_steps(5);
     assert_eq!(rebuilds(&h), after);
+}
+
+/// A scattered file: every row its own incident angle (uniform in [0, 80) degrees) and an
+/// out-of-plane direction, pp, from the model.
+fn scattered_file(dir: &std::path::Path, rows: usize) -> std::path::PathBuf {
+    use rand::{Rng, SeedableRng};
+    use rrfit::model::{Geometry, PointTerms, ln_f};
+    let p = Params {
+        rho_d: 0.05,
+        rho_s: 2.0,
+        s: 0.2,
+        q: 2.5,
+        n: 1.5,
+        kappa: 0.05,
+    };
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    let mut csv = String::from(
+        "material,wavelength_um,polarization,theta_i_deg,theta_s_deg,phi_s_deg,brdf\n",
+    );
+    for _ in 0..rows {
+        let ti: f64 = rng.random_range(0.0..80.0);
+        let ts: f64 = rng.random_range(5.0..80.0);
+        let ps: f64 = rng.random_range(0.0..360.0);
+        let terms = PointTerms::new(Geometry::from_degrees(ti, ts, ps));
+        let f = ln_f(ModelSpec::default(), &p, Channel::Pp, &terms).exp();
+        csv.push_str(&format!("scattered,0.5,pp,{ti},{ts},{ps},{f}\n"));
+    }
+    let path = dir.join("scattered.csv");
+    std::fs::write(&path, csv).unwrap();
+    path
+}
+
+#[test]
+fn a_scattered_file_lists_incidence_groups_not_every_angle() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = scattered_file(dir.path(), 10_000);
+    let app = ViewerApp::open(&ViewerOptions {
+        file: Some(file),
+        ..Default::default()
+    });
+    let mut h = harness(app, [1200.0, 800.0]);
+    let st = &h.state().state;
+    let scene = st.scene.as_ref().expect("the scattered scene");
+    assert_eq!(scene.theta_i_deg.len(), 10_000, "every row its own angle");
+    let note = scene
+        .grouping_note
+        .as_deref()
+        .expect("the many-incidences note");
+    assert!(note.contains("10-degree bins"), "{note}");
+    let labels: Vec<&str> = st.groups.iter().map(|g| g.label.as_str()).collect();
+    assert_eq!(
+        labels,
+        [
+            "0-10", "10-20", "20-30", "30-40", "40-50", "50-60", "60-70", "70-80"
+        ]
+    );
+    assert_eq!(st.groups.iter().map(|g| g.n_points).sum::<usize>(), 10_000);
+    // One plot series per group, not per angle.
+    assert_eq!(st.views.angles.len(), 8);
+    // A group's checkbox takes its rows out of the scene.
+    let n30 = st.groups[3].n_points;
+    h.get_by_role_and_label(Role::CheckBox, "30-40°").click();
+    h.run();
+    let st = &h.state().state;
+    assert_eq!(
+        st.scene.as_ref().map(|s| s.points.len()),
+        Some(10_000 - n30)
+    );
+    assert_eq!(st.views.angles.len(), 7);
+    assert!(
+        st.scene
+            .as_ref()
+            .unwrap()
+            .points
+            .iter()
+            .all(|p| !(30.0..40.0).contains(&p.theta_i_deg))
+    );
+}
+
+#[test]
+fn a_second_model_is_fitted_on_the_worker_and_its_curves_overlay_the_first() {
+    let mut app = example_app();
+    quick_settings(&mut app, FitMode::Both);
+    let mut h = harness(app, [1200.0, 900.0]);
+    h.get_by_role_and_label(Role::Button, "Fit").click();
+    step_until_fitted(&mut h);
+    // Pick the second model and fit it (on the worker thread, as the Fit button).
+    h.get_by_role_and_label(Role::Button, "classic")
+        .click_accesskit();
+    h.run_steps(2);
+    assert_eq!(h.state().state.overlay.model, Some(ModelKind::Classic));
+    h.get_by_role_and_label(Role::Button, "Fit second model")
+        .click_accesskit();
+    h.step();
+    assert!(h.state().is_fitting(), "the button started a run");
+    step_until_fitted(&mut h);
+    let st = &h.state().state;
+    assert!(st.error.is_none(), "{:?}", st.error);
+    // The first model's results stay; the overlay holds the second model's fits.
+    let first = st.results.as_ref().expect("first results");
+    assert_eq!(first.spec.kind, ModelKind::Rr);
+    let run = st.overlay.run.as_ref().expect("the second model's fits");
+    assert_eq!(run.spec.kind, ModelKind::Classic);
+    let labels: Vec<&str> = run.fits.fits.iter().map(|f| f.label.as_str()).collect();
+    assert_eq!(labels, ["20", "40", "60", "80", "all"]);
+    // Its curves over the scene: per angle the classic model at that angle's fit and 'all'.
+    let scene = st.scene.as_ref().expect("scene");
+    assert_eq!(st.overlay.curves.len(), scene.theta_i_deg.len());
+    let all = run.all().expect("'all' fit");
+    for (c, f) in st.overlay.curves.iter().zip(&run.fits.fits) {
+        let ch = scene.channels[0];
+        let want = model_curve(run.spec, &f.params, ch, c.theta_i_deg, String::new());
+        assert_eq!(c.per_angle.as_ref().map(|s| &s.points), Some(&want.points));
+        let want = model_curve(run.spec, &all.params, ch, c.theta_i_deg, String::new());
+        assert_eq!(c.all.as_ref().map(|s| &s.points), Some(&want.points));
+        // Not the first model's curve.
+        let rr = first.per_angle(c.theta_i_deg).unwrap();
+        let rr_curve = model_curve(first.spec, &rr.params, ch, c.theta_i_deg, String::new());
+        assert_ne!(
+            c.per_angle.as_ref().map(|s| &s.points),
+            Some(&rr_curve.points)
+        );
+    }
+    // Fewer angles of the same scene: the overlay follows them.
+    h.get_by_role_and_label(Role::CheckBox, "40°").click();
+    h.run();
+    let angles: Vec<f64> = h
+        .state()
+        .state
+        .overlay
+        .curves
+        .iter()
+        .map(|c| c.theta_i_deg)
+        .collect();
+    assert_eq!(angles, [20.0, 60.0, 80.0]);
+    // "none" drops the second model.
+    h.get_by_role_and_label(Role::Button, "none")
+        .click_accesskit();
+    h.run();
+    assert!(h.state().state.overlay.run.is_none());
 }

@@ -3,13 +3,14 @@
 use clap::Args;
 
 use super::InputError;
-use crate::data::SceneSelector;
+use crate::data::{GroupRule, SceneSelector, ThetaBins};
 use crate::model::Channel;
 
 /// The scene selector: which rows of a file a command works on.
 #[derive(Args, Debug, Clone, Default)]
 pub struct SceneArgs {
-    /// Material label (may be left out when the file holds one)
+    /// Material label (may be left out when the file holds one); for a file in NIST's Mueller
+    /// layout, the label its rows get (default: the file's name)
     #[arg(long)]
     pub material: Option<String>,
     /// Wavelength in micrometres (may be left out when the file holds one)
@@ -18,15 +19,30 @@ pub struct SceneArgs {
     /// Channel: ss, sp, ps, pp or unpolarized (may be left out when the file holds one)
     #[arg(long)]
     pub polarization: Option<Channel>,
-    /// Incident angles in degrees, comma-separated (default: all in the file)
+    /// Incident angles in degrees, comma-separated: each selects the incidence group holding
+    /// it (default: all in the file)
     #[arg(long = "theta-i", value_name = "DEG,...")]
     pub theta_i: Option<String>,
+    /// Group scattered incidences in bins of theta_i: a width (10) or edges (0,15,30,45,60,75,90)
+    #[arg(long = "theta-i-bins", value_name = "WIDTH|EDGES")]
+    pub theta_i_bins: Option<String>,
     /// Drop rows with theta_s <= 0 (the backscatter side), as the thesis did for some materials
     #[arg(long)]
     pub truncate_backscatter: bool,
+    /// Skip (and count) rows of a Mueller file whose matrix is not physical, instead of failing
+    #[arg(long)]
+    pub skip_bad: bool,
 }
 
 impl SceneArgs {
+    /// Loads a data file (either layout) with this selector's material and `--skip-bad`.
+    pub fn load(
+        &self,
+        path: &std::path::Path,
+    ) -> Result<crate::data::Dataset, crate::data::DataError> {
+        load_data(path, self.material.clone(), self.skip_bad).map(|l| l.dataset)
+    }
+
     pub fn selector(&self) -> Result<SceneSelector, InputError> {
         Ok(SceneSelector {
             material: self.material.clone(),
@@ -38,8 +54,29 @@ impl SceneArgs {
                 .map(|t| parse_angle_list(t, "--theta-i"))
                 .transpose()?,
             truncate_backscatter: self.truncate_backscatter,
+            grouping: match &self.theta_i_bins {
+                Some(t) => {
+                    GroupRule::Bins(ThetaBins::parse(t).map_err(|e| InputError(e.to_string()))?)
+                }
+                None => GroupRule::Discrete,
+            },
         })
     }
+}
+
+/// Loads a data file (our layout or NIST's Mueller layout); rows skipped by `skip_bad` get a
+/// one-line note on stderr.
+pub fn load_data(
+    path: &std::path::Path,
+    material: Option<String>,
+    skip_bad: bool,
+) -> Result<crate::data::Loaded, crate::data::DataError> {
+    let opts = crate::data::LoadOptions { material, skip_bad };
+    let loaded = crate::data::load_file_with(path, &opts)?;
+    if let Some(note) = loaded.skipped_note() {
+        eprintln!("rrfit: note: {note}");
+    }
+    Ok(loaded)
 }
 
 /// Parses "20,60,75" or "-80:85:1" (start:stop:step, stop included) or a mix of both.
@@ -101,7 +138,7 @@ pub fn parse_channels(text: &str) -> Result<Vec<Channel>, InputError> {
 /// The model, its convention and the parameter space.
 #[derive(Args, Debug, Clone, Default)]
 pub struct ModelArgs {
-    /// Model: rr (thesis Eq. 27) or classic (Blinn G, Fresnel F, sigma)
+    /// Model: rr (thesis Eq. 27), classic (Blinn G, Fresnel F, sigma) or priest-germer (facet Jones matrix)
     #[arg(long, default_value = "rr")]
     pub model: crate::model::ModelKind,
     /// Channel scale convention: thesis or mueller (see README)
@@ -138,24 +175,67 @@ impl ModelArgs {
 /// Which evaluator runs the search.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum BackendChoice {
-    /// The GPU when an adapter is found, else the CPU with a warning
+    /// A hardware GPU when one is found, else the CPU twin (a software renderer such as
+    /// llvmpipe is slower than the CPU twin, so auto does not pick it)
     #[default]
     Auto,
     Gpu,
     Cpu,
 }
 
+/// The evaluator a command runs its searches on, and why that one.
+pub struct OpenedBackend {
+    pub gpu: Option<crate::gpu::GpuSearcher>,
+    /// One line for the terminal header and the report, e.g. "CPU (auto: ...)".
+    pub why: String,
+}
+
+impl OpenedBackend {
+    pub fn backend(&self) -> crate::search::Backend<'_> {
+        backend(&self.gpu)
+    }
+
+    /// "gpu" or "cpu".
+    pub fn kind(&self) -> &'static str {
+        if self.gpu.is_some() { "gpu" } else { "cpu" }
+    }
+
+    /// Where the search ran, e.g. "llvmpipe (...) (Vulkan)" or "CPU".
+    pub fn device(&self) -> String {
+        match &self.gpu {
+            Some(g) => g.context().adapter_name(),
+            None => "CPU".into(),
+        }
+    }
+
+    /// The report's `backend` object.
+    pub fn json(&self) -> serde_json::Value {
+        serde_json::json!({ "search": self.kind(), "device": self.device(), "why": self.why })
+    }
+}
+
 impl BackendChoice {
-    /// Opens the GPU when asked for (or available, for `auto`).
-    pub fn open(self) -> Result<Option<crate::gpu::GpuSearcher>, crate::gpu::GpuError> {
+    /// Opens the GPU when asked for (or a hardware one is available, for `auto`).
+    pub fn open(self) -> Result<OpenedBackend, crate::gpu::GpuError> {
+        use crate::gpu::{AdapterPolicy, GpuError, GpuSearcher};
+        let cpu = |why: String| OpenedBackend { gpu: None, why };
         match self {
-            BackendChoice::Cpu => Ok(None),
-            BackendChoice::Gpu => crate::gpu::GpuSearcher::new().map(Some),
-            BackendChoice::Auto => match crate::gpu::GpuSearcher::new() {
-                Ok(g) => Ok(Some(g)),
-                Err(e @ crate::gpu::GpuError::NoAdapter(_)) => {
+            BackendChoice::Cpu => Ok(cpu("--backend cpu".into())),
+            BackendChoice::Gpu => Ok(OpenedBackend {
+                gpu: Some(GpuSearcher::new()?),
+                why: "--backend gpu".into(),
+            }),
+            BackendChoice::Auto => match GpuSearcher::open(AdapterPolicy::Hardware) {
+                Ok(g) => Ok(OpenedBackend {
+                    gpu: Some(g),
+                    why: "auto: hardware GPU found".into(),
+                }),
+                Err(GpuError::SoftwareAdapter(name)) => Ok(cpu(format!(
+                    "auto: {name} is a software renderer, the CPU twin is faster (--backend gpu forces it)"
+                ))),
+                Err(e @ GpuError::NoAdapter(_)) => {
                     eprintln!("rrfit: warning: {e}; searching on the CPU");
-                    Ok(None)
+                    Ok(cpu("auto: no GPU adapter found".into()))
                 }
                 Err(e) => Err(e),
             },
@@ -184,7 +264,7 @@ pub struct SearchSettings {
     /// Seed of the scrambled Sobol sequence
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// gpu, cpu, or auto (GPU when available, else CPU with a warning)
+    /// gpu, cpu, or auto (a hardware GPU when available, else the CPU twin)
     #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
     pub backend: BackendChoice,
 }

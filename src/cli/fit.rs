@@ -6,9 +6,10 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use super::InputError;
-use super::args::{ModelArgs, SceneArgs, SearchSettings, backend, parse_channels};
-use crate::data::{self, Scene};
-use crate::fit::{FitMode, SceneFits, fit_scene};
+use super::args::{SceneArgs, SearchSettings, parse_channels};
+use super::compare::ModelListArgs;
+use crate::data::Scene;
+use crate::fit::{FitMode, SceneFits, fit_scene, planned_fits};
 use crate::io::write_atomic;
 use crate::model::{Convention, ModelSpec};
 use crate::report::figures::{scene_figures, scene_stem};
@@ -25,11 +26,15 @@ pub struct FitArgs {
     #[command(flatten)]
     pub scene: SceneArgs,
     #[command(flatten)]
-    pub model: ModelArgs,
+    pub model: ModelListArgs,
     /// Joint fit: one parameter set for several channels, e.g. ss,pp (Mueller-consistent)
     #[arg(long, value_name = "CH,CH,...")]
     pub channels: Option<String>,
-    /// per-angle, all, or both
+    /// Weights of 'all' and joint fits: points (delta as defined) or groups (every incidence
+    /// group and channel the same total weight)
+    #[arg(long, value_enum, default_value_t = crate::fit::Weights::Points)]
+    pub weights: crate::fit::Weights,
+    /// per-angle (one fit per incidence group), all, or both
     #[arg(long, value_enum, default_value_t = FitMode::Both)]
     pub mode: FitMode,
     #[command(flatten)]
@@ -55,8 +60,11 @@ pub fn run(mut a: FitArgs) -> anyhow::Result<()> {
             PathBuf::from(EXAMPLE_FILE)
         }
     };
-    let opts = a.search.fit_options()?;
-    let ds = data::load_file(&file)?;
+    let opts = crate::fit::FitOptions {
+        weights: a.weights,
+        ..a.search.fit_options()?
+    };
+    let ds = a.scene.load(&file)?;
     let mut selector = a.scene.selector()?;
     let mut spec = a.model.spec();
     if let Some(ch) = &a.channels {
@@ -75,20 +83,31 @@ pub fn run(mut a: FitArgs) -> anyhow::Result<()> {
         }
     }
     let scene = ds.select(&selector)?;
+    if let Some(note) = &scene.grouping_note {
+        eprintln!("rrfit: note: {note}");
+    }
     let space = a.model.space()?;
-    let gpu = a.search.backend.open()?;
-    let n_fits = match a.mode {
-        FitMode::PerAngle => scene.theta_i_deg.len(),
-        FitMode::All => 1,
-        FitMode::Both => scene.theta_i_deg.len() + 1,
-    };
+    let opened = a.search.backend.open()?;
+    let n_fits = planned_fits(&scene, &space, a.mode);
+    if a.model.model.is_comparison() {
+        let job = super::compare::Job {
+            file: &file,
+            scene: &scene,
+            convention: spec.convention,
+            space: &space,
+            opened: &opened,
+            opts: &opts,
+            fits_per_model: n_fits,
+        };
+        return super::compare::fit_models(&a, &job);
+    }
     let bar = progress_bar(n_fits, a.quiet);
     let mut on_fit = |f: &crate::fit::FitResult| {
         bar.set_message(format!("fit {} delta {:.4}", f.label, f.log_error));
         bar.inc(1);
     };
     let sf = fit_scene(
-        &backend(&gpu),
+        &opened.backend(),
         &scene,
         spec,
         &space,
@@ -97,21 +116,21 @@ pub fn run(mut a: FitArgs) -> anyhow::Result<()> {
         &mut on_fit,
     )?;
     bar.finish_and_clear();
-    let on = match &gpu {
-        Some(g) => g.context().adapter_name(),
-        None => "CPU".into(),
-    };
     println!(
-        "{} ({} model, {} convention; search on {on})",
+        "{} ({} model, {} convention; search on {}: {})",
         scene.label(),
         spec.kind,
-        spec.convention
+        spec.convention,
+        opened.device(),
+        opened.why
     );
     print!("{}", parameter_table(&sf).terminal());
     println!();
     print!("{}", diagnostics_table(&sf).terminal());
     let data_file = file.display().to_string();
-    let report = serde_json::to_string_pretty(&report_json(&data_file, spec, &sf))?;
+    let mut doc = report_json(&data_file, spec, &scene.grouping, &sf);
+    doc["backend"] = opened.json();
+    let report = serde_json::to_string_pretty(&doc)?;
     if let Some(path) = &a.json {
         write_atomic(path, report.as_bytes())?;
     }

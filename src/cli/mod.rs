@@ -3,9 +3,11 @@
 
 mod args;
 mod bench;
+mod compare;
 mod cross;
 mod eval;
 mod fit;
+mod import;
 mod scenes;
 mod search;
 mod stability;
@@ -40,6 +42,8 @@ pub struct Cli {
 pub enum Command {
     /// List the materials, wavelengths, channels and incident angles in a data file (validates it)
     Scenes(scenes::ScenesArgs),
+    /// Rewrite a file of another layout (NIST's Mueller matrices) in rrfit's own
+    Import(import::ImportArgs),
     /// Evaluate Q_ab, D and f of the model at the geometries of a CSV file
     Eval(eval::EvalArgs),
     /// Write a synthetic data set from the model with seeded log-normal noise
@@ -68,6 +72,7 @@ pub fn main() -> ExitCode {
     unsafe {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
+    let _runtime_dir = private_runtime_dir();
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) => {
@@ -88,6 +93,7 @@ pub fn main() -> ExitCode {
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Scenes(a) => scenes::run(a),
+        Command::Import(a) => import::run(a),
         Command::Eval(a) => eval::run(a),
         Command::Synth(a) => synth::run(a),
         Command::Search(a) => search::run(a),
@@ -98,6 +104,24 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Stability(a) => stability::run(a),
         Command::View(a) => view::run(a),
     }
+}
+
+/// Mesa's Vulkan drivers print "error: XDG_RUNTIME_DIR is invalid or not set" on stderr when
+/// the variable is missing (ssh, docker, cron): give the process a private one, removed at exit.
+fn private_runtime_dir() -> Option<tempfile::TempDir> {
+    let valid = std::env::var_os("XDG_RUNTIME_DIR")
+        .is_some_and(|d| !d.is_empty() && std::path::Path::new(&d).is_dir());
+    if valid {
+        return None;
+    }
+    // tempfile creates the directory with mode 0700, as the XDG spec asks.
+    let dir = tempfile::Builder::new()
+        .prefix("rrfit-xdg-")
+        .tempdir()
+        .ok()?;
+    // SAFETY: called first thing in main, before any thread is started.
+    unsafe { std::env::set_var("XDG_RUNTIME_DIR", dir.path()) };
+    Some(dir)
 }
 
 fn format_chain(e: &anyhow::Error) -> String {
@@ -121,7 +145,10 @@ fn exit_code(e: &anyhow::Error) -> u8 {
             || c.is::<crate::io::WriteError>()
             || matches!(
                 c.downcast_ref::<crate::fit::FitError>(),
-                Some(crate::fit::FitError::NoFiniteStart { .. })
+                Some(
+                    crate::fit::FitError::NoFiniteStart { .. }
+                        | crate::fit::FitError::CrossInPlane { .. }
+                )
             )
     });
     if input { 2 } else { 1 }

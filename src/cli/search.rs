@@ -5,8 +5,7 @@ use std::path::PathBuf;
 use clap::Args;
 use serde_json::json;
 
-use super::args::{ModelArgs, SceneArgs, SearchSettings, backend};
-use crate::data;
+use super::args::{ModelArgs, SceneArgs, SearchSettings};
 use crate::io::write_atomic;
 use crate::model::PARAM_NAMES;
 use crate::search::{self, SearchOptions, SearchOutput, SearchProblem};
@@ -27,24 +26,25 @@ pub struct SearchArgs {
 }
 
 pub fn run(a: SearchArgs) -> anyhow::Result<()> {
-    let ds = data::load_file(&a.file)?;
+    let ds = a.scene.load(&a.file)?;
     let scene = ds.select(&a.scene.selector()?)?;
     let fo = a.search.fit_options()?;
     let problem = SearchProblem::new(a.model.spec(), scene.eval_points(), a.model.space()?);
-    let gpu = a.search.backend.open()?;
+    let opened = a.search.backend.open()?;
     let opts = SearchOptions {
         candidates: fo.candidates,
         top_k: fo.top_k,
         seed: fo.seed,
         all: false,
     };
-    let out = search::run(&backend(&gpu), &problem, &opts)?;
+    let out = search::run(&opened.backend(), &problem, &opts)?;
     println!(
-        "{}: {} points, {} candidates on {}",
+        "{}: {} points, {} candidates on {} ({})",
         scene.label(),
         problem.points.len(),
         out.plan.candidates(),
-        out.adapter
+        out.adapter,
+        opened.why
     );
     print!("{}", top_table(&out));
     let t = out.times;
@@ -53,7 +53,8 @@ pub fn run(a: SearchArgs) -> anyhow::Result<()> {
         t.total, t.device, t.pipeline, t.dispatch, t.readback
     );
     if let Some(path) = &a.json {
-        let doc = search_json(&out, problem.points.len(), fo.seed);
+        let mut doc = search_json(&out, problem.points.len(), fo.seed);
+        doc["backend_why"] = opened.why.clone().into();
         let text = serde_json::to_string_pretty(&doc)?;
         write_atomic(path, text.as_bytes())?;
     }

@@ -16,6 +16,7 @@ pub mod app;
 pub mod files;
 pub mod gpu;
 pub mod hemi_view;
+pub mod overlay;
 pub mod panels;
 pub mod state;
 pub mod views;

@@ -5,11 +5,10 @@
 //! changed, so moving a control costs one model evaluation per data point and curve point.
 //! The curves show the in-plane rows; an angle without any gets no curves.
 
-use crate::data::{Point, Scene, same_angle};
-use crate::fit::angle_label;
+use crate::data::{Point, Scene};
 use crate::model::brdf::abs_log_error;
 use crate::model::{Channel, EvalPoint, ModelSpec, Params, PointTerms, ln_f, log_error};
-use crate::report::cross::{SourceFits, cross_table};
+use crate::report::cross::cross_table;
 use crate::report::figures::model_curve;
 use crate::report::hemisphere::{has_out_of_plane, in_plane_theta_s};
 use crate::report::plot::Series;
@@ -285,19 +284,9 @@ impl Views {
         let (Some(run), Some(data)) = (&st.results, &st.data) else {
             return;
         };
-        let [channel] = run.fits.channels.as_slice() else {
+        // A joint fit has no single source channel.
+        let Some(source) = crate::study::source_fits(&run.fits) else {
             return;
-        };
-        let source = SourceFits {
-            channel: *channel,
-            per_angle: run
-                .fits
-                .fits
-                .iter()
-                .filter(|f| f.label != "all")
-                .filter_map(|f| f.theta_i_deg.first().map(|t| (*t, f.params)))
-                .collect(),
-            all: run.all().map(|f| f.params),
         };
         // The table needs the fitted material and wavelength in the loaded file.
         self.cross_table = cross_table(
@@ -312,22 +301,6 @@ impl Views {
     }
 }
 
-/// The points of each of the scene's (ascending, distinct) incident angles, in one pass.
-fn points_by_angle(scene: &Scene) -> Vec<Vec<&Point>> {
-    let angles = &scene.theta_i_deg;
-    let mut out: Vec<Vec<&Point>> = vec![Vec::new(); angles.len()];
-    for p in &scene.points {
-        let k = angles.partition_point(|&t| t < p.theta_i_deg && !same_angle(t, p.theta_i_deg));
-        if let Some(v) = out
-            .get_mut(k)
-            .filter(|_| same_angle(angles[k], p.theta_i_deg))
-        {
-            v.push(p);
-        }
-    }
-    out
-}
-
 fn eval_point(p: &Point) -> EvalPoint {
     EvalPoint {
         terms: PointTerms::new(p.geometry()),
@@ -336,14 +309,16 @@ fn eval_point(p: &Point) -> EvalPoint {
     }
 }
 
-/// Per incident angle: data (in plane) and evaluation points (all), curves still empty.
+/// Per incidence group: data (its in-plane rows) and evaluation points (all), curves still
+/// empty (a bin's curves are drawn at its centre).
 fn angle_views(scene: &Scene) -> Vec<AngleView> {
     scene
-        .theta_i_deg
+        .groups()
         .iter()
-        .zip(points_by_angle(scene))
-        .map(|(&ti, pts)| {
-            let label = angle_label(ti);
+        .map(|g| {
+            let ti = g.angle_deg();
+            let pts: Vec<&Point> = g.points.iter().map(|&k| &scene.points[k]).collect();
+            let label = g.label.clone();
             let empty = |l: String| Series {
                 label: l,
                 theta_i_deg: ti,
@@ -411,11 +386,13 @@ fn cross_scene(st: &ViewerState) -> Result<Option<Scene>, String> {
     sel.channels = vec![channel];
     sel.theta_i_deg = None;
     let full = data.dataset.select(&sel).map_err(|e| e.to_string())?;
-    let angles: Vec<f64> = full
+    let groups = full.groups();
+    let angles: Vec<f64> = st
+        .selection
         .theta_i_deg
         .iter()
         .copied()
-        .filter(|&t| st.selection.theta_i_deg.iter().any(|&x| same_angle(x, t)))
+        .filter(|&t| groups.iter().any(|g| g.range.contains(t)))
         .collect();
     if angles.is_empty() {
         return Err(format!(

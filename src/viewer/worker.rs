@@ -12,7 +12,8 @@ use std::time::Instant;
 
 use crate::data::Scene;
 use crate::fit::{FitError, FitMode, FitOptions, FitResult, SceneFits, fit_scene};
-use crate::gpu::{GpuError, GpuSearcher};
+use crate::gpu::context::is_software;
+use crate::gpu::{AdapterPolicy, GpuError, GpuSearcher};
 use crate::model::{ModelSpec, ParamSpace};
 use crate::search::Backend;
 
@@ -80,7 +81,7 @@ impl FitJob {
     pub fn start(req: FitRequest, wake: impl Fn() + Send + 'static) -> Self {
         let cancel = Arc::new(AtomicBool::new(false));
         let progress = Arc::new(Mutex::new(FitProgress {
-            total: fit_count(req.mode, req.scene.theta_i_deg.len()),
+            total: fit_count(req.mode, req.scene.groups().len()),
             ..Default::default()
         }));
         let (tx, rx) = channel();
@@ -183,27 +184,38 @@ fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
         .unwrap_or_else(|| "unknown panic".into())
 }
 
-/// Picks the searcher: the one given, else one opened here (auto falls back to the CPU when no
-/// adapter is found, as the CLI does).
+/// Picks the searcher: the one given, else one opened here. As in the CLI, auto falls back to
+/// the CPU when no adapter is found and passes over software renderers (the CPU twin is faster).
 fn open_backend(
     pref: BackendPref,
     given: Option<Arc<GpuSearcher>>,
 ) -> Result<(Option<Arc<GpuSearcher>>, bool, String), GpuError> {
+    let auto = pref == BackendPref::Auto;
+    let software = |name: &str| format!("CPU (auto: {name} is a software renderer)");
     if pref == BackendPref::Cpu {
         return Ok((None, false, "CPU".into()));
     }
     if let Some(g) = given {
         let name = g.context().adapter_name();
+        if auto && is_software(&g.context().adapter_info) {
+            return Ok((None, false, software(&name)));
+        }
         return Ok((Some(g), false, name));
     }
-    match GpuSearcher::new() {
+    let policy = if auto {
+        AdapterPolicy::Hardware
+    } else {
+        AdapterPolicy::Any
+    };
+    match GpuSearcher::open(policy) {
         Ok(g) => {
             let name = g.context().adapter_name();
             Ok((Some(Arc::new(g)), true, name))
         }
-        Err(GpuError::NoAdapter(m)) if pref == BackendPref::Auto => {
+        Err(GpuError::NoAdapter(m)) if auto => {
             Ok((None, false, format!("CPU (no GPU adapter{m})")))
         }
+        Err(GpuError::SoftwareAdapter(name)) if auto => Ok((None, false, software(&name))),
         Err(e) => Err(e),
     }
 }
@@ -240,15 +252,16 @@ fn run(
     if matches!(req.mode, FitMode::PerAngle | FitMode::Both) {
         parts.extend(
             scene
-                .theta_i_deg
+                .groups()
                 .iter()
-                .map(|&t| (scene.at_incidence(t), FitMode::PerAngle)),
+                .map(|g| (scene.group_scene(g), FitMode::PerAngle)),
         );
     }
     if matches!(req.mode, FitMode::All | FitMode::Both) {
         parts.push((scene.clone(), FitMode::All));
     }
     let mut fits: Vec<FitResult> = Vec::new();
+    let mut skipped = Vec::new();
     let mut setup_s = 0.0;
     let mut cancelled = false;
     for (sub, mode) in &parts {
@@ -260,9 +273,9 @@ fn run(
             p.current = match mode {
                 FitMode::All => "all".into(),
                 _ => sub
-                    .theta_i_deg
+                    .groups()
                     .first()
-                    .map(|&t| crate::fit::angle_label(t))
+                    .map(|g| g.label.clone())
                     .unwrap_or_default(),
             };
         }
@@ -284,6 +297,7 @@ fn run(
                 }
                 setup_s += sf.setup_s;
                 fits.extend(sf.fits);
+                skipped.extend(sf.skipped);
                 wake();
             }
             Err(e) => {
@@ -306,6 +320,8 @@ fn run(
                 truncate_backscatter: scene.truncate_backscatter,
                 setup_s,
                 fits,
+                skipped,
+                notes: scene.grouping_note.iter().cloned().collect(),
             },
             cancelled,
             backend: backend_name,
