@@ -43,8 +43,12 @@ pub fn planned_fits(plan: &StudyPlan, study_model: ModelKind, models: &[ModelKin
     let per_model: usize = plan
         .scenes
         .iter()
-        .flat_map(|p| p.fitted.iter().filter_map(|c| p.data.get(c)))
-        .map(|s| s.theta_i_deg.len() + 1)
+        .flat_map(|p| {
+            p.fitted
+                .iter()
+                .filter_map(|c| p.data.get(c))
+                .map(|s| crate::fit::planned_fits(s, &p.space, FitMode::Both))
+        })
         .sum();
     per_model * others(study_model, models).len()
 }
@@ -72,7 +76,7 @@ pub fn fit_other_models(
                     continue;
                 };
                 let label = format!("{} {c} ({m})", s.label());
-                let planned = scene.theta_i_deg.len() + 1;
+                let planned = crate::fit::planned_fits(scene, &opts.space, FitMode::Both);
                 let mut done = 0;
                 let r = fit_scene(
                     backend,
@@ -102,7 +106,11 @@ pub fn fit_other_models(
                             wavelength_um: Some(s.wavelength_um),
                             what: Some(format!("{c} ({m})")),
                             message: e.to_string(),
-                            input: matches!(e, crate::fit::FitError::NoFiniteStart { .. }),
+                            input: matches!(
+                                e,
+                                crate::fit::FitError::NoFiniteStart { .. }
+                                    | crate::fit::FitError::CrossInPlane { .. }
+                            ),
                         });
                     }
                 }
