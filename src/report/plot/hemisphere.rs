@@ -404,8 +404,31 @@ fn bar_caption(area: &Area<'_>, bar: ColourBar, text: &str) -> DrawResult {
 }
 
 /// Ticks of the BRDF scale over log10 values lo..hi as (t in [0, 1], label): whole decades
-/// from three decades on, 1, 2, 5 x 10^k from 1.2, else 1 to 9 x 10^k.
+/// from three decades on, 1, 2, 5 x 10^k from 1.2, else 1 to 9 x 10^k; a range too narrow to
+/// hold two of those (a near-Lambertian sample spans less than a factor 2) gets its ends and
+/// middle, to three significant digits.
 pub fn brdf_ticks(lo: f64, hi: f64) -> Vec<(f64, String)> {
+    let ticks = round_brdf_ticks(lo, hi);
+    if ticks.len() >= 2 || !(lo.is_finite() && hi.is_finite() && hi > lo) {
+        return ticks;
+    }
+    [0.0, 0.5, 1.0]
+        .into_iter()
+        .map(|t: f64| (t, significant3(10f64.powf(lo + t * (hi - lo)))))
+        .collect()
+}
+
+/// `v` to three significant digits ("0.116", "1.73", "2.50e-5").
+fn significant3(v: f64) -> String {
+    let e = v.log10().floor() as i32;
+    if (-3..=3).contains(&e) {
+        format!("{v:.*}", (2 - e).max(0) as usize)
+    } else {
+        format!("{v:.2e}")
+    }
+}
+
+fn round_brdf_ticks(lo: f64, hi: f64) -> Vec<(f64, String)> {
     let mantissas: &[f64] = match hi - lo {
         d if d >= 3.0 => &[1.0],
         d if d >= 1.2 => &[1.0, 2.0, 5.0],
@@ -463,4 +486,26 @@ fn residual_bar(area: &Area<'_>, half: f64) -> DrawResult {
         tick(area, ColourBar::Residual, t, &label)?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::brdf_ticks;
+
+    #[test]
+    fn a_narrow_brdf_range_gets_its_ends_and_middle() {
+        // NIST PTFE pp at 15 degrees: 0.116 to 0.173 holds no 1-9 x 10^k.
+        let (lo, hi) = (0.116_f64.log10(), 0.173_f64.log10());
+        let ticks = brdf_ticks(lo, hi);
+        let labels: Vec<&str> = ticks.iter().map(|(_, l)| l.as_str()).collect();
+        assert_eq!(labels, ["0.116", "0.142", "0.173"]);
+        assert_eq!(ticks[0].0, 0.0);
+        assert_eq!(ticks[2].0, 1.0);
+        // A range that holds round values keeps them.
+        assert!(
+            brdf_ticks(-2.0, 0.0)
+                .iter()
+                .all(|(_, l)| !l.starts_with("0."))
+        );
+    }
 }
