@@ -15,6 +15,24 @@ pub struct GroupFit {
     pub params: Params,
 }
 
+impl GroupFit {
+    /// A per-group fit from its report fields; a fit without a recorded range (reports from
+    /// before incidence groups) is the group of its first angle.
+    pub fn from_fit(
+        label: &str,
+        range: Option<IncidenceRange>,
+        theta_i_deg: &[f64],
+        params: Params,
+    ) -> Option<GroupFit> {
+        let range = range.or_else(|| theta_i_deg.first().map(|&t| IncidenceRange::angle(t)))?;
+        Some(GroupFit {
+            label: label.to_string(),
+            range,
+            params,
+        })
+    }
+}
+
 /// The fits of one source channel, as read from a report.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SourceFits {

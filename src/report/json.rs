@@ -107,14 +107,7 @@ impl ReportIn {
                 .own_fits()
                 .filter(|f| f.label != "all")
                 .filter_map(|f| {
-                    let range = f
-                        .theta_i_range
-                        .or_else(|| f.theta_i_deg.first().map(|&t| IncidenceRange::angle(t)))?;
-                    Some(GroupFit {
-                        label: f.label.clone(),
-                        range,
-                        params: f.params,
-                    })
+                    GroupFit::from_fit(&f.label, f.theta_i_range, &f.theta_i_deg, f.params)
                 })
                 .collect(),
             all: self.own_fits().find(|f| f.label == "all").map(|f| f.params),

@@ -486,16 +486,7 @@ pub fn source_fits(sf: &SceneFits) -> Option<SourceFits> {
             .fits
             .iter()
             .filter(|f| f.label != "all")
-            .filter_map(|f| {
-                let range = f
-                    .theta_i_range
-                    .or_else(|| f.theta_i_deg.first().map(|&t| IncidenceRange::angle(t)))?;
-                Some(GroupFit {
-                    label: f.label.clone(),
-                    range,
-                    params: f.params,
-                })
-            })
+            .filter_map(|f| GroupFit::from_fit(&f.label, f.theta_i_range, &f.theta_i_deg, f.params))
             .collect(),
         all: sf.fits.iter().find(|f| f.label == "all").map(|f| f.params),
     })
