@@ -1,16 +1,14 @@
 //! The figures of a scene's fits: in-plane data against the per-angle (solid) and 'all'
 //! (dashed) model curves, residuals, error against run time, and for out-of-plane data the
-//! hemisphere of each incidence span (data, model, residual).
+//! hemisphere of each incidence group (data, model, residual).
 
 use std::path::{Path, PathBuf};
 
-use crate::data::{Point, Scene};
+use crate::data::{IncidenceGroup, Point, Scene};
 use crate::fit::{FitResult, SceneFits, angle_label};
 use crate::model::{Channel, Geometry, ModelSpec, Params, PointTerms, ln_f};
 
-use super::hemisphere::{
-    IncidenceSpan, has_out_of_plane, hemisphere_samples, in_plane_theta_s, incidence_spans,
-};
+use super::hemisphere::{has_out_of_plane, hemisphere_samples, in_plane_theta_s};
 use super::plot::{
     HemisphereFigure, PlotError, Series, fit_plot, hemisphere_plot, residual_plot, trace_plot,
 };
@@ -50,8 +48,8 @@ pub fn scene_stem(sf: &SceneFits) -> String {
 }
 
 /// Writes `<stem>_<channel>_fit.png`, `_residuals.png` per channel (of the in-plane rows; left
-/// out for a channel with out-of-plane rows only), `<stem>_<channel>_hemisphere_<span>.png`
-/// per incidence span of a channel with out-of-plane rows, and `<stem>_trace.png`; returns the
+/// out for a channel with out-of-plane rows only), `<stem>_<channel>_hemisphere_<group>.png`
+/// per incidence group of a channel with out-of-plane rows, and `<stem>_trace.png`; returns the
 /// paths written.
 pub fn scene_figures(
     dir: &Path,
@@ -165,17 +163,17 @@ fn signed(p: &Point) -> f64 {
     in_plane_theta_s(p.theta_s_deg, p.phi_s_deg).unwrap_or(p.theta_s_deg)
 }
 
-/// The fit a hemisphere figure of `span` shows: the span's own fit (labelled as the span),
-/// else the 'all' fit.
-pub fn span_fit<'a>(sf: &'a SceneFits, span: &IncidenceSpan) -> Option<&'a FitResult> {
-    let label = span.label();
+/// The fit a hemisphere figure of an incidence group shows: the group's own fit (labelled as
+/// the group), else the 'all' fit.
+pub fn group_fit<'a>(sf: &'a SceneFits, group: &IncidenceGroup) -> Option<&'a FitResult> {
     sf.fits
         .iter()
-        .find(|f| f.label == label)
+        .find(|f| f.label == group.label)
         .or_else(|| sf.fits.iter().find(|f| f.label == "all"))
 }
 
-/// `<stem>_<channel>_hemisphere_<span>.png` for each incidence span of channel `c`.
+/// `<stem>_<channel>_hemisphere_<group>.png` for each incidence group (the scene's, as its
+/// fits are grouped) that holds rows of channel `c`.
 fn hemisphere_figures(
     dir: &Path,
     stem: &str,
@@ -184,19 +182,16 @@ fn hemisphere_figures(
     spec: ModelSpec,
     c: Channel,
 ) -> Result<Vec<PathBuf>, PlotError> {
-    let angles: Vec<f64> = scene
-        .points
-        .iter()
-        .filter(|p| p.channel == c)
-        .map(|p| p.theta_i_deg)
-        .collect();
     let mut written = Vec::new();
-    for span in incidence_spans(&angles) {
-        let Some(fit) = span_fit(sf, &span) else {
+    for group in scene.groups() {
+        if !group.points.iter().any(|&k| scene.points[k].channel == c) {
+            continue;
+        }
+        let Some(fit) = group_fit(sf, &group) else {
             continue;
         };
         let model = |p: &Point| ln_f(spec, &fit.params, c, &PointTerms::new(p.geometry())).exp();
-        let samples = hemisphere_samples(&scene.points, c, span, model);
+        let samples = hemisphere_samples(scene, &group, c, model);
         let which = if fit.label == "all" {
             "'all' fit"
         } else {
@@ -205,20 +200,13 @@ fn hemisphere_figures(
         let delta = samples.iter().map(|s| s.residual().abs()).sum::<f64>() / samples.len() as f64;
         let title = format!(
             "{} {} um {c}, theta_i {}°: {which}, delta = {delta:.4}",
-            sf.material,
-            sf.wavelength_um,
-            span.label()
+            sf.material, sf.wavelength_um, group.label
         );
         let model_label = format!("model ({which})");
-        let hi = if span.is_single() {
-            span.hi
-        } else {
-            span.hi.min(90.0)
-        };
         let path = dir.join(format!(
             "{stem}_{}_hemisphere_{}.png",
             c.name(),
-            span.label()
+            group.label
         ));
         hemisphere_plot(
             &path,
@@ -226,7 +214,7 @@ fn hemisphere_figures(
                 title: &title,
                 model_label: &model_label,
                 samples: &samples,
-                theta_i_deg: (span.lo, hi),
+                theta_i_deg: (group.range.lo_deg, group.range.hi_deg.min(90.0)),
             },
         )?;
         written.push(path);

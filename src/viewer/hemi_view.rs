@@ -1,11 +1,11 @@
-//! The hemisphere view's data, no UI: for one incidence span and the scene's channel, every
+//! The hemisphere view's data, no UI: for one incidence group and the scene's channel, every
 //! direction's data, model and residual, binned into colour layers (one marker list per colour
 //! level), so that a frame draws a few dozen marker sets however many rows the scene holds.
-//! Rebuilt only when the scene, the span, the parameters or the results change.
+//! Rebuilt only when the scene, the group, the parameters or the results change.
 
-use crate::data::Scene;
+use crate::data::{IncidenceGroup, Scene};
 use crate::model::{ModelSpec, Params, PointTerms, ln_f};
-use crate::report::hemisphere::{IncidenceSpan, hemisphere_samples, incidence_spans};
+use crate::report::hemisphere::hemisphere_samples;
 use crate::report::plot::{PolarSample, brdf_log_range, diverging, residual_half_range, viridis};
 
 use super::state::{ResidualSource, ViewerState};
@@ -23,7 +23,7 @@ pub enum PlotKind {
 }
 
 /// The main plot's choice: the kind (None: the hemisphere for out-of-plane scenes, else the
-/// curves) and the incidence span of the hemisphere view (an index into its spans).
+/// curves) and the incidence group of the hemisphere view (an index into its groups).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct PlotChoice {
     pub kind: Option<PlotKind>,
@@ -42,9 +42,9 @@ pub struct ColourLayer {
 /// What the hemisphere view shows.
 #[derive(Clone, Debug, Default)]
 pub struct HemiView {
-    /// The spans of the scene's incident angles ([`incidence_spans`]).
-    pub spans: Vec<IncidenceSpan>,
-    /// The span on show (index into `spans`, clamped).
+    /// The scene's incidence groups ([`Scene::groups`], as its fits are grouped).
+    pub groups: Vec<IncidenceGroup>,
+    /// The group on show (index into `groups`, clamped).
     pub span: usize,
     pub samples: Vec<PolarSample>,
     /// log10 range of the BRDF colour scale (data and model).
@@ -55,7 +55,7 @@ pub struct HemiView {
     pub layers: [Vec<ColourLayer>; 3],
     /// What the model panel shows, e.g. "current parameters".
     pub model_label: String,
-    /// delta of the model on show over the span's points.
+    /// delta of the model on show over the group's points.
     pub delta: f64,
     /// How often the samples were rebuilt (for tests of the caching).
     pub rebuilds: u64,
@@ -103,27 +103,26 @@ impl HemiView {
             return;
         };
         if scene_changed {
-            let angles: Vec<f64> = scene.points.iter().map(|p| p.theta_i_deg).collect();
-            self.spans = incidence_spans(&angles);
+            self.groups = scene.groups();
         }
-        self.span = st.plot.span.min(self.spans.len().saturating_sub(1));
+        self.span = st.plot.span.min(self.groups.len().saturating_sub(1));
         self.rebuild(st, scene);
     }
 
     fn rebuild(&mut self, st: &ViewerState, scene: &Scene) {
-        let (Some(&span), Some(&channel)) = (self.spans.get(self.span), scene.channels.first())
+        let (Some(group), Some(&channel)) = (self.groups.get(self.span), scene.channels.first())
         else {
             self.samples.clear();
             self.layers = Default::default();
             return;
         };
-        let (label, model) = model_on_show(st, span);
+        let (label, model) = model_on_show(st, &group.label);
         self.model_label = label;
         self.samples = match model {
-            Some((spec, p)) => hemisphere_samples(&scene.points, channel, span, |pt| {
+            Some((spec, p)) => hemisphere_samples(scene, group, channel, |pt| {
                 ln_f(spec, &p, channel, &PointTerms::new(pt.geometry())).exp()
             }),
-            None => hemisphere_samples(&scene.points, channel, span, |_| f64::NAN),
+            None => hemisphere_samples(scene, group, channel, |_| f64::NAN),
         };
         self.log_range = brdf_log_range(&self.samples);
         self.residual_half = residual_half_range(&self.samples);
@@ -207,9 +206,9 @@ pub fn polar_xy(theta_s_deg: f64, phi_s_deg: f64) -> [f64; 2] {
     [theta_s_deg * c, theta_s_deg * s]
 }
 
-/// The model panel's caption and model: the residual source's (current parameters, the span's
-/// own fit or the 'all' fit of the results on show).
-fn model_on_show(st: &ViewerState, span: IncidenceSpan) -> (String, Option<(ModelSpec, Params)>) {
+/// The model panel's caption and model: the residual source's (current parameters, the fit of
+/// the group labelled `label` or the 'all' fit of the results on show).
+fn model_on_show(st: &ViewerState, label: &str) -> (String, Option<(ModelSpec, Params)>) {
     let run = st.results.as_ref().filter(|_| st.results_match_scene());
     match st.residual_source {
         ResidualSource::Current => (
@@ -217,7 +216,6 @@ fn model_on_show(st: &ViewerState, span: IncidenceSpan) -> (String, Option<(Mode
             Some((st.settings.spec, st.params)),
         ),
         ResidualSource::PerAngle => {
-            let label = span.label();
             let fit = run.and_then(|r| {
                 r.fits
                     .fits

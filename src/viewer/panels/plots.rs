@@ -360,22 +360,22 @@ fn plot_kind_choice(ui: &mut egui::Ui, st: &mut ViewerState) {
     }
 }
 
-/// The span, the model on show and the delta above the hemisphere plots.
+/// The incidence group, the model on show and the delta above the hemisphere plots.
 fn hemisphere_header(ui: &mut egui::Ui, st: &mut ViewerState) {
     let before = (st.plot.span, st.residual_source);
     ui.horizontal_wrapped(|ui| {
         let hemi = &st.views.hemi;
         let current = hemi
-            .spans
+            .groups
             .get(hemi.span)
-            .map(|s| format!("{}°", s.label()))
+            .map(|g| format!("{}°", g.label))
             .unwrap_or_else(|| "-".into());
         let l = ui.label("theta_i");
         egui::ComboBox::from_id_salt("hemi_span")
             .selected_text(current)
             .show_ui(ui, |ui| {
-                for (i, s) in hemi.spans.iter().enumerate() {
-                    ui.selectable_value(&mut st.plot.span, i, format!("{}°", s.label()));
+                for (i, g) in hemi.groups.iter().enumerate() {
+                    ui.selectable_value(&mut st.plot.span, i, format!("{}°", g.label));
                 }
             })
             .response
@@ -421,9 +421,9 @@ fn hemisphere_view(ui: &mut egui::Ui, st: &mut ViewerState) {
     let radius = marker_radius(hemi.samples.len(), size);
     let dark = ui.visuals().dark_mode;
     let specular = hemi
-        .spans
+        .groups
         .get(hemi.span)
-        .map(|s| (s.lo, s.hi.min(90.0)))
+        .map(|g| (g.range.lo_deg, g.range.hi_deg.min(90.0)))
         .unwrap_or((f64::NAN, f64::NAN));
     let model_caption = format!("model: {}", hemi.model_label);
     let panels = [
