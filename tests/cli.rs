@@ -172,10 +172,26 @@ fn has_17_digits(text: &str) -> bool {
         && exponent.bytes().all(|b| b.is_ascii_digit())
 }
 
-/// Parses `rrfit eval` stdout, checking the header and that every value has 17 digits.
-fn parse_eval(out: &str) -> Vec<EvalRow> {
+/// The eval header of a model (`--model` value): its polarization-factor columns.
+fn eval_header(model: &str) -> String {
+    let prefix = match model {
+        "rr" => return EVAL_HEADER.to_string(),
+        "classic" => "fresnel",
+        "priest-germer" => "t2",
+        other => panic!("no eval header for model {other}"),
+    };
+    EVAL_HEADER.replace("q_", &format!("{prefix}_"))
+}
+
+/// Parses `rrfit eval` stdout of `model`, checking the header and that every value has 17
+/// digits.
+fn parse_eval(out: &str, model: &str) -> Vec<EvalRow> {
     let mut lines = out.lines();
-    assert_eq!(lines.next(), Some(EVAL_HEADER), "eval header");
+    assert_eq!(
+        lines.next(),
+        Some(eval_header(model).as_str()),
+        "eval header"
+    );
     lines
         .enumerate()
         .map(|(k, line)| {
@@ -221,8 +237,15 @@ fn eval(dir: &Path, params: &str, channel: &str, extra: &[&str], file: &Path) ->
     ];
     args.extend(extra.iter().map(OsStr::new));
     args.push(file.as_os_str());
+    let model = extra
+        .iter()
+        .position(|&a| a == "--model")
+        .map_or("rr", |k| extra[k + 1]);
     let o = rrfit_in(dir, &args);
-    parse_eval(&ok(&o, &format!("eval {params} {channel} {extra:?}")))
+    parse_eval(
+        &ok(&o, &format!("eval {params} {channel} {extra:?}")),
+        model,
+    )
 }
 
 /// Geometries covering both sides of the specular plane, grazing angles and out-of-plane
@@ -408,6 +431,49 @@ fn conventions_differ_by_two_for_a_polarized_channel_and_agree_unpolarized() {
     for (t, m) in t.iter().zip(&m) {
         assert_eq!(t.f, m.f, "unpolarized is the same in both conventions");
     }
+}
+
+#[test]
+fn eval_factor_columns_follow_the_model() {
+    // In plane both the classic F_ab(td) and the facet |T_ab|^2 are R_s and R_p at the local
+    // incidence angle, and the facet's cross-polarized factors vanish; out of plane they do not.
+    let dir = temp();
+    let rows = [(20.0, -40.0, 0.0), (45.0, 30.0, 0.0), (60.0, 75.0, 0.0)];
+    let file = geometry_file(dir.path(), "plane.csv", &rows);
+    let params = "rho_d=0.01,rho_s=1,s=0.2,q=2,n=1.5,kappa=0.01";
+    let classic = eval(dir.path(), params, "pp", &["--model", "classic"], &file);
+    let facet = eval(
+        dir.path(),
+        params,
+        "pp",
+        &["--model", "priest-germer"],
+        &file,
+    );
+    for (c, t) in classic.iter().zip(&facet) {
+        for k in [0, 3] {
+            assert!(
+                rel_err(c.q[k], t.q[k]) < RECOMPOSE_REL_TOL,
+                "factor {k} at {:?}: fresnel {:e}, t2 {:e}",
+                (c.theta_i, c.theta_s),
+                c.q[k],
+                t.q[k]
+            );
+        }
+        assert_eq!((t.q[1], t.q[2]), (0.0, 0.0), "in plane T_sp = T_ps = 0");
+    }
+    let out = geometry_file(dir.path(), "out.csv", &[(45.0, 30.0, 60.0)]);
+    let facet = eval(
+        dir.path(),
+        params,
+        "sp",
+        &["--model", "priest-germer"],
+        &out,
+    );
+    assert!(
+        facet[0].q[1] > 0.0 && facet[0].q[2] > 0.0,
+        "{:?}",
+        facet[0].q
+    );
 }
 
 #[test]
