@@ -273,6 +273,7 @@ fn the_study_summary_counts_the_materials_where_a_model_has_lower_error() {
             ..Default::default()
         },
         truncate: Vec::new(),
+        cross_out_of_plane: false,
     };
     let models = [ModelKind::Rr, ModelKind::Classic];
     let plan = plan_study(&inputs, &opts).expect("plan");

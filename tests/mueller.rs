@@ -1,7 +1,7 @@
 //! NIST's Mueller-matrix layout: conversion to our channels and geometry (against rows worked
 //! out by hand and against the shared whole-hemisphere conversion), detection by header, rows
 //! that are not physical, the material rule, `rrfit import mueller`, and the size of the
-//! `rrfit scenes` summary on scattered files.
+//! `rrfit scenes` summary on scattered files, and studies of Mueller and out-of-plane files.
 
 use std::collections::HashMap;
 use std::ffi::OsStr;
@@ -13,7 +13,9 @@ use rrfit::data::{
     Dataset, Layout, LoadOptions, MAX_SUMMARY_WIDTH, load_file, load_file_with, parse_bytes,
     parse_bytes_with,
 };
-use rrfit::model::Channel;
+use rrfit::fit::FitOptions;
+use rrfit::model::{Channel, ModelSpec, ParamSpace};
+use rrfit::study::{StudyOptions, load_inputs, load_inputs_with, plan_study};
 
 const MUELLER_HEADER: &str = "lambda,thetai,phi,thetar,phir,f_r11,f_r12/f_r11,f_r13/f_r11,\
 f_r14/f_r11,f_r21/f_r11,f_r22/f_r11,f_r23/f_r11,f_r24/f_r11,f_r31/f_r11,f_r32/f_r11,\
@@ -764,4 +766,69 @@ fn eval_reads_the_geometry_of_a_mueller_file() {
         })
         .collect();
     assert_eq!(geo, [[20.0, -30.0, 0.0], [20.0, 30.0, 45.0]], "{out}");
+}
+
+// ----- rrfit study on Mueller and out-of-plane files ---------------------------------------------
+
+#[test]
+fn a_study_reads_mueller_files_with_the_material_label_and_skip_bad() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let input = dir.path().join("s.csv");
+    let good = mueller_line([0.5, -10.0, 0.0, 5.0, 0.0], 0.3, &[]);
+    let bad = mueller_line([0.5, -10.0, 0.0, 6.0, 0.0], 0.3, &[("m44", 1.5)]);
+    std::fs::write(&input, mueller_file(&[good, bad])).expect("write");
+    let strict = load_inputs(std::slice::from_ref(&input));
+    assert_eq!(strict.failures.len(), 1);
+    assert!(
+        strict.failures[0].message.contains("s.csv:3"),
+        "{}",
+        strict.failures[0].message
+    );
+    let opts = LoadOptions {
+        material: Some("PTFE sample".into()),
+        skip_bad: true,
+    };
+    let inputs = load_inputs_with(std::slice::from_ref(&input), &opts);
+    assert!(inputs.failures.is_empty());
+    assert_eq!(inputs.datasets[0].materials(), ["PTFE sample"]);
+    assert_eq!(inputs.notes.len(), 1);
+    assert!(
+        inputs.notes[0].contains("skipped 1 Mueller row"),
+        "{}",
+        inputs.notes[0]
+    );
+}
+
+#[test]
+fn a_study_by_default_fits_sp_and_ps_alone_where_they_are_out_of_plane() {
+    let inputs = load_inputs(&[example("nist_ptfe_hemisphere.csv")]);
+    let options = |cross_out_of_plane| StudyOptions {
+        channels: vec![Channel::Ss, Channel::Pp],
+        spec: ModelSpec::default(),
+        space: ParamSpace::default(),
+        fit: FitOptions::default(),
+        truncate: Vec::new(),
+        cross_out_of_plane,
+    };
+    let plan = plan_study(&inputs, &options(true)).expect("plan");
+    assert_eq!(plan.scenes.len(), 4, "four wavelengths");
+    for s in &plan.scenes {
+        assert_eq!(
+            s.fitted,
+            [Channel::Ss, Channel::Pp, Channel::Sp, Channel::Ps]
+        );
+        let joint = s.joint.as_ref().expect("the joint fit");
+        assert_eq!(joint.channels, [Channel::Ss, Channel::Pp]);
+    }
+    let asked = plan_study(&inputs, &options(false)).expect("plan");
+    assert!(
+        asked
+            .scenes
+            .iter()
+            .all(|s| s.fitted == [Channel::Ss, Channel::Pp])
+    );
+    // In-plane files have no sp or ps to add.
+    let glossy = load_inputs(&[example("glossy_paint_rr_abc.csv")]);
+    let plan = plan_study(&glossy, &options(true)).expect("plan");
+    assert!(plan.scenes.iter().all(|s| !s.fitted.contains(&Channel::Sp)));
 }

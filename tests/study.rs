@@ -413,6 +413,7 @@ fn quick_options(channels: Vec<Channel>) -> StudyOptions {
             ..Default::default()
         },
         truncate: Vec::new(),
+        cross_out_of_plane: false,
     }
 }
 
@@ -423,6 +424,7 @@ fn a_fit_that_cannot_start_is_reported_and_the_others_go_on() {
         files: vec!["two.csv".into()],
         datasets: vec![glossy_two_materials()],
         failures: Vec::new(),
+        notes: Vec::new(),
     };
     let mut opts = quick_options(vec![Channel::Ss, Channel::Sp]);
     opts.space = ParamSpace::default().with_fixed("rho_d=0").expect("fix");
@@ -505,6 +507,7 @@ fn truncations_parse_and_apply_per_material_and_channel() {
         files: vec!["two.csv".into()],
         datasets: vec![glossy_two_materials()],
         failures: Vec::new(),
+        notes: Vec::new(),
     };
     let mut opts = quick_options(vec![Channel::Ss, Channel::Pp]);
     opts.truncate = Truncation::parse_list("glossy_paint_rr_abc:ss,copy").expect("parses");
@@ -549,6 +552,7 @@ fn a_study_on_one_gpu_context_equals_single_gpu_fits() {
         files: vec!["two.csv".into()],
         datasets: vec![ds.clone()],
         failures: Vec::new(),
+        notes: Vec::new(),
     };
     let opts = quick_options(vec![Channel::Pp]);
     let plan = plan_study(&inputs, &opts).expect("plan");

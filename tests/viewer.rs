@@ -613,7 +613,7 @@ fn the_hemisphere_view_is_offered_and_drawn_for_an_out_of_plane_file() {
         assert!(st.views.out_of_plane);
         assert_eq!(st.views.plot_kind(st.plot), PlotKind::Hemisphere);
         let hemi = &st.views.hemi;
-        assert_eq!(hemi.spans.len(), 3);
+        assert_eq!(hemi.groups.len(), 3);
         assert_eq!(hemi.samples.len(), per_angle);
         for (k, layer) in hemi.layers.iter().enumerate() {
             let n: usize = layer.iter().map(|l| l.points.len()).sum();
@@ -659,12 +659,12 @@ fn the_hemisphere_view_of_ten_thousand_rows_is_built_once_per_change() {
     let path = out_of_plane_file(dir.path(), &geometry);
     let mut h = harness(open_file(path), [1400.0, 900.0]);
     let rebuilds = |h: &Harness<'_, ViewerApp>| h.state().state.views.hemi.rebuilds;
-    let (spans, first) = {
+    let (groups, first) = {
         let hemi = &h.state().state.views.hemi;
-        (hemi.spans.len(), hemi.samples.len())
+        (hemi.groups.len(), hemi.samples.len())
     };
-    // Scattered incidence is shown in 10-degree spans.
-    assert_eq!(spans, 7);
+    // Scattered incidence is grouped automatically into 10-degree bins.
+    assert_eq!(groups, 7);
     assert!(first > 0 && first < 10_000, "{first}");
     let r0 = rebuilds(&h);
     h.run_steps(5);
@@ -818,4 +818,44 @@ fn a_second_model_is_fitted_on_the_worker_and_its_curves_overlay_the_first() {
         .click_accesskit();
     h.run();
     assert!(h.state().state.overlay.run.is_none());
+}
+
+#[test]
+fn a_mueller_file_opens_with_its_material_label_and_skipped_rows_noted() {
+    let header = "lambda,thetai,phi,thetar,phir,f_r11,f_r12/f_r11,f_r13/f_r11,f_r14/f_r11,\
+                  f_r21/f_r11,f_r22/f_r11,f_r23/f_r11,f_r24/f_r11,f_r31/f_r11,f_r32/f_r11,\
+                  f_r33/f_r11,f_r34/f_r11,f_r41/f_r11,f_r42/f_r11,f_r43/f_r11,f_r44/f_r11";
+    let zeros = ",0".repeat(15);
+    // The third row's m44 = 1.5 is not physical.
+    let bad = format!("0.5,-10,0,7,0,0.3{}", ",0".repeat(14) + ",1.5");
+    let text = format!("{header}\n0.5,-10,0,5,0,0.3{zeros}\n0.5,-10,0,6,0,0.3{zeros}\n{bad}\n");
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("sample.csv");
+    std::fs::write(&file, text).unwrap();
+    let open = |load: rrfit::data::LoadOptions| {
+        ViewerApp::open(&ViewerOptions {
+            file: Some(file.clone()),
+            load,
+            ..Default::default()
+        })
+    };
+    let strict = open(Default::default());
+    let err = strict
+        .state
+        .error
+        .as_ref()
+        .expect("the bad row is an error");
+    assert!(err.message.contains("sample.csv:4"), "{}", err.message);
+    let app = open(rrfit::data::LoadOptions {
+        material: Some("PTFE sample".into()),
+        skip_bad: true,
+    });
+    let st = &app.state;
+    assert!(st.error.is_none(), "{:?}", st.error);
+    let ds = &st.data.as_ref().expect("loaded").dataset;
+    assert_eq!(ds.materials(), ["PTFE sample"]);
+    // Two rows of five channels each.
+    assert_eq!(ds.rows.len(), 10);
+    let notice = st.notice.as_deref().unwrap_or("");
+    assert!(notice.contains("skipped 1 Mueller row"), "{notice}");
 }

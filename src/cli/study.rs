@@ -9,20 +9,22 @@ use clap::Args;
 use super::InputError;
 use super::args::{ModelArgs, SearchSettings, parse_channels};
 use super::fit::progress_bar;
+use crate::data::LoadOptions;
 use crate::report::compare::ModelList;
 use crate::study::compare::{fit_other_models, planned_fits};
 use crate::study::report::{Timing, write_study};
 use crate::study::tables::comparisons;
-use crate::study::{Progress, StudyOptions, Truncation, load_inputs, plan_study, run_study};
+use crate::study::{Progress, StudyOptions, Truncation, load_inputs_with, plan_study, run_study};
 
 #[derive(Args, Debug)]
 pub struct StudyArgs {
     /// Data files; every material and wavelength in them is fitted
     #[arg(required = true, value_name = "FILE")]
     pub files: Vec<PathBuf>,
-    /// Channels to fit, each alone; several also give one joint fit over them (Mueller-consistent)
-    #[arg(long, value_name = "CH,CH,...", default_value = "ss,pp")]
-    pub channels: String,
+    /// Channels to fit, each alone; several also give one joint fit over them (Mueller-consistent).
+    /// Default: ss,pp, and sp and ps each alone where a file has out-of-plane rows of them
+    #[arg(long, value_name = "CH,CH,...")]
+    pub channels: Option<String>,
     #[command(flatten)]
     pub model: ModelArgs,
     /// Compare models: fit every single-channel scene with each, e.g. rr,classic (the first is
@@ -39,6 +41,14 @@ pub struct StudyArgs {
     /// Output folder for report.md, report.json and figures/ (created if missing)
     #[arg(long, value_name = "DIR", default_value = "rrfit-study")]
     pub out: PathBuf,
+    /// The material label of the rows of files in NIST's Mueller layout (default: each file's
+    /// name)
+    #[arg(long)]
+    pub material: Option<String>,
+    /// Skip (and count) rows of a Mueller file whose matrix is not physical, instead of
+    /// rejecting the file
+    #[arg(long)]
+    pub skip_bad: bool,
     /// No progress bar
     #[arg(long)]
     pub quiet: bool,
@@ -60,14 +70,22 @@ pub fn run(a: StudyArgs) -> anyhow::Result<()> {
         spec.kind = m.first();
     }
     let opts = StudyOptions {
-        channels: parse_channels(&a.channels)?,
+        channels: parse_channels(a.channels.as_deref().unwrap_or("ss,pp"))?,
         spec,
         space: a.model.space()?,
         fit,
         truncate,
+        cross_out_of_plane: a.channels.is_none(),
     };
 
-    let inputs = load_inputs(&a.files);
+    let load = LoadOptions {
+        material: a.material.clone(),
+        skip_bad: a.skip_bad,
+    };
+    let inputs = load_inputs_with(&a.files, &load);
+    for note in &inputs.notes {
+        eprintln!("rrfit: note: {note}");
+    }
     for f in &inputs.failures {
         eprintln!("rrfit: warning: {}; going on without this file", f.message);
     }

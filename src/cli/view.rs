@@ -19,6 +19,13 @@ pub struct ViewArgs {
     /// Where the Fit button searches: gpu, cpu, or auto (the window's GPU when it can)
     #[arg(long, value_enum, default_value_t = BackendChoice::Auto)]
     pub backend: BackendChoice,
+    /// For a file in NIST's Mueller layout: the material label of its rows (default: the
+    /// file's name)
+    #[arg(long)]
+    pub material: Option<String>,
+    /// Skip (and count) rows of a Mueller file whose matrix is not physical, instead of failing
+    #[arg(long)]
+    pub skip_bad: bool,
 }
 
 pub fn run(a: ViewArgs) -> anyhow::Result<()> {
@@ -31,6 +38,10 @@ pub fn run(a: ViewArgs) -> anyhow::Result<()> {
         file: a.file,
         report: a.report,
         backend,
+        load: crate::data::LoadOptions {
+            material: a.material,
+            skip_bad: a.skip_bad,
+        },
     })
     .map_err(|e| anyhow::anyhow!("{e}"))
     .context(

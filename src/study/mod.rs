@@ -106,6 +106,9 @@ pub struct StudyOptions {
     pub space: ParamSpace,
     pub fit: FitOptions,
     pub truncate: Vec<Truncation>,
+    /// Also fit sp and ps each alone wherever a scene has out-of-plane rows of them (in plane
+    /// Q_sp = Q_ps = 0 leaves nothing to fit); they stay out of the joint fit.
+    pub cross_out_of_plane: bool,
 }
 
 impl StudyOptions {
@@ -145,15 +148,26 @@ pub struct Inputs {
     pub files: Vec<String>,
     pub datasets: Vec<Dataset>,
     pub failures: Vec<Failure>,
+    /// One line per file whose non-physical Mueller rows were skipped.
+    pub notes: Vec<String>,
 }
 
 /// Loads every file; a file with a bad row is rejected whole (the loader's rule) and recorded.
 pub fn load_inputs(paths: &[PathBuf]) -> Inputs {
+    load_inputs_with(paths, &data::LoadOptions::default())
+}
+
+/// [`load_inputs`] with the options for Mueller files (their material label, `skip_bad`); the
+/// note of each file with skipped rows goes to `notes`.
+pub fn load_inputs_with(paths: &[PathBuf], opts: &data::LoadOptions) -> Inputs {
     let mut inputs = Inputs::default();
     for p in paths {
         let name = p.display().to_string();
-        match data::load_file(p) {
-            Ok(ds) => inputs.datasets.push(ds),
+        match data::load_file_with(p, opts) {
+            Ok(loaded) => {
+                inputs.notes.extend(loaded.skipped_note());
+                inputs.datasets.push(loaded.dataset);
+            }
             Err(e) => inputs.failures.push(Failure {
                 data_file: name.clone(),
                 material: None,
@@ -335,6 +349,13 @@ pub fn plan_study(inputs: &Inputs, opts: &StudyOptions) -> Result<StudyPlan, Stu
                     .copied()
                     .filter(|c| plan.data.contains_key(c))
                     .collect();
+                if opts.cross_out_of_plane {
+                    for c in [Channel::Sp, Channel::Ps] {
+                        if plan.data.contains_key(&c) && !plan.fitted.contains(&c) {
+                            plan.fitted.push(c);
+                        }
+                    }
+                }
                 if opts.channels.len() > 1 {
                     plan.joint = plan_joint(ds, &mut plan, opts, &mut failures);
                 }
@@ -356,7 +377,12 @@ fn plan_joint(
     opts: &StudyOptions,
     failures: &mut Vec<Failure>,
 ) -> Option<Scene> {
-    let chs = plan.fitted.clone();
+    let chs: Vec<Channel> = plan
+        .fitted
+        .iter()
+        .copied()
+        .filter(|c| opts.channels.contains(c))
+        .collect();
     if chs.len() < 2 {
         plan.notes.push(format!(
             "no joint fit: {} of the channels {} have data",

@@ -18,7 +18,7 @@ use crate::report::plot::{PlotError, Series, fit_plot};
 use crate::report::tables::{diagnostics_table, parameter_table};
 
 use super::tables::{comparisons, cross_terms_table};
-use super::{CrossColumn, Failure, SceneStudy, Study, short};
+use super::{CrossColumn, Failure, SceneStudy, Study, StudyOptions, short};
 
 /// The figures' folder inside the output folder.
 pub const FIGURES_DIR: &str = "figures";
@@ -334,7 +334,7 @@ fn markdown(
         } else {
             ""
         },
-        chs.join(", "),
+        fitted_channels_text(o),
         if o.channels.len() > 1 {
             format!(" and jointly ({})", chs.join("+"))
         } else {
@@ -622,4 +622,19 @@ fn json_report(
         "failures": failures,
         "notes": study.notes,
     })
+}
+
+/// "ss, pp" and, where the study adds them, "(and sp, ps where the data hold them out of
+/// plane)".
+fn fitted_channels_text(o: &StudyOptions) -> String {
+    let mut t = o
+        .channels
+        .iter()
+        .map(|c| c.name())
+        .collect::<Vec<_>>()
+        .join(", ");
+    if o.cross_out_of_plane {
+        t.push_str(" (and sp, ps where the data hold them out of plane)");
+    }
+    t
 }

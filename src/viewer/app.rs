@@ -25,6 +25,8 @@ pub struct ViewerOptions {
     /// A fit report to show; its data file is opened where FILE is left out.
     pub report: Option<PathBuf>,
     pub backend: BackendPref,
+    /// How a data file in NIST's Mueller layout is read.
+    pub load: crate::data::LoadOptions,
 }
 
 /// What the panels ask the app to do.
@@ -72,6 +74,7 @@ impl ViewerApp {
     pub fn open(opts: &ViewerOptions) -> Self {
         let mut st = ViewerState::new();
         st.settings.backend = opts.backend;
+        st.load = opts.load.clone();
         match (&opts.file, &opts.report) {
             (Some(f), _) => {
                 st.open_data(&f.display().to_string());

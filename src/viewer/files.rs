@@ -9,7 +9,7 @@ use std::path::Path;
 use serde::Deserialize;
 use serde_json::{Value, json};
 
-use crate::data::{DataError, Dataset, load_file, parse_bytes};
+use crate::data::{DataError, Layout, LoadOptions, Loaded, load_file_with, parse_bytes};
 use crate::fit::{Correlation, FitResult, SceneFits};
 use crate::io::{WriteError, write_atomic};
 use crate::model::{Channel, Convention, ModelKind, ModelSpec, PARAM_NAMES, ParamSpace, Params};
@@ -75,16 +75,21 @@ pub enum FileError {
     Plot(#[from] PlotError),
 }
 
-/// Loads a data file; the bundled examples load from the binary where the file is not on disk.
-pub fn load_data(path: &str) -> Result<Dataset, FileError> {
+/// Loads a data file (either layout, Mueller files read with `opts`); the bundled examples
+/// load from the binary where the file is not on disk.
+pub fn load_data(path: &str, opts: &LoadOptions) -> Result<Loaded, FileError> {
     let path = path.trim();
     let p = Path::new(path);
     if !p.exists()
         && let Some(ex) = EXAMPLES.iter().find(|e| e.path == path)
     {
-        return Ok(parse_bytes(ex.bytes, ex.path)?);
+        return Ok(Loaded {
+            dataset: parse_bytes(ex.bytes, ex.path)?,
+            layout: Layout::Rows,
+            skipped: Vec::new(),
+        });
     }
-    Ok(load_file(p)?)
+    Ok(load_file_with(p, opts)?)
 }
 
 fn read_text(path: &str) -> Result<String, FileError> {
@@ -532,12 +537,16 @@ pub fn export_png(path: &str, st: &ViewerState) -> Result<(), FileError> {
 impl ViewerState {
     /// Opens a data file; returns whether it loaded.
     pub fn open_data(&mut self, path: &str) -> bool {
-        match load_data(path) {
-            Ok(ds) => {
-                let n = ds.rows.len();
-                self.set_dataset(ds);
+        match load_data(path, &self.load) {
+            Ok(loaded) => {
+                let n = loaded.dataset.rows.len();
+                let skipped = loaded.skipped_note();
+                self.set_dataset(loaded.dataset);
                 self.error = None;
-                self.note(format!("loaded {} ({n} rows)", path.trim()));
+                self.note(match skipped {
+                    Some(s) => format!("loaded {} ({n} rows); {s}", path.trim()),
+                    None => format!("loaded {} ({n} rows)", path.trim()),
+                });
                 true
             }
             Err(e) => {
@@ -565,9 +574,10 @@ impl ViewerState {
             let next_to = Path::new(path.trim())
                 .parent()
                 .map(|d| d.join(&rep.data_file).display().to_string());
-            match load_data(&rep.data_file) {
+            let load = |p: &str| load_data(p, &self.load).map(|l| l.dataset);
+            match load(&rep.data_file) {
                 Ok(ds) => self.set_dataset(ds),
-                Err(e) => match next_to.as_deref().map(load_data) {
+                Err(e) => match next_to.as_deref().map(load) {
                     Some(Ok(ds)) => self.set_dataset(ds),
                     _ => data_error = Some(e),
                 },

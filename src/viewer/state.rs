@@ -299,6 +299,8 @@ pub struct ViewerState {
     pub views: Views,
     /// A second model's fits and curves over the first's.
     pub overlay: super::overlay::Overlay,
+    /// How data files in NIST's Mueller layout are read (their material label, `skip_bad`).
+    pub load: crate::data::LoadOptions,
 }
 
 impl Default for ViewerState {
@@ -338,6 +340,7 @@ impl ViewerState {
             notice: None,
             views: Views::default(),
             overlay: Default::default(),
+            load: Default::default(),
         }
     }
 
