@@ -14,8 +14,14 @@ use rrfit::data::{
     parse_bytes_with,
 };
 use rrfit::fit::FitOptions;
-use rrfit::model::{Channel, ModelSpec, ParamSpace};
-use rrfit::study::{StudyOptions, load_inputs, load_inputs_with, plan_study};
+use rrfit::model::{Channel, ModelKind, ModelSpec, ParamSpace};
+use rrfit::search::Backend;
+use rrfit::study::compare::{fit_other_models, planned_fits};
+use rrfit::study::tables::comparisons;
+use rrfit::study::{
+    Inputs, Progress, StudyOptions, load_inputs, load_inputs_with, plan_study, run_study,
+};
+use rrfit::synth::{SynthGeometry, SynthSpec, generate_with, to_csv};
 
 const MUELLER_HEADER: &str = "lambda,thetai,phi,thetar,phir,f_r11,f_r12/f_r11,f_r13/f_r11,\
 f_r14/f_r11,f_r21/f_r11,f_r22/f_r11,f_r23/f_r11,f_r24/f_r11,f_r31/f_r11,f_r32/f_r11,\
@@ -831,4 +837,71 @@ fn a_study_by_default_fits_sp_and_ps_alone_where_they_are_out_of_plane() {
     let glossy = load_inputs(&[example("glossy_paint_rr_abc.csv")]);
     let plan = plan_study(&glossy, &options(true)).expect("plan");
     assert!(plan.scenes.iter().all(|s| !s.fitted.contains(&Channel::Sp)));
+}
+
+#[test]
+fn a_study_of_out_of_plane_data_compares_sp_and_ps_across_materials_and_models() {
+    let spec = SynthSpec {
+        material: "synthetic".into(),
+        wavelength_um: 1.0,
+        params: rrfit::model::Params {
+            rho_d: 0.05,
+            rho_s: 1.3,
+            s: 0.2,
+            q: 2.0,
+            n: 1.5,
+            kappa: 0.01,
+        },
+        model: ModelSpec::default(),
+        theta_i_deg: vec![20.0, 50.0],
+        theta_s_deg: Vec::new(),
+        channels: vec![Channel::Ss, Channel::Sp, Channel::Ps, Channel::Pp],
+        noise: 0.0,
+        floor: 0.0,
+        seed: 1,
+    };
+    let rows = generate_with(&spec, &SynthGeometry::Hemisphere { step_deg: 15.0 }).expect("rows");
+    let ds = parse_bytes(to_csv(&spec, &rows).as_bytes(), "synthetic.csv").expect("loads");
+    let inputs = Inputs {
+        files: vec!["synthetic.csv".into()],
+        datasets: vec![ds],
+        ..Default::default()
+    };
+    let opts = StudyOptions {
+        channels: vec![Channel::Ss, Channel::Pp],
+        spec: ModelSpec::default(),
+        space: ParamSpace::default(),
+        fit: FitOptions {
+            candidates: 1 << 10,
+            top_k: 4,
+            ..Default::default()
+        },
+        truncate: Vec::new(),
+        cross_out_of_plane: true,
+    };
+    let plan = plan_study(&inputs, &opts).expect("plan");
+    let models = [ModelKind::Rr, ModelKind::Classic];
+    let planned_other = planned_fits(&plan, ModelKind::Rr, &models);
+    let mut study = run_study(&Backend::Cpu, plan, &opts, &mut |_| {});
+    assert_eq!(
+        study.fitted_channels(),
+        [Channel::Ss, Channel::Pp, Channel::Sp, Channel::Ps]
+    );
+    let mut other_fits = 0;
+    fit_other_models(&Backend::Cpu, &mut study, &models, &mut |p| {
+        if let Progress::Fit { .. } = p {
+            other_fits += 1;
+        }
+    });
+    // The other model fits every channel the study fitted alone, as planned.
+    assert_eq!(other_fits, planned_other);
+    let titles: Vec<String> = comparisons(&study).into_iter().map(|c| c.title).collect();
+    for c in ["ss", "pp", "sp", "ps"] {
+        let t = format!("'All' parameters of the {c} fits across materials");
+        assert!(titles.contains(&t), "{t} missing from {titles:?}");
+    }
+    for c in ["sp", "ps"] {
+        let t = format!("Models on {c}: 'all' error per material");
+        assert!(titles.contains(&t), "{t} missing from {titles:?}");
+    }
 }

@@ -71,7 +71,7 @@ pub fn fit_other_models(
                 kind: m,
                 convention: opts.spec.convention,
             };
-            for &c in &opts.channels {
+            for &c in &s.fitted {
                 let Some(scene) = s.data.get(&c) else {
                     continue;
                 };

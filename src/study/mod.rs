@@ -588,6 +588,8 @@ pub struct SceneStudy {
     pub wavelength_um: f64,
     /// The data of every channel used (fits and cross-term targets).
     pub data: BTreeMap<Channel, Scene>,
+    /// The channels planned to be fitted alone (`ScenePlan::fitted`).
+    pub fitted: Vec<Channel>,
     /// The single-channel fits that succeeded, in the order asked.
     pub fits: Vec<SceneFits>,
     pub joint: Option<JointFits>,
@@ -628,6 +630,18 @@ pub struct Study {
 }
 
 impl Study {
+    /// The channels fitted alone in any scene: those asked for, then the cross-polarized ones
+    /// a scene added ([`StudyOptions::cross_out_of_plane`]).
+    pub fn fitted_channels(&self) -> Vec<Channel> {
+        let mut out = self.options.channels.clone();
+        for c in self.scenes.iter().flat_map(|s| &s.fitted) {
+            if !out.contains(c) {
+                out.push(*c);
+            }
+        }
+        out
+    }
+
     pub fn fit_results(&self) -> impl Iterator<Item = &FitResult> {
         self.scenes.iter().flat_map(|s| {
             s.fits
@@ -712,6 +726,7 @@ pub fn run_study(
             material: p.material,
             wavelength_um: p.wavelength_um,
             data: p.data,
+            fitted: p.fitted,
             fits,
             joint,
             cross,

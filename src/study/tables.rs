@@ -183,7 +183,11 @@ pub fn parameter_comparison(study: &Study, channel: Channel) -> Option<Compariso
     }
     let mut summary = fits_summary(&format!("{channel} 'all' fits"), &fits);
     // Against the other fitted channels, as the thesis sets Table 46 against Table 45.
-    for &other in study.options.channels.iter().filter(|&&c| c != channel) {
+    for other in study
+        .fitted_channels()
+        .into_iter()
+        .filter(|&c| c != channel)
+    {
         let pairs: Vec<(f64, f64)> = study
             .scenes
             .iter()
@@ -294,7 +298,7 @@ pub enum CrossCase {
 /// The cross-term columns of the study in the thesis' order, those some scene has.
 fn study_columns(study: &Study) -> Vec<(Channel, Channel)> {
     let mut out = Vec::new();
-    for &s in &study.options.channels {
+    for s in study.fitted_channels() {
         for t in targets(s) {
             let any = study
                 .scenes
@@ -365,7 +369,7 @@ fn lower_sentence(
 /// The comparison sentences of a cross case: for each pair of fitted channels X before Y, Y-X
 /// against X-Y, then Y-T against X-T for each other target T (unpolarized).
 fn cross_summary(study: &Study, case: CrossCase, columns: &[(Channel, Channel)]) -> String {
-    let chs = &study.options.channels;
+    let chs = &study.fitted_channels();
     let mut parts = Vec::new();
     for (i, &x) in chs.iter().enumerate() {
         for &y in chs.iter().skip(i + 1) {
@@ -481,9 +485,8 @@ pub fn cross_comparison(study: &Study, case: CrossCase) -> Option<Comparison> {
 /// Every comparison of the study, in report order: the 'all' parameters per channel (Tables
 /// 45-46), the cross terms (Tables 47-48 and over all angles), the joint fits, the models.
 pub fn comparisons(study: &Study) -> Vec<Comparison> {
-    let mut out: Vec<Comparison> = study
-        .options
-        .channels
+    let channels = study.fitted_channels();
+    let mut out: Vec<Comparison> = channels
         .iter()
         .filter_map(|&c| parameter_comparison(study, c))
         .collect();
@@ -497,9 +500,7 @@ pub fn comparisons(study: &Study) -> Vec<Comparison> {
     out.extend(joint_comparison(study));
     // With `--models`: the models per channel across materials.
     out.extend(
-        study
-            .options
-            .channels
+        channels
             .iter()
             .filter_map(|&c| super::compare::model_comparison(study, c)),
     );
