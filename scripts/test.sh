@@ -5,8 +5,8 @@
 #    mesa-vulkan-drivers), so the GPU code has an adapter even on a machine without a GPU.
 # 2. Makes sure rustfmt and clippy are installed (rustup components).
 # 3. Logs the Vulkan adapter, then runs, stopping at the first failure:
-#    cargo fmt --check, cargo clippy --all-targets -- -D warnings, cargo test (the doctests,
-#    then all targets).
+#    cargo fmt --check, cargo clippy --all-targets -- -D warnings, the same for the headless
+#    build (--no-default-features), cargo test (the doctests, then all targets).
 #
 # RRFIT_REQUIRE_GPU (set to 1 by CI, see .ci/run) is passed through to the tests unchanged: with
 # it, tests that need a GPU adapter fail instead of being skipped when none is found.
@@ -119,6 +119,10 @@ cargo fmt --check
 
 log "cargo clippy --all-targets -- -D warnings"
 cargo clippy --all-targets -- -D warnings
+
+# The headless build (no viewer, no GUI toolkit) must stay one too.
+log "cargo clippy --no-default-features -- -D warnings"
+cargo clippy --no-default-features -- -D warnings
 
 # Doctests first: their "running 0 tests" (while there are none) must not be the last word.
 log "cargo test --doc"

@@ -16,4 +16,5 @@ pub mod search;
 pub mod stability;
 pub mod study;
 pub mod synth;
+#[cfg(feature = "viewer")]
 pub mod viewer;

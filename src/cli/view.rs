@@ -2,12 +2,9 @@
 
 use std::path::PathBuf;
 
-use anyhow::Context as _;
 use clap::Args;
 
 use super::args::BackendChoice;
-use crate::viewer::state::BackendPref;
-use crate::viewer::{ViewerOptions, run as run_viewer};
 
 #[derive(Args, Debug)]
 pub struct ViewArgs {
@@ -28,7 +25,12 @@ pub struct ViewArgs {
     pub skip_bad: bool,
 }
 
+#[cfg(feature = "viewer")]
 pub fn run(a: ViewArgs) -> anyhow::Result<()> {
+    use crate::viewer::state::BackendPref;
+    use crate::viewer::{ViewerOptions, run as run_viewer};
+    use anyhow::Context as _;
+
     let backend = match a.backend {
         BackendChoice::Auto => BackendPref::Auto,
         BackendChoice::Gpu => BackendPref::Gpu,
@@ -47,5 +49,14 @@ pub fn run(a: ViewArgs) -> anyhow::Result<()> {
     .context(
         "cannot open the viewer window (a desktop session is needed: DISPLAY for X11 or \
          WAYLAND_DISPLAY for Wayland, and a Vulkan or GL driver; see the README)",
+    )
+}
+
+/// A build without the `viewer` feature (`--no-default-features`) has no window to open.
+#[cfg(not(feature = "viewer"))]
+pub fn run(_: ViewArgs) -> anyhow::Result<()> {
+    anyhow::bail!(
+        "this rrfit was built without the viewer (cargo feature `viewer`); build it with the \
+         default features (cargo build --release) to use `rrfit view`"
     )
 }
