@@ -3,7 +3,11 @@
 //!
 //! Data flow: `data` (load, validate, select a scene) -> `model` (the f64 reference) ->
 //! `gpu` / `search` (candidate search) -> `refine` (Levenberg-Marquardt) -> `report`.
+//!
+//! The entry point for a caller is [`Fit`] (see [`api`]): load a file with [`load`], select a
+//! scene with [`SceneSelector`], fit it; `examples/` holds programs that do this.
 
+pub mod api;
 pub mod cli;
 pub mod data;
 pub mod fit;
@@ -18,3 +22,9 @@ pub mod study;
 pub mod synth;
 #[cfg(feature = "viewer")]
 pub mod viewer;
+
+pub use api::{ApiError, Fit, load, load_with};
+pub use cli::{BackendChoice, OpenedBackend};
+pub use data::{Dataset, LoadOptions, Scene, SceneSelector};
+pub use fit::{FitMode, FitResult, SceneFits, Weights};
+pub use model::{Channel, Convention, ModelKind, ModelSpec, ParamSpace, Params};

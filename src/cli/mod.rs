@@ -19,6 +19,8 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+/// The backend choice of `--backend`, also the library's ([`crate::Fit::backend`]).
+pub use args::{BackendChoice, OpenedBackend};
 pub use args::{SceneArgs, parse_angle_list};
 
 /// An error in what the user gave (arguments, files): exit code 2.
