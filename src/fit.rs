@@ -343,6 +343,8 @@ pub struct FitResult {
     pub at_bounds: Vec<String>,
     /// Standard error per parameter (null when fixed, at a bound, or not identifiable).
     pub stderr: std::collections::BTreeMap<String, Option<f64>>,
+    /// How `stderr` and `correlations` were formed (`refine::uncertainty`).
+    pub stderr_method: refine::StderrMethod,
     /// The strongest correlations between free parameters, |r| descending.
     pub correlations: Vec<Correlation>,
     /// Parameters that the data do not determine, in words.
@@ -725,6 +727,7 @@ pub fn fit_points_weighted(
         weighted_log_error,
         at_bounds,
         stderr,
+        stderr_method: u.method,
         correlations,
         warnings: u.unidentifiable,
         condition_jtj: u.condition_jtj,

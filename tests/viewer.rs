@@ -133,6 +133,7 @@ fn fixed_fit(label: &str, theta_i: Vec<f64>, params: Params, delta: f64) -> FitR
             Vec::new()
         },
         stderr,
+        stderr_method: Default::default(),
         correlations: Vec::new(),
         warnings: Vec::new(),
         condition_jtj: 1.5e6,

@@ -5,6 +5,8 @@
 //! - `problem`: `FitProblem`, the residuals and Jacobian in the solver's internal coordinates
 //!   (offset logs, box bounds kept by projection with an active set).
 //! - `lm`: the solver, an argmin `Solver`.
+//! - `uncertainty`: standard errors and correlations of the reported (least-absolute-deviation)
+//!   estimate: the LAD sandwich with the Siddiqui sparsity.
 //!
 //! `refine` runs argmin's `Executor` with `lm::LevenbergMarquardt` and reports the stop reason,
 //! counts and a trace of the log error delta (thesis Eq. 29) against time; the figure of merit
@@ -13,19 +15,23 @@
 pub mod jacobian;
 pub mod lm;
 pub mod problem;
+pub mod uncertainty;
 
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use argmin::core::observers::{Observe, ObserverMode};
 use argmin::core::{Error, Executor, KV, State, TerminationReason};
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DVector;
 
 pub use jacobian::{DerivativesAt, LnFDerivatives, ln_f_derivatives, ln_f_gradient};
 pub use lm::{ConvergedBy, LevenbergMarquardt, LmState, LmTermination, StallReason};
 pub use problem::{Coord, FitProblem, LOG_OFFSET, soft_l1};
+pub use uncertainty::{
+    CORRELATION_FLAG, PINV_RCOND, StderrMethod, Uncertainty, hall_sheather, sparsity, uncertainty,
+};
 
-use crate::model::{PARAM_NAMES, Params};
+use crate::model::Params;
 
 /// Settings of one refinement.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -229,169 +235,4 @@ pub fn refine(problem: &FitProblem, start: Params, config: &LmConfig) -> LmOutco
         stop,
         trace,
     )
-}
-
-/// Relative singular value below which J^T J counts as singular in a direction (the SVD of the
-/// column-scaled J resolves singular values to ~1e-16 of the largest, so 1e-10 leaves them
-/// accurate to 1e-6 relative; 1e-10 on J is a condition number of 1e20 for J^T J).
-pub const PINV_RCOND: f64 = 1e-10;
-/// |r| above which two parameters are reported as determined only in combination.
-pub const CORRELATION_FLAG: f64 = 0.99;
-/// Share of a singular direction above which a parameter is named in it.
-const NULL_COMPONENT: f64 = 0.1;
-
-/// Uncertainty of a fit at its optimum, from the Jacobian of the physical parameters.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
-pub struct Uncertainty {
-    /// Standard errors, `PARAM_NAMES` order: `None` for fixed parameters, parameters at a
-    /// bound (treated as fixed) and when there are no more points than free parameters;
-    /// `Some(inf)` for a parameter along a direction the data do not constrain at all.
-    pub stderr: [Option<f64>; 6],
-    /// Correlations (i, j, r) of the estimated parameters, i < j, sorted by |r| descending.
-    pub correlations: Vec<(usize, usize, f64)>,
-    /// Condition number of the column-equilibrated J^T J (unit-free: that of the correlation
-    /// matrix of the estimates; inf when singular to `PINV_RCOND`, 1 with nothing estimated).
-    pub condition_jtj: f64,
-    /// Plain-language warnings: strongly correlated pairs, unconstrained directions,
-    /// parameters at a bound.
-    pub unidentifiable: Vec<String>,
-}
-
-/// cov = s^2 (J^T J)^+ with s^2 = 2 cost / (N - p) over the free parameters that are not at a
-/// bound (those are treated as fixed, as the thesis treats them as unreliable). The
-/// pseudo-inverse is taken on the column-scaled J, cut at `PINV_RCOND`.
-pub fn uncertainty(problem: &FitProblem, params: &Params) -> Uncertainty {
-    let p = problem.clamp(params);
-    let a = p.to_array();
-    let mut messages = Vec::new();
-    let mut estimated = Vec::new();
-    for i in problem.free() {
-        if problem.at_bound(i, a[i]) {
-            let which = if (a[i] - problem.space.lo[i]).abs() <= (problem.space.hi[i] - a[i]).abs()
-            {
-                "lower"
-            } else {
-                "upper"
-            };
-            messages.push(format!(
-                "{} = {} is at its {which} bound: treated as fixed, its uncertainty is not estimated",
-                PARAM_NAMES[i], a[i]
-            ));
-        } else {
-            estimated.push(i);
-        }
-    }
-    let mut stderr = [None; 6];
-    let m = estimated.len();
-    if m == 0 {
-        return Uncertainty {
-            stderr,
-            correlations: Vec::new(),
-            condition_jtj: 1.0,
-            unidentifiable: messages,
-        };
-    }
-    let jp = problem.jacobian_physical(&p);
-    let n_pts = problem.points.len();
-    // At least m rows (zero rows leave J^T J unchanged) so the SVD has all m directions.
-    let mut js = DMatrix::zeros(n_pts.max(m), m);
-    let mut col_norm = vec![0.0; m];
-    for (c, &i) in estimated.iter().enumerate() {
-        let col = jp.column(i);
-        col_norm[c] = col.norm();
-        for (k, v) in col.iter().enumerate() {
-            if col_norm[c] > 0.0 {
-                js[(k, c)] = v / col_norm[c];
-            }
-        }
-    }
-    let (sigma, v) = match js.clone().try_svd(false, true, f64::EPSILON, 10_000) {
-        Some(svd) => (
-            svd.singular_values,
-            svd.v_t
-                .map(|vt| vt.transpose())
-                .unwrap_or_else(|| DMatrix::identity(m, m)),
-        ),
-        None => (DVector::zeros(m), DMatrix::identity(m, m)),
-    };
-    let s_max = sigma.iter().cloned().fold(0.0, f64::max);
-    let s_min = sigma.iter().cloned().fold(f64::INFINITY, f64::min);
-    let cut = s_max * PINV_RCOND;
-    // Singular (as the pseudo-inverse treats it): inf, not the rounding noise of s_min.
-    let condition_jtj = if s_min > cut {
-        (s_max / s_min).powi(2)
-    } else {
-        f64::INFINITY
-    };
-    let mut cov_s = DMatrix::zeros(m, m);
-    let mut unconstrained = vec![false; m];
-    for k in 0..m {
-        let s = sigma[k];
-        let vk = v.column(k);
-        if s > cut && s > 0.0 {
-            cov_s += vk * vk.transpose() / (s * s);
-        } else {
-            let names: Vec<String> = (0..m)
-                .filter(|&c| vk[c].abs() >= NULL_COMPONENT)
-                .map(|c| {
-                    unconstrained[c] = true;
-                    format!("{} ({:+.2})", PARAM_NAMES[estimated[c]], vk[c])
-                })
-                .collect();
-            messages.push(format!(
-                "the data do not constrain the combination {}: J^T J is singular in that direction",
-                names.join(", ")
-            ));
-        }
-    }
-    let dof = n_pts as f64 - m as f64;
-    let cost = problem.cost(&p);
-    let s2 = if dof > 0.0 && cost.is_finite() {
-        2.0 * cost / dof
-    } else {
-        f64::NAN
-    };
-    if dof <= 0.0 {
-        messages.push(format!(
-            "{n_pts} points for {m} estimated parameters: no standard errors"
-        ));
-    } else if !cost.is_finite() {
-        messages.push("the model is not finite at every point: no standard errors".to_string());
-    }
-    for (c, &i) in estimated.iter().enumerate() {
-        if !s2.is_finite() {
-            continue;
-        }
-        stderr[i] = Some(if unconstrained[c] || col_norm[c] == 0.0 {
-            f64::INFINITY
-        } else {
-            (s2 * cov_s[(c, c)]).sqrt() / col_norm[c]
-        });
-    }
-    // Correlations do not depend on s^2 or on the column scaling.
-    let mut correlations = Vec::new();
-    for a_c in 0..m {
-        for b_c in a_c + 1..m {
-            let (va, vb) = (cov_s[(a_c, a_c)], cov_s[(b_c, b_c)]);
-            if va > 0.0 && vb > 0.0 {
-                let r = (cov_s[(a_c, b_c)] / (va * vb).sqrt()).clamp(-1.0, 1.0);
-                correlations.push((estimated[a_c], estimated[b_c], r));
-            }
-        }
-    }
-    correlations.sort_by(|x, y| y.2.abs().total_cmp(&x.2.abs()));
-    for &(i, j, r) in &correlations {
-        if r.abs() > CORRELATION_FLAG {
-            messages.push(format!(
-                "{} and {} are strongly correlated (r = {r:.3}): only their combination is constrained",
-                PARAM_NAMES[i], PARAM_NAMES[j]
-            ));
-        }
-    }
-    Uncertainty {
-        stderr,
-        correlations,
-        condition_jtj,
-        unidentifiable: messages,
-    }
 }

@@ -3,6 +3,7 @@
 
 use crate::fit::{FitResult, MIN_POINTS_PER_FREE_PARAM, SceneFits, angle_label};
 use crate::model::PARAM_NAMES;
+use crate::refine::StderrMethod;
 
 /// A table as rows of cells; rendered aligned for the terminal or as markdown.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -229,11 +230,20 @@ pub fn diagnostics_table(sf: &SceneFits) -> Table {
             notes.push(format!("{}: warning: {w}", f.label));
         }
     }
-    notes.push(
-        "se: standard error from J at the optimum ('-': fixed, at a bound, or not determined); \
+    // Reports written before the LAD sandwich carry least-squares standard errors.
+    let se = if sf
+        .fits
+        .iter()
+        .all(|f| f.stderr_method == StderrMethod::LadSandwich)
+    {
+        "of the least-absolute-deviation estimate, the LAD sandwich at the optimum (docs/MODELS.md)"
+    } else {
+        "from J at the optimum as for least squares"
+    };
+    notes.push(format!(
+        "se: standard error {se} ('-': fixed, at a bound, or not determined); \
          basin: refinements ending within 1 % of the best delta"
-            .into(),
-    );
+    ));
     Table {
         header,
         rows,

@@ -318,6 +318,9 @@ struct FitRecord {
     at_bounds: Vec<String>,
     #[serde(default)]
     stderr: BTreeMap<String, Option<f64>>,
+    /// Absent in reports written before it was recorded: least squares.
+    #[serde(default)]
+    stderr_method: crate::refine::StderrMethod,
     #[serde(default)]
     correlations: Vec<CorrelationRecord>,
     #[serde(default)]
@@ -395,6 +398,7 @@ impl FitRecord {
             weighted_log_error: self.weighted_log_error,
             at_bounds: self.at_bounds,
             stderr: self.stderr,
+            stderr_method: self.stderr_method,
             correlations: self
                 .correlations
                 .into_iter()
