@@ -9,8 +9,10 @@ use rrfit::model::{Channel, ModelSpec, PARAM_NAMES, ParamSpace, Params, log_erro
 use rrfit::search::Backend;
 use rrfit::synth::{SynthSpec, eval_points, generate};
 
-/// Noise seeds: the ratio below is a ratio of two estimates from SEEDS fits, whose own
-/// relative error is about 1 / sqrt(2 SEEDS) = 0.09 for the spread.
+/// Noise seeds. The spread is a sample standard deviation over SEEDS fits, itself uncertain by
+/// about 1 / sqrt(2 (SEEDS - 1)) relative: 0.13 at 30 seeds and 0.09 at 60, where RATIO_RANGE
+/// would be a 1.2- to 1.7-sigma band; at 100 it is 0.07 and the band 2.1 sigma (and least
+/// squares' 1.25 lies 3.5 sigma above 1).
 const SEEDS: u64 = 100;
 /// The spread over the median reported standard error must lie in this range for every
 /// well-determined parameter (least squares' errors give 1.25 under this noise).
