@@ -459,9 +459,9 @@ mod tests {
         assert!((plain.stderr[0].unwrap() / se[0] - 1.0).abs() > 1e-3);
         let doubled: Vec<f64> = w.iter().map(|v| 2.0 * v).collect();
         let scaled = uncertainty(&problem(Some(doubled)).0, &p);
-        for i in 0..6 {
-            let (a, b) = (scaled.stderr[i].unwrap(), u.stderr[i].unwrap());
-            assert!((a / b - 1.0).abs() < SANDWICH_TOL, "{}", PARAM_NAMES[i]);
+        for (name, (a, b)) in PARAM_NAMES.iter().zip(scaled.stderr.iter().zip(u.stderr)) {
+            let (a, b) = (a.expect("estimated"), b.expect("estimated"));
+            assert!((a / b - 1.0).abs() < SANDWICH_TOL, "{name}");
         }
     }
 
