@@ -62,8 +62,14 @@ fn gpu_matches_cpu_on_every_data_set_and_channel() {
             let (gd, cd) = (gs.delta, cs.delta);
             assert_eq!(gs.index, i as u64);
             if cd.is_finite() {
+                assert!(
+                    gd.is_finite(),
+                    "{}: candidate {i}: GPU delta {gd} where the CPU's is {cd}",
+                    scene.label()
+                );
                 let rel = ((gd - cd) / cd).abs();
-                let diverged = rel > DELTA_REL_TOL;
+                // 0 / 0 (a zero delta on both) is NaN: diverged, so the exact check decides.
+                let diverged = rel.is_nan() || rel > DELTA_REL_TOL;
                 if diverged {
                     off += 1;
                 } else {

@@ -200,12 +200,15 @@ fn jacobian_matches_finite_differences() {
                     }
                     let fd = fd_gradient(spec, &params, ch, pt);
                     for i in 0..6 {
-                        assert!(g[i].is_finite());
+                        let at = || format!("{spec:?} {params} {ch} {pt:?} d/d{}", PARAM_NAMES[i]);
+                        assert!(g[i].is_finite(), "{}: analytic {}", at(), g[i]);
+                        assert!(fd[i].is_finite(), "{}: difference {}", at(), fd[i]);
                         // Compared as d ln f / d ln(scale), in ln f units.
                         let (a, b) = (g[i] * scale[i], fd[i] * scale[i]);
                         let allowed = JAC_RTOL * a.abs().max(b.abs()) + JAC_ATOL;
                         let ratio = (a - b).abs() / allowed;
-                        if ratio > worst.0 {
+                        // A NaN ratio is the worst there is (a comparison with it is false).
+                        if ratio.is_nan() || ratio > worst.0 {
                             worst = (
                                 ratio,
                                 format!(
@@ -281,9 +284,13 @@ fn kappa_squared_derivative_matches_finite_differences() {
                             let f0 = at(w);
                             ridders(|h: f64| (at(w + h) - f0) / h, 1e-2 * scale, 1)
                         };
+                        assert!(
+                            fd.is_finite(),
+                            "{spec:?} n={n} kappa={kappa} {ch} {pt:?}: difference {fd}"
+                        );
                         let (a, b) = (d.d_kappa2 * scale, fd * scale);
                         let ratio = (a - b).abs() / (JAC_RTOL * a.abs().max(b.abs()) + JAC_ATOL);
-                        if ratio > worst.0 {
+                        if ratio.is_nan() || ratio > worst.0 {
                             worst = (
                                 ratio,
                                 format!(
@@ -470,6 +477,29 @@ fn check_outcome(problem: &FitProblem, out: &LmOutcome, label: &str) {
 
 /// Noise-free data are fitted to the rounding floor: delta far below 1e-6.
 const RECOVERY_DELTA: f64 = 1e-6;
+/// ... and every parameter comes back to within this relative error of the truth (measured:
+/// 4e-11 or better, also at the stiff corners; the fit stops on a relative step of ~1e-10).
+const RECOVERY_REL: f64 = 1e-6;
+
+/// The fit returned to the truth: delta at the rounding floor, each parameter within
+/// `RECOVERY_REL`.
+fn assert_recovered(out: &LmOutcome, truth: &Params, label: &str) {
+    assert!(
+        out.log_error < RECOVERY_DELTA,
+        "{label}: delta {}",
+        out.log_error
+    );
+    let (a, b) = (out.params.to_array(), truth.to_array());
+    for i in 0..6 {
+        assert!(
+            (a[i] - b[i]).abs() <= RECOVERY_REL * b[i],
+            "{label}: {} {} vs {}",
+            PARAM_NAMES[i],
+            a[i],
+            b[i]
+        );
+    }
+}
 
 fn recover(spec: ModelSpec, channels: &[Channel], label: &str) {
     let t = truth();
@@ -481,21 +511,7 @@ fn recover(spec: ModelSpec, channels: &[Channel], label: &str) {
     let out = refine(&problem, nearby(&t), &LmConfig::default());
     check_outcome(&problem, &out, label);
     assert_eq!(out.stop, StopReason::Converged, "{label}");
-    assert!(
-        out.log_error < RECOVERY_DELTA,
-        "{label}: delta {}",
-        out.log_error
-    );
-    let (a, b) = (out.params.to_array(), t.to_array());
-    for i in 0..6 {
-        assert!(
-            (a[i] - b[i]).abs() <= 1e-6 * b[i],
-            "{label}: {} {} vs {}",
-            PARAM_NAMES[i],
-            a[i],
-            b[i]
-        );
-    }
+    assert_recovered(&out, &t, label);
 }
 
 /// The Jacobian in the solver's coordinates (offset logs, kappa^2, a fixed q) against
@@ -594,6 +610,7 @@ fn recovers_known_parameters_classic_unpolarized() {
     recover(spec, &[Channel::Unpolarized], "classic unpolarized");
 }
 
+/// A noise-free pp scene of `truth` fitted from `start`: it must come back to the truth.
 fn stiff(truth: Params, start: Params, channel: Channel, label: &str) -> LmOutcome {
     let spec = thesis_rr();
     let problem = FitProblem::new(
@@ -604,6 +621,7 @@ fn stiff(truth: Params, start: Params, channel: Channel, label: &str) -> LmOutco
     let out = refine(&problem, start, &LmConfig::default());
     check_outcome(&problem, &out, label);
     assert!(out.log_error <= out.trace[0].1, "{label}");
+    assert_recovered(&out, &truth, label);
     out
 }
 
