@@ -752,9 +752,7 @@ fn render_summary_mentions_every_material_and_channel() {
         for m in ds.materials() {
             assert!(text.contains(&m), "{text}");
         }
-        for c in Channel::ALL {
-            assert!(text.contains(c.name()), "{text}");
-        }
+        assert_channel_rows(&ds, &text);
     }
     let text = render_summary(&nist());
     for wl in ["0.351", "0.532", "0.633", "1.064"] {
@@ -771,8 +769,29 @@ fn render_summary_mentions_every_material_and_channel() {
         text.contains("a, 0.5 um") && text.contains("b b, 0.7 um"),
         "{text}"
     );
-    assert!(
-        text.contains("ss") && text.contains("unpolarized"),
-        "{text}"
-    );
+    assert_channel_rows(&ds, &text);
+}
+
+/// The summary's tables have one row per (material, wavelength, channel) of the data: the
+/// channel's name first, its total number of points last; no row for a channel not there.
+fn assert_channel_rows(ds: &rrfit::data::Dataset, text: &str) {
+    let summary = ds.summary();
+    for c in Channel::ALL {
+        let mut want: Vec<usize> = summary
+            .iter()
+            .filter(|e| e.channel == c)
+            .map(|e| e.theta_i_deg.iter().map(|t| t.1).sum())
+            .collect();
+        let mut got: Vec<usize> = text
+            .lines()
+            .filter(|l| l.split_whitespace().next() == Some(c.name()))
+            .map(|l| {
+                let last = l.split_whitespace().last().expect("a total");
+                last.parse().unwrap_or_else(|_| panic!("total of '{l}'"))
+            })
+            .collect();
+        want.sort_unstable();
+        got.sort_unstable();
+        assert_eq!(got, want, "rows of {c} in:\n{text}");
+    }
 }

@@ -208,6 +208,101 @@ fn rrfit(args: &[&str]) -> std::process::Output {
         .expect("rrfit runs")
 }
 
+/// The report's numbers as read back: serde_json's default float parser may miss the last
+/// bit of the 17 digits written, so values read from JSON agree to a few ulps, not bit for bit.
+const JSON_READ_REL_TOL: f64 = 4.0 * f64::EPSILON;
+/// The relative agreement of a fit's reported delta with delta recomputed in f64 from its
+/// reported parameters: the same sum in f64, separated by the JSON round trip above
+/// (amplified by the model's sensitivity, at most ~1e3 here) and the order of summation.
+const REPORTED_DELTA_REL_TOL: f64 = 1e-12;
+
+fn close_read(read: f64, want: f64) -> bool {
+    (read - want).abs() <= JSON_READ_REL_TOL * want.abs()
+}
+
+/// The values of `rrfit fit` report of glossy_paint_rr_abc.csv in `ch` at 20 and 60 degrees
+/// (16,384 candidates, top 4, CPU): the scene as selected, the per-angle and 'all' fits with
+/// their point counts, each fit's delta what its parameters give on the data, and the fits
+/// bit for bit those of the library's `fit_scene` with the same options.
+fn check_report_values(v: &serde_json::Value, data: &str, ch: &str) {
+    let channel: Channel = ch.parse().expect("channel name");
+    assert_eq!(v["rrfit_version"], env!("CARGO_PKG_VERSION"));
+    assert_eq!(v["data_file"], data);
+    let scene_json = &v["scene"];
+    assert_eq!(scene_json["material"], "glossy_paint_rr_abc");
+    assert_eq!(scene_json["wavelength_um"], 0.6328);
+    assert_eq!(scene_json["channels"], serde_json::json!([ch]));
+    assert_eq!(scene_json["truncate_backscatter"], false);
+    let ds = rrfit::data::load_file(std::path::Path::new(data)).expect("data");
+    let scene = ds
+        .select(&SceneSelector {
+            channels: vec![channel],
+            theta_i_deg: Some(vec![20.0, 60.0]),
+            ..Default::default()
+        })
+        .expect("scene");
+    let opts = FitOptions {
+        candidates: 16384,
+        top_k: 4,
+        ..FitOptions::default()
+    };
+    let library = fit_scene(
+        &Backend::Cpu,
+        &scene,
+        ModelSpec::default(),
+        &ParamSpace::default(),
+        FitMode::Both,
+        &opts,
+        &mut |_| {},
+    )
+    .expect("library fit");
+    let fits = v["fits"].as_array().expect("fits");
+    assert_eq!(fits.len(), library.fits.len());
+    let angles: [&[f64]; 3] = [&[20.0], &[60.0], &[20.0, 60.0]];
+    for ((f, lib), theta_i) in fits.iter().zip(&library.fits).zip(angles) {
+        let label = f["label"].as_str().expect("label");
+        assert_eq!(label, lib.label);
+        assert_eq!(f["theta_i_deg"], serde_json::json!(theta_i), "{label}");
+        assert_eq!(f["n_points"], 171 * theta_i.len(), "{label}");
+        assert_eq!(f["candidates"], 16384, "{label}");
+        assert_eq!(f["top_k"], 4, "{label}");
+        let params: Params = serde_json::from_value(f["params"].clone()).expect("params");
+        let same = params
+            .to_array()
+            .iter()
+            .zip(lib.params.to_array())
+            .all(|(&a, b)| close_read(a, b));
+        assert!(same, "{label}: CLI {params} vs library {}", lib.params);
+        let delta = f["log_error"].as_f64().expect("log_error");
+        assert!(
+            close_read(delta, lib.log_error),
+            "{label}: CLI delta {delta} vs library {}",
+            lib.log_error
+        );
+        let points = ds
+            .select(&SceneSelector {
+                channels: vec![channel],
+                theta_i_deg: Some(theta_i.to_vec()),
+                ..Default::default()
+            })
+            .expect("scene of the fit")
+            .eval_points();
+        assert_eq!(points.len(), 171 * theta_i.len(), "{label}");
+        let recomputed = rrfit::model::log_error(ModelSpec::default(), &params, &points);
+        assert!(
+            ((delta - recomputed) / recomputed).abs() <= REPORTED_DELTA_REL_TOL,
+            "{label}: reported delta {delta}, its parameters give {recomputed}"
+        );
+        for p in rrfit::model::PARAM_NAMES {
+            let se = &f["stderr"][p];
+            assert!(
+                se.is_null() || se.as_f64().is_some_and(|x| x >= 0.0),
+                "{label}: stderr {p} {se}"
+            );
+        }
+    }
+}
+
 #[test]
 fn fit_writes_report_tables_and_figures_and_cross_reads_them() {
     let dir = tempfile::tempdir().expect("temp dir");
@@ -288,6 +383,7 @@ fn fit_writes_report_tables_and_figures_and_cross_reads_them() {
             }
         }
         assert_eq!(fits[2]["label"], "all");
+        check_report_values(&v, data, ch);
         let names: Vec<String> = std::fs::read_dir(&out)
             .expect("out dir")
             .map(|e| e.expect("entry").file_name().to_string_lossy().into_owned())
@@ -318,18 +414,42 @@ fn fit_writes_report_tables_and_figures_and_cross_reads_them() {
 
 #[test]
 fn fit_rejects_bad_options_with_exit_code_2() {
-    for args in [
-        vec!["fit", "--candidates", "0"],
-        vec!["fit", "--top-k", "0"],
-        vec!["fit", "--fix", "n=200"],
-        vec!["fit", "--bounds", "q=3:2"],
-        vec!["fit", "examples/data/nist_ptfe_inplane.csv"],
-        vec!["fit", "--channels", "ss,pp", "--polarization", "ss"],
+    // The library's own messages for the bad --fix and --bounds.
+    let space = ParamSpace::default();
+    let fix = space
+        .clone()
+        .with_fixed("n=200")
+        .expect_err("n = 200")
+        .to_string();
+    let bounds = space.with_bounds("q=3:2").expect_err("3 > 2").to_string();
+    for (args, why) in [
+        (
+            vec!["fit", "--candidates", "0"],
+            "--candidates 0 must be between 1 and 2^30",
+        ),
+        (vec!["fit", "--top-k", "0"], "--top-k must be at least 1"),
+        (vec!["fit", "--fix", "n=200"], fix.as_str()),
+        (vec!["fit", "--bounds", "q=3:2"], bounds.as_str()),
+        (
+            vec!["fit", "examples/data/nist_ptfe_inplane.csv"],
+            "the file holds 4 wavelengths (0.351, 0.532, 0.633, 1.064 um): choose one with --wavelength",
+        ),
+        (
+            vec!["fit", "--channels", "ss,pp", "--polarization", "ss"],
+            "--channels (a joint fit) and --polarization exclude each other",
+        ),
     ] {
         let o = rrfit(&args);
         let stderr = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{args:?}: {stderr}");
         assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+        // One error, and the one for this option.
+        assert_eq!(
+            stderr.matches("rrfit: error:").count(),
+            1,
+            "{args:?}: {stderr}"
+        );
+        assert!(stderr.contains(why), "{args:?}: want '{why}' in: {stderr}");
     }
 }
 

@@ -558,8 +558,19 @@ fn a_study_on_one_gpu_context_equals_single_gpu_fits() {
     assert_eq!(study.search_on, gpu.context().adapter_name());
     let mut by_material = BTreeMap::new();
     for s in &study.scenes {
-        by_material.insert(s.material.clone(), s.channel_fits(Channel::Pp).expect("pp"));
+        let pp = s.channel_fits(Channel::Pp).expect("pp");
+        assert!(
+            by_material.insert(s.material.clone(), pp).is_none(),
+            "{}",
+            s.material
+        );
     }
+    assert_eq!(
+        by_material.len(),
+        2,
+        "a scene per material: {:?}",
+        ds.materials()
+    );
     for (material, in_study) in by_material {
         let scene = ds
             .select(&SceneSelector {
@@ -578,7 +589,15 @@ fn a_study_on_one_gpu_context_equals_single_gpu_fits() {
             &mut |_| {},
         )
         .expect("fit");
+        assert_eq!(
+            in_study.fits.len(),
+            single.fits.len(),
+            "{material}: the study has {} fits, the single fit {}",
+            in_study.fits.len(),
+            single.fits.len()
+        );
         for (a, b) in in_study.fits.iter().zip(&single.fits) {
+            assert_eq!(a.label, b.label, "{material}");
             assert_eq!(a.params, b.params, "{material} {}", a.label);
             assert_eq!(a.log_error, b.log_error, "{material} {}", a.label);
         }
@@ -592,6 +611,11 @@ fn study_rejects_bad_options_and_unreadable_input_with_exit_code_2() {
     let glossy = common::data_path("glossy_paint_rr_abc.csv");
     let glossy = path_str(&glossy);
     let out = path_str(&out);
+    // The library's own message for the bad --fix ("parameter n = 200 is outside [1, 100]").
+    let fix_error = ParamSpace::default()
+        .with_fixed("n=200")
+        .expect_err("n = 200 is out of bounds")
+        .to_string();
     for (args, needle) in [
         (
             vec!["study", "/nonexistent.csv", "--out", out],
@@ -614,9 +638,12 @@ fn study_rejects_bad_options_and_unreadable_input_with_exit_code_2() {
         ),
         (
             vec!["study", glossy, "--top-k", "0", "--out", out],
-            "--top-k",
+            "--top-k must be at least 1",
         ),
-        (vec!["study", glossy, "--fix", "n=200", "--out", out], "n"),
+        (
+            vec!["study", glossy, "--fix", "n=200", "--out", out],
+            fix_error.as_str(),
+        ),
     ] {
         let o = rrfit(&args);
         let stderr = String::from_utf8_lossy(&o.stderr);
