@@ -1,24 +1,124 @@
-//! PNG output of `rrfit::report::plot`.
+//! PNG output of `rrfit::report::plot`: decoded, with the pixels of each series checked in
+//! the plot panel and the legend.
 
 use std::path::Path;
 
-use rrfit::report::plot::{Series, fit_plot, residual_plot, trace_plot};
+use rrfit::report::plot::{HEIGHT, PlotError, Series, WIDTH, fit_plot, residual_plot, trace_plot};
 
 const PNG_SIGNATURE: [u8; 8] = [0x89, b'P', b'N', b'G', 0x0d, 0x0a, 0x1a, 0x0a];
 
-fn assert_png(path: &Path) {
+/// The angle and trace plots' plot panel is the left WIDTH - 240 columns, the legend the rest.
+const PLOT_PANEL_WIDTH: u32 = WIDTH - 240;
+/// The colours of the first three groups (incident angles in order, or traces): the
+/// Okabe-Ito blue, vermillion and bluish green that src/report/plot.rs lists first.
+const GROUP_COLOURS: [RGBColor; 3] = [
+    RGBColor(0, 114, 178),
+    RGBColor(213, 94, 0),
+    RGBColor(0, 158, 115),
+];
+/// Data markers are drawn at 85 % opacity: on white their colour is 0.85 c + 0.15 * 255.
+const MARKER_OPACITY: f64 = 0.85;
+/// Rounding of that blend (plotters works in u8).
+const BLEND_TOL: i32 = 2;
+/// A drawn series covers at least this many pixels of its colour in the plot panel: a lone
+/// marker (radius 3) ~30, a line across the panel or dozens of markers thousands.
+const MIN_MARKER_PIXELS: usize = 12;
+const MIN_SERIES_PIXELS: usize = 300;
+/// A marker is at most this many pixels across (radius 3 and 4 px, 6-8 px wide).
+const MARKER_MAX_PX: u32 = 10;
+/// Marker centroids sit within this of where the axis puts them: a pixel of rasterisation
+/// each, and the triangle's centroid a pixel or two off its anchor.
+const MARKER_POSITION_PX: f64 = 3.0;
+
+/// A decoded plot: the whole PNG stream is valid, 1000x700, RGB.
+fn assert_png(path: &Path) -> Image {
     let bytes = std::fs::read(path).expect("plot written");
-    assert!(
-        bytes.len() > 5_000,
-        "{} is only {} bytes",
-        path.display(),
-        bytes.len()
-    );
     assert_eq!(bytes[..8], PNG_SIGNATURE, "{} is not a PNG", path.display());
-    // IHDR: width and height, big-endian, right after the signature and chunk header.
-    let w = u32::from_be_bytes([bytes[16], bytes[17], bytes[18], bytes[19]]);
-    let h = u32::from_be_bytes([bytes[20], bytes[21], bytes[22], bytes[23]]);
-    assert_eq!((w, h), (1000, 700));
+    let img = Image::read(path);
+    assert_eq!((img.w, img.h), (WIDTH, HEIGHT), "{}", path.display());
+    img
+}
+
+/// The RGB pixels of a PNG.
+struct Image {
+    w: u32,
+    h: u32,
+    rgb: Vec<u8>,
+}
+
+impl Image {
+    fn read(path: &Path) -> Image {
+        let (w, h, rgb) = read_rgb(path);
+        Image { w, h, rgb }
+    }
+
+    fn at(&self, x: u32, y: u32) -> [u8; 3] {
+        let i = 3 * (y as usize * self.w as usize + x as usize);
+        [self.rgb[i], self.rgb[i + 1], self.rgb[i + 2]]
+    }
+
+    /// Pixels in columns `cols` that show `c` drawn opaque or as a data marker.
+    fn pixels_of(&self, c: RGBColor, cols: std::ops::Range<u32>) -> Vec<(u32, u32)> {
+        let blend =
+            |v: u8| (MARKER_OPACITY * f64::from(v) + (1.0 - MARKER_OPACITY) * 255.0).round();
+        let opaque = [c.0, c.1, c.2].map(i32::from);
+        let marker = [c.0, c.1, c.2].map(|v| blend(v) as i32);
+        let near = |p: [u8; 3], want: [i32; 3], tol: i32| {
+            p.iter()
+                .zip(want)
+                .all(|(g, w)| (i32::from(*g) - w).abs() <= tol)
+        };
+        let mut out = Vec::new();
+        for y in 0..self.h {
+            for x in cols.clone() {
+                let p = self.at(x, y);
+                if near(p, opaque, 0) || near(p, marker, BLEND_TOL) {
+                    out.push((x, y));
+                }
+            }
+        }
+        out
+    }
+
+    fn in_plot(&self, c: RGBColor) -> Vec<(u32, u32)> {
+        self.pixels_of(c, 0..PLOT_PANEL_WIDTH)
+    }
+
+    fn in_legend(&self, c: RGBColor) -> Vec<(u32, u32)> {
+        self.pixels_of(c, PLOT_PANEL_WIDTH..self.w)
+    }
+}
+
+/// The mean position of a set of pixels.
+fn centroid(px: &[(u32, u32)]) -> (f64, f64) {
+    let n = px.len() as f64;
+    let sx: f64 = px.iter().map(|p| f64::from(p.0)).sum();
+    let sy: f64 = px.iter().map(|p| f64::from(p.1)).sum();
+    (sx / n, sy / n)
+}
+
+/// Each of the first `groups` group colours is drawn in the plot panel (at least `min`
+/// pixels) and in the legend.
+fn assert_groups_drawn(img: &Image, groups: usize, min: usize, what: &str) {
+    for (g, &c) in GROUP_COLOURS.iter().enumerate().take(groups) {
+        let n = img.in_plot(c).len();
+        assert!(
+            n >= min,
+            "{what}: group {g} {c:?}: {n} pixels in the plot panel, want >= {min}"
+        );
+        assert!(
+            !img.in_legend(c).is_empty(),
+            "{what}: group {g} {c:?} missing in the legend"
+        );
+    }
+}
+
+/// None of the group colours anywhere in the plot panel (nothing plotted there).
+fn assert_no_series(img: &Image, what: &str) {
+    for c in GROUP_COLOURS {
+        let n = img.in_plot(c).len();
+        assert_eq!(n, 0, "{what}: {n} pixels of {c:?} in an empty plot panel");
+    }
 }
 
 fn lobe(ti: f64, x: f64) -> f64 {
@@ -76,7 +176,8 @@ fn fit_plot_writes_png() {
     let path = dir.path().join("fit.png");
     let (data, solid, dashed) = example();
     fit_plot(&path, "synthetic lobes", &data, &solid, &dashed).unwrap();
-    assert_png(&path);
+    let img = assert_png(&path);
+    assert_groups_drawn(&img, 3, MIN_SERIES_PIXELS, "fit plot");
     // Overwriting an existing plot works too.
     fit_plot(&path, "synthetic lobes again", &data, &solid, &dashed).unwrap();
     assert_png(&path);
@@ -90,6 +191,59 @@ fn fit_plot_writes_png() {
         std::fs::File::create(&reference).unwrap();
         let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
         assert_eq!(mode(&path), mode(&reference));
+    }
+}
+
+/// theta_s is linear on the plot's x axis: one marker per incident angle, each in its group's
+/// colour, at columns spaced in proportion to the angles, on one row (same BRDF value).
+#[test]
+fn fit_plot_draws_each_marker_in_its_colour_where_its_angle_is() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("markers.png");
+    let angles = [-60.0, 0.0, 30.0];
+    let data: Vec<Series> = angles
+        .iter()
+        .map(|&ti| Series {
+            label: format!("{ti}"),
+            theta_i_deg: ti,
+            points: vec![(ti, 1.0)],
+        })
+        .collect();
+    fit_plot(&path, "markers", &data, &[], &[]).unwrap();
+    let img = assert_png(&path);
+    let centres: Vec<(f64, f64)> = GROUP_COLOURS
+        .iter()
+        .map(|&c| {
+            let px = img.in_plot(c);
+            assert!(px.len() >= MIN_MARKER_PIXELS, "{c:?}: {} pixels", px.len());
+            // One marker: all its pixels within its size.
+            let (x0, x1) = (px.iter().map(|p| p.0).min(), px.iter().map(|p| p.0).max());
+            assert!(
+                x1.unwrap() - x0.unwrap() <= MARKER_MAX_PX,
+                "{c:?} spans {x0:?}..{x1:?}"
+            );
+            centroid(&px)
+        })
+        .collect();
+    // Pixels per degree from the two gaps (60 and 30 degrees) agree.
+    let k1 = (centres[1].0 - centres[0].0) / (angles[1] - angles[0]);
+    let k2 = (centres[2].0 - centres[1].0) / (angles[2] - angles[1]);
+    assert!(k1 > 0.0 && k2 > 0.0, "x runs left to right: {centres:?}");
+    assert!(
+        (k1 - k2).abs() * 30.0 <= MARKER_POSITION_PX,
+        "{k1} vs {k2} px/deg: {centres:?}"
+    );
+    // -90..90 degrees lies within the plot panel.
+    let x_at = |t: f64| centres[1].0 + k1 * t;
+    assert!(
+        x_at(-90.0) > 0.0 && x_at(90.0) < f64::from(PLOT_PANEL_WIDTH),
+        "{centres:?}"
+    );
+    for c in &centres {
+        assert!(
+            (c.1 - centres[0].1).abs() <= MARKER_POSITION_PX,
+            "rows: {centres:?}"
+        );
     }
 }
 
@@ -127,7 +281,20 @@ fn trace_plot_writes_png() {
         })
         .collect();
     trace_plot(&path, "error against run time", &traces).unwrap();
-    assert_png(&path);
+    let img = assert_png(&path);
+    assert_groups_drawn(&img, 3, MIN_SERIES_PIXELS, "trace plot");
+    // A quarter into the time axis (t ~ 1.6 s) the slowest decay is highest (10 e^-0.5t = 4.5,
+    // then 0.11 and 0.003): smaller pixel rows.
+    let band = PLOT_PANEL_WIDTH / 4 - 5..PLOT_PANEL_WIDTH / 4 + 5;
+    let rows: Vec<f64> = GROUP_COLOURS
+        .iter()
+        .map(|&c| {
+            let px = img.pixels_of(c, band.clone());
+            assert!(!px.is_empty(), "{c:?} not drawn in columns {band:?}");
+            centroid(&px).1
+        })
+        .collect();
+    assert!(rows[0] < rows[1] && rows[1] < rows[2], "rows {rows:?}");
 }
 
 #[test]
@@ -149,7 +316,12 @@ fn residual_plot_writes_png() {
         })
         .collect();
     residual_plot(&path, "residuals", &residuals).unwrap();
-    assert_png(&path);
+    let img = assert_png(&path);
+    assert_groups_drawn(&img, 3, MIN_SERIES_PIXELS, "residual plot");
+    // Amplitude 0.3 on an axis of +-0.33: the markers span most of the panel's height.
+    let rows: Vec<u32> = img.in_plot(GROUP_COLOURS[0]).iter().map(|p| p.1).collect();
+    let span = rows.iter().max().unwrap() - rows.iter().min().unwrap();
+    assert!(span > HEIGHT / 2, "markers span {span} rows of {HEIGHT}");
 }
 
 #[test]
@@ -161,7 +333,15 @@ fn missing_directory_is_an_error_and_leaves_nothing() {
 
     let p = missing.join("fit.png");
     let e = fit_plot(&p, "t", &data, &solid, &dashed).unwrap_err();
-    assert!(e.to_string().contains("no"), "{e}");
+    // The temporary file is the first thing made in the folder: that is what fails, naming it.
+    assert!(
+        matches!(&e, PlotError::TempFile { dir, .. } if dir == &missing),
+        "{e:?}"
+    );
+    assert!(
+        e.to_string().contains(&missing.display().to_string()),
+        "{e}"
+    );
     assert!(!p.exists());
 
     let p = missing.join("trace.png");
@@ -217,7 +397,9 @@ fn invalid_values_are_skipped() {
         &[s("dashed", f64::NAN)],
     )
     .unwrap();
-    assert_png(&path);
+    // The valid points (40, 0.5), (45, 0.05) are drawn: markers and the line between them.
+    let img = assert_png(&path);
+    assert_groups_drawn(&img, 1, 2 * MIN_MARKER_PIXELS, "fit plot of bad values");
 
     let path = dir.path().join("trace.png");
     trace_plot(&path, "bad values", &[("bad".into(), bad.clone())]).unwrap();
@@ -244,7 +426,7 @@ fn empty_and_single_point_inputs() {
 
     let p = dir.path().join("fit_empty.png");
     fit_plot(&p, "", &[], &[], &[]).unwrap();
-    assert_png(&p);
+    assert_no_series(&assert_png(&p), "empty fit plot");
     let p = dir.path().join("fit_one.png");
     fit_plot(
         &p,
@@ -254,11 +436,11 @@ fn empty_and_single_point_inputs() {
         std::slice::from_ref(&none),
     )
     .unwrap();
-    assert_png(&p);
+    assert_groups_drawn(&assert_png(&p), 1, MIN_MARKER_PIXELS, "one-point fit plot");
 
     let p = dir.path().join("trace_empty.png");
     trace_plot(&p, "empty", &[]).unwrap();
-    assert_png(&p);
+    assert_no_series(&assert_png(&p), "empty trace plot");
     let p = dir.path().join("trace_one.png");
     trace_plot(
         &p,
@@ -266,14 +448,24 @@ fn empty_and_single_point_inputs() {
         &[("one".into(), vec![(0.0, 2.0)]), ("none".into(), vec![])],
     )
     .unwrap();
-    assert_png(&p);
+    assert_groups_drawn(
+        &assert_png(&p),
+        1,
+        MIN_MARKER_PIXELS,
+        "one-point trace plot",
+    );
 
     let p = dir.path().join("res_empty.png");
     residual_plot(&p, "empty", &[]).unwrap();
-    assert_png(&p);
+    assert_no_series(&assert_png(&p), "empty residual plot");
     let p = dir.path().join("res_one.png");
     residual_plot(&p, "one", &[one.clone(), none]).unwrap();
-    assert_png(&p);
+    assert_groups_drawn(
+        &assert_png(&p),
+        1,
+        MIN_MARKER_PIXELS,
+        "one-point residual plot",
+    );
     let zero = Series {
         label: "zero".into(),
         theta_i_deg: 0.0,
