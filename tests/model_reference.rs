@@ -4,7 +4,7 @@
 use nalgebra::Complex;
 use rrfit::model::brdf::{ModelKind, ModelSpec, ln_f};
 use rrfit::model::distribution::ln_d;
-use rrfit::model::q::{eps_minus_one, fresnel, q_all};
+use rrfit::model::q::{eps_minus_one, fresnel, ln_q_channel, q_all};
 use rrfit::model::{Channel, Convention, Geometry, Params, PointTerms};
 
 mod common;
@@ -35,14 +35,17 @@ fn scatmech_vectors_agree_to_1e12() {
             v.theta_s_deg,
             v.phi_s_deg,
         ));
-        let q = q_all(eps_minus_one(v.n - 1.0, v.kappa), &pt);
-        let m00 = 0.5 * (q[0] + q[1] + q[2] + q[3]);
+        let em1 = eps_minus_one(v.n - 1.0, v.kappa);
+        let q = q_all(em1, &pt);
+        // The model's unpolarized factor (thesis Eq. 24: the sum of the four, formed in logs)
+        // is twice the Mueller matrix's M00, which SCATMECH forms from its own Jones matrix.
+        let unpolarized = ln_q_channel(Channel::Unpolarized, em1, &pt).exp();
         for (name, got, want) in [
             ("ss", q[0], v.Q_ss),
             ("sp", q[1], v.Q_sp),
             ("ps", q[2], v.Q_ps),
             ("pp", q[3], v.Q_pp),
-            ("M00", m00, v.Q_M00),
+            ("M00", unpolarized / 2.0, v.M00_mueller),
         ] {
             if let Err(msg) = common::check_scatmech(v, name, got, want) {
                 panic!("{msg}");

@@ -4,6 +4,8 @@
 //! the fit on the window's device need a GPU adapter and are skipped without one unless
 //! RRFIT_REQUIRE_GPU=1.
 
+mod common;
+
 use std::collections::BTreeMap;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -11,11 +13,12 @@ use std::time::{Duration, Instant};
 use egui::accesskit::Role;
 use egui_kittest::kittest::Queryable;
 use egui_kittest::{Harness, SnapshotOptions, SnapshotResults};
-use rrfit::fit::{FitMode, FitResult, SceneFits};
+use rrfit::fit::{FitMode, FitResult, SceneFits, fit_scene};
 use rrfit::gpu::{GpuContext, GpuError};
 use rrfit::model::{Channel, Convention, ModelKind, ModelSpec, Params};
 use rrfit::refine::StopReason;
 use rrfit::report::figures::model_curve;
+use rrfit::search::Backend;
 use rrfit::viewer::state::{BackendPref, FitRun, Tab};
 use rrfit::viewer::{ViewerApp, ViewerOptions, gpu as viewer_gpu};
 
@@ -79,7 +82,7 @@ fn have_gpu() -> bool {
                 std::env::var("RRFIT_REQUIRE_GPU").as_deref() != Ok("1"),
                 "RRFIT_REQUIRE_GPU=1 but no GPU adapter: {e}"
             );
-            eprintln!("skipping the rendered test: {e}");
+            common::record_gpu_skip(&e.to_string());
             false
         }
         Err(e) => panic!("GPU initialisation failed: {e}"),
@@ -516,7 +519,25 @@ fn a_fit_on_the_window_device() {
     assert!(st.error.is_none(), "{:?}", st.error);
     let run = st.results.as_ref().expect("results");
     assert_eq!(run.fits.fits.len(), 1);
-    assert!(run.fits.fits[0].log_error < 0.5);
+    // The fit `rrfit fit` makes of the same scene with the same options and seed
+    // (`fit_scene`, on a searcher of its own on the default adapter): the window's device
+    // runs the same shader on the same inputs, so the answer is the same bit for bit.
+    let own = rrfit::gpu::GpuSearcher::new().expect("the default adapter");
+    let scene = st.scene.as_ref().expect("the fitted scene");
+    let library = fit_scene(
+        &Backend::Gpu(&own),
+        scene,
+        st.settings.spec,
+        &st.fit_space(),
+        FitMode::All,
+        &st.settings.options(),
+        &mut |_| {},
+    )
+    .expect("library fit");
+    let (viewer_fit, library_fit) = (&run.fits.fits[0], &library.fits[0]);
+    assert_eq!(viewer_fit.label, library_fit.label);
+    assert_eq!(viewer_fit.params, library_fit.params);
+    assert_eq!(viewer_fit.log_error, library_fit.log_error);
     assert!(h.state().gpu_note().contains("window's device"));
 }
 

@@ -49,10 +49,37 @@ pub fn gpu() -> Option<GpuSearcher> {
             if std::env::var("RRFIT_REQUIRE_GPU").as_deref() == Ok("1") {
                 panic!("RRFIT_REQUIRE_GPU=1 but no GPU adapter: {e}");
             }
-            eprintln!("skipping GPU test: {e}");
+            record_gpu_skip(&e.to_string());
             None
         }
         Err(e) => panic!("GPU initialisation failed: {e}"),
+    }
+}
+
+/// The variable naming the file where skipped GPU tests are recorded (scripts/test.sh sets it
+/// and counts the lines at the end of its run).
+pub const GPU_SKIP_LOG_VAR: &str = "RRFIT_GPU_SKIP_LOG";
+
+/// Says that the running test skips for want of a GPU adapter: on stderr, and as one line
+/// `<test name>\t<reason>` appended to the file `RRFIT_GPU_SKIP_LOG` names, where it is set.
+pub fn record_gpu_skip(reason: &str) {
+    let test = std::thread::current()
+        .name()
+        .unwrap_or("unnamed test")
+        .to_string();
+    eprintln!("skipping GPU test {test}: {reason}");
+    let Some(path) = std::env::var_os(GPU_SKIP_LOG_VAR) else {
+        return;
+    };
+    // One write of one line in append mode: lines of tests running in parallel do not mix.
+    let line = format!("{test}\t{}\n", reason.replace(['\n', '\t'], " "));
+    let written = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&path)
+        .and_then(|mut f| std::io::Write::write_all(&mut f, line.as_bytes()));
+    if let Err(e) = written {
+        panic!("cannot record the skip in {}: {e}", path.display());
     }
 }
 
@@ -117,7 +144,10 @@ pub struct Vector {
     pub Q_pp: f64,
     pub Q_sp: f64,
     pub Q_ps: f64,
+    /// The generator's (Q_ss + Q_sp + Q_ps + Q_pp) / 2.
     pub Q_M00: f64,
+    /// SCATMECH's own Mueller-matrix M00, normalized like the Q (tests/data/m00_mueller.py).
+    pub M00_mueller: f64,
 }
 
 pub fn load_vectors() -> Vec<Vector> {
