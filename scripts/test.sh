@@ -9,7 +9,9 @@
 #    then all targets).
 #
 # RRFIT_REQUIRE_GPU (set to 1 by CI, see .ci/run) is passed through to the tests unchanged: with
-# it, tests that need a GPU adapter fail instead of being skipped when none is found.
+# it, tests that need a GPU adapter fail instead of being skipped when none is found. Without
+# it, each skipping test records itself in the file RRFIT_GPU_SKIP_LOG names (set here), and the
+# run ends with one line saying how many GPU tests were skipped and why.
 set -euo pipefail
 
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
@@ -39,13 +41,37 @@ vulkan_ok() {
     return 0
 }
 
+# Temporary files and folders made here, removed on exit.
+cleanup=()
+trap 'rm -rf "${cleanup[@]}"' EXIT
+
 # XDG_RUNTIME_DIR unset makes Mesa print "error: XDG_RUNTIME_DIR is invalid or not set".
 if [ -z "${XDG_RUNTIME_DIR:-}" ]; then
     XDG_RUNTIME_DIR="$(mktemp -d "${TMPDIR:-/tmp}/rrfit-xdg.XXXXXX")"
     chmod 700 "$XDG_RUNTIME_DIR"
     export XDG_RUNTIME_DIR
-    trap 'rm -rf "$XDG_RUNTIME_DIR"' EXIT
+    cleanup+=("$XDG_RUNTIME_DIR")
 fi
+
+# Tests skipped for want of a GPU adapter append "test name<TAB>reason" here (tests/common).
+RRFIT_GPU_SKIP_LOG="$(mktemp "${TMPDIR:-/tmp}/rrfit-gpu-skips.XXXXXX")"
+export RRFIT_GPU_SKIP_LOG
+cleanup+=("$RRFIT_GPU_SKIP_LOG")
+tests_ran=0
+
+# The last line of a run that reached the tests: how many GPU tests were skipped, and why.
+gpu_skip_summary() {
+    [ "$tests_ran" = 1 ] || return 0
+    local n reasons
+    n="$(cut -f1 "$RRFIT_GPU_SKIP_LOG" | sort -u | wc -l)"
+    if [ "$n" -eq 0 ]; then
+        log "GPU tests: none skipped"
+    else
+        reasons="$(cut -f2- "$RRFIT_GPU_SKIP_LOG" | sort -u | paste -sd ';' - | sed 's/;/; /g')"
+        log "GPU tests: $n skipped: $reasons (RRFIT_REQUIRE_GPU=1 makes them fail)"
+    fi
+}
+trap 'gpu_skip_summary; rm -rf "${cleanup[@]}"' EXIT
 
 install_vulkan_driver() {
     if ! command -v apt-get >/dev/null 2>&1; then
@@ -122,9 +148,12 @@ cargo clippy --all-targets -- -D warnings
 
 # Doctests first: their "running 0 tests" (while there are none) must not be the last word.
 log "cargo test --doc"
+tests_ran=1
 cargo test --doc
 
 log "cargo test --all-targets"
 cargo test --all-targets
 
+gpu_skip_summary
+tests_ran=0 # said once; the exit trap says it only for a run that failed in the tests
 log "all checks passed"

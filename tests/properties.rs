@@ -3,6 +3,7 @@
 //! and loaders that never panic on any bytes.
 
 use proptest::prelude::*;
+use proptest::test_runner::{FileFailurePersistence, RngAlgorithm, RngSeed};
 use rrfit::data::{parse_bytes, parse_geometry_bytes};
 use rrfit::model::brdf::{ModelKind, ln_diffuse_level, ln_diffuse_scale};
 use rrfit::model::distribution::ln_d;
@@ -20,10 +21,24 @@ const MIRROR_LN_TOL: f64 = 1e-9;
 const CONTINUITY_LN_TOL: f64 = 1e-5;
 const EPS_DEG: f64 = 1e-7;
 
+/// The seed of every run unless PROPTEST_RNG_SEED says otherwise: the same cases on every
+/// machine, so a CI run cannot fail at random (docs/TESTING.md: a longer random run).
+const PROPTEST_SEED: u64 = 0x7272_6669_7420_3138;
+/// Failures found are written here (and replayed first on every later run); the file is
+/// committed. Absolute, as `cargo test` may run from anywhere.
+const REGRESSIONS: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/proptest-regressions/properties.txt"
+);
+
+/// `n` cases from the fixed seed, failures persisted in `REGRESSIONS`. proptest applies
+/// PROPTEST_CASES and PROPTEST_RNG_SEED from the environment on top of this.
 fn cases(n: u32) -> ProptestConfig {
     ProptestConfig {
         cases: n,
-        failure_persistence: None,
+        rng_algorithm: RngAlgorithm::ChaCha,
+        rng_seed: RngSeed::Fixed(PROPTEST_SEED),
+        failure_persistence: Some(Box::new(FileFailurePersistence::Direct(REGRESSIONS))),
         ..ProptestConfig::default()
     }
 }
