@@ -67,9 +67,14 @@ fn gpu_matches_cpu_on_every_data_set_and_channel() {
                     "{}: candidate {i}: GPU delta {gd} where the CPU's is {cd}",
                     scene.label()
                 );
-                let rel = ((gd - cd) / cd).abs();
-                // 0 / 0 (a zero delta on both) is NaN: diverged, so the exact check decides.
-                let diverged = rel.is_nan() || rel > DELTA_REL_TOL;
+                // Equal deltas (0 on both in the in-plane cross-polarized scenes) agree; a CPU
+                // 0 against a GPU value is an infinite ratio, a divergence: the exact check.
+                let rel = if gd == cd {
+                    0.0
+                } else {
+                    ((gd - cd) / cd).abs()
+                };
+                let diverged = rel > DELTA_REL_TOL;
                 if diverged {
                     off += 1;
                 } else {
