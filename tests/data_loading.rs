@@ -786,7 +786,7 @@ fn assert_channel_rows(ds: &rrfit::data::Dataset, text: &str) {
             .lines()
             .filter(|l| l.split_whitespace().next() == Some(c.name()))
             .map(|l| {
-                let last = l.split_whitespace().last().expect("a total");
+                let last = l.split_whitespace().next_back().expect("a total");
                 last.parse().unwrap_or_else(|_| panic!("total of '{l}'"))
             })
             .collect();
