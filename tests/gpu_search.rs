@@ -62,7 +62,18 @@ fn gpu_matches_cpu_on_every_data_set_and_channel() {
             let (gd, cd) = (gs.delta, cs.delta);
             assert_eq!(gs.index, i as u64);
             if cd.is_finite() {
-                let rel = ((gd - cd) / cd).abs();
+                assert!(
+                    gd.is_finite(),
+                    "{}: candidate {i}: GPU delta {gd} where the CPU's is {cd}",
+                    scene.label()
+                );
+                // Equal deltas (0 on both in the in-plane cross-polarized scenes) agree; a CPU
+                // 0 against a GPU value is an infinite ratio, a divergence: the exact check.
+                let rel = if gd == cd {
+                    0.0
+                } else {
+                    ((gd - cd) / cd).abs()
+                };
                 let diverged = rel > DELTA_REL_TOL;
                 if diverged {
                     off += 1;
