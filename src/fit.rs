@@ -316,15 +316,17 @@ impl Default for FitOptions {
 }
 
 /// One correlation between two fitted parameters.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Correlation {
     pub a: String,
     pub b: String,
+    #[serde(deserialize_with = "crate::io::nonfinite::f64")]
     pub r: f64,
 }
 
-/// The outcome of one fit (one incidence group, or 'all').
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+/// The outcome of one fit (one incidence group, or 'all'). Deserialize reads a study's resume
+/// file back (`study::resume`), where a non-finite number was written as null.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FitResult {
     /// The incidence group ("30" for a discrete angle, "10-20" for a bin) or "all".
     pub label: String,
@@ -336,6 +338,7 @@ pub struct FitResult {
     pub n_points: usize,
     pub params: Params,
     /// delta as defined: the unweighted mean over the points.
+    #[serde(deserialize_with = "crate::io::nonfinite::f64")]
     pub log_error: f64,
     /// The weighted delta the fit minimized (`--weights groups`), None when unweighted.
     pub weighted_log_error: Option<f64>,
@@ -347,6 +350,7 @@ pub struct FitResult {
     pub correlations: Vec<Correlation>,
     /// Parameters that the data do not determine, in words.
     pub warnings: Vec<String>,
+    #[serde(deserialize_with = "crate::io::nonfinite::f64")]
     pub condition_jtj: f64,
     /// How many of the K refinements ended within 1 % of the best delta.
     pub basin_count: usize,
@@ -356,15 +360,18 @@ pub struct FitResult {
     pub stop_reason: StopReason,
     pub iterations: u64,
     /// The best delta of the search alone, before refinement.
+    #[serde(deserialize_with = "crate::io::nonfinite::f64")]
     pub search_log_error: f64,
     pub time_s: f64,
     /// Where time_s went.
     pub phase_s: PhaseTimes,
     /// (seconds since the fit started, best delta so far) through the search and each
     /// Levenberg-Marquardt iteration.
+    #[serde(deserialize_with = "crate::io::nonfinite::pairs")]
     pub trace: Vec<(f64, f64)>,
     /// delta of these parameters on each incidence group alone, keyed by the group's angle
     /// (`IncidenceGroup::angle_deg`: its angle, or a bin's centre): the thesis' "30 (All)" rows.
+    #[serde(deserialize_with = "crate::io::nonfinite::pairs")]
     pub log_error_by_angle: Vec<(f64, f64)>,
 }
 
@@ -777,7 +784,7 @@ pub enum FitMode {
 }
 
 /// The fits of one scene.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SceneFits {
     pub material: String,
     pub wavelength_um: f64,
@@ -797,7 +804,7 @@ pub struct SceneFits {
 pub const MIN_POINTS_PER_FREE_PARAM: usize = 4;
 
 /// A fit that was not run, and why.
-#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SkippedFit {
     /// The group's label, or "all".
     pub label: String,

@@ -39,6 +39,7 @@ pub struct BenchArgs {
 }
 
 pub fn run(mut a: BenchArgs) -> anyhow::Result<()> {
+    super::check_outputs(&[a.json.as_deref()], &[])?;
     let file = a
         .file
         .clone()

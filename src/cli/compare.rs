@@ -137,13 +137,7 @@ fn write_out(
     runs: &[ModelRun],
     data_file: &str,
 ) -> anyhow::Result<()> {
-    let mkdir = |d: &Path| {
-        std::fs::create_dir_all(d).map_err(|e| crate::io::WriteError {
-            path: d.display().to_string(),
-            message: e.to_string(),
-        })
-    };
-    mkdir(dir)?;
+    crate::io::create_folder(dir)?;
     write_atomic(&dir.join("report.json"), report.as_bytes())?;
     let names: Vec<&str> = runs.iter().map(|r| r.spec.kind.name()).collect();
     let mut md = format!(
@@ -157,7 +151,7 @@ fn write_out(
     md.push_str(&Comparison::new(runs).table().markdown());
     for r in runs {
         let sub = dir.join(r.spec.kind.name());
-        mkdir(&sub)?;
+        crate::io::create_folder(&sub)?;
         let figures = scene_figures(&sub, scene, &r.fits, r.spec)?;
         md.push_str(&format!("\n## Model {}\n\n### Parameters\n\n", r.spec.kind));
         md.push_str(&parameter_table(&r.fits).markdown());

@@ -51,6 +51,7 @@ pub struct FitArgs {
 }
 
 pub fn run(mut a: FitArgs) -> anyhow::Result<()> {
+    super::check_outputs(&[a.json.as_deref()], &[a.out.as_deref()])?;
     let file = match &a.file {
         Some(f) => f.clone(),
         None => {
@@ -162,10 +163,7 @@ fn write_out(
     spec: ModelSpec,
     data_file: &str,
 ) -> anyhow::Result<()> {
-    std::fs::create_dir_all(dir).map_err(|e| crate::io::WriteError {
-        path: dir.display().to_string(),
-        message: e.to_string(),
-    })?;
+    crate::io::create_folder(dir)?;
     write_atomic(&dir.join("report.json"), report.as_bytes())?;
     let figures = scene_figures(dir, scene, sf, spec)?;
     let mut md = format!(

@@ -52,6 +52,7 @@ fn run_mueller(a: MuellerArgs) -> anyhow::Result<()> {
         ))
         .into());
     }
+    super::check_outputs(&[Some(&a.out)], &[])?;
     let loaded = load_data(&a.input, a.material.clone(), a.skip_bad)?;
     if loaded.layout != Layout::Mueller {
         return Err(InputError(format!(

@@ -8,6 +8,7 @@ mod cross;
 mod eval;
 mod fit;
 mod import;
+mod interrupt;
 mod scenes;
 mod search;
 mod stability;
@@ -20,6 +21,11 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 pub use args::{SceneArgs, parse_angle_list};
+
+/// A run stopped by SIGINT or SIGTERM after writing what it had: exit code 130.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct Interrupted(pub String);
 
 /// An error in what the user gave (arguments, files): exit code 2.
 #[derive(Debug, thiserror::Error)]
@@ -136,13 +142,32 @@ fn format_chain(e: &anyhow::Error) -> String {
     s
 }
 
-/// 2 when the root of the error is the user's input, 1 otherwise.
+/// Tries every output of a command before its work starts: files (`--json`, `synth --out`)
+/// and folders (`--out DIR`, created later), so that a target that cannot be written fails at
+/// once, with nothing written.
+fn check_outputs(
+    files: &[Option<&std::path::Path>],
+    folders: &[Option<&std::path::Path>],
+) -> Result<(), crate::io::WriteError> {
+    for f in files.iter().flatten() {
+        crate::io::check_file_target(f)?;
+    }
+    for d in folders.iter().flatten() {
+        crate::io::check_folder_target(d)?;
+    }
+    Ok(())
+}
+
+/// 130 for an interrupted run; 2 when the root of the error is the user's input; 1 otherwise
+/// (an output that cannot be written, the GPU).
 fn exit_code(e: &anyhow::Error) -> u8 {
+    if e.chain().any(|c| c.is::<Interrupted>()) {
+        return interrupt::EXIT_CODE;
+    }
     let input = e.chain().any(|c| {
         c.is::<InputError>()
             || c.is::<crate::data::DataError>()
             || c.is::<crate::model::params::ParamError>()
-            || c.is::<crate::io::WriteError>()
             || matches!(
                 c.downcast_ref::<crate::fit::FitError>(),
                 Some(

@@ -26,6 +26,7 @@ pub struct SearchArgs {
 }
 
 pub fn run(a: SearchArgs) -> anyhow::Result<()> {
+    super::check_outputs(&[a.json.as_deref()], &[])?;
     let ds = a.scene.load(&a.file)?;
     let scene = ds.select(&a.scene.selector()?)?;
     let fo = a.search.fit_options()?;

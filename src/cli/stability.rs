@@ -35,6 +35,7 @@ pub struct StabilityArgs {
 }
 
 pub fn run(a: StabilityArgs) -> anyhow::Result<()> {
+    super::check_outputs(&[a.json.as_deref()], &[a.out.as_deref()])?;
     let spec = ModelSpec {
         kind: a.model,
         convention: a.convention,
@@ -56,10 +57,7 @@ pub fn run(a: StabilityArgs) -> anyhow::Result<()> {
         write_atomic(path, json.as_bytes())?;
     }
     if let Some(dir) = &a.out {
-        std::fs::create_dir_all(dir).map_err(|e| crate::io::WriteError {
-            path: dir.display().to_string(),
-            message: e.to_string(),
-        })?;
+        crate::io::create_folder(dir)?;
         write_atomic(&dir.join("stability.json"), json.as_bytes())?;
         write_atomic(&dir.join("stability.md"), report.markdown().as_bytes())?;
         eprintln!("wrote stability.json and stability.md to {}", dir.display());

@@ -10,10 +10,11 @@ use super::InputError;
 use super::args::{ModelArgs, SearchSettings, parse_channels};
 use super::fit::progress_bar;
 use crate::report::compare::ModelList;
-use crate::study::compare::{fit_other_models, planned_fits};
+use crate::study::compare::{fit_other_models_with, planned_fits};
 use crate::study::report::{Timing, write_study};
+use crate::study::resume::{self, Checkpoint, Control};
 use crate::study::tables::comparisons;
-use crate::study::{Progress, StudyOptions, Truncation, load_inputs, plan_study, run_study};
+use crate::study::{Progress, StudyOptions, Truncation, load_inputs, plan_study, run_study_with};
 
 #[derive(Args, Debug)]
 pub struct StudyArgs {
@@ -36,16 +37,33 @@ pub struct StudyArgs {
     // The search and refinement of every fit (the same seed for every fit).
     #[command(flatten)]
     pub search: SearchSettings,
-    /// Output folder for report.md, report.json and figures/ (created if missing)
+    /// Output folder for report.md, report.json, figures/ and resume.json (created if missing)
     #[arg(long, value_name = "DIR", default_value = "rrfit-study")]
     pub out: PathBuf,
+    /// Go on from an interrupted study in DIR (its resume.json), writing there: the same files
+    /// and options as the interrupted run; its finished fits are kept, the rest are made
+    #[arg(long, value_name = "DIR", conflicts_with = "out")]
+    pub resume: Option<PathBuf>,
     /// No progress bar
     #[arg(long)]
     pub quiet: bool,
 }
 
-pub fn run(a: StudyArgs) -> anyhow::Result<()> {
+/// A line on stderr above the progress bar (a hidden bar, `--quiet`, prints nothing itself).
+fn say(bar: &indicatif::ProgressBar, line: impl AsRef<str>) {
+    if bar.is_hidden() {
+        eprintln!("{}", line.as_ref());
+    } else {
+        bar.println(line);
+    }
+}
+
+pub fn run(mut a: StudyArgs) -> anyhow::Result<()> {
     let started = Instant::now();
+    if let Some(dir) = &a.resume {
+        a.out = dir.clone();
+    }
+    super::check_outputs(&[], &[Some(&a.out)])?;
     let fit = a.search.fit_options()?;
     let mut truncate = Vec::new();
     for t in &a.truncate_backscatter {
@@ -81,31 +99,77 @@ pub fn run(a: StudyArgs) -> anyhow::Result<()> {
     let open_s = t_open.elapsed().as_secs_f64();
 
     let models = a.models.as_ref().map(|m| m.0.clone()).unwrap_or_default();
+    let fingerprint = resume::fingerprint(&a.files, &opts, &models);
+    let checkpoint = match &a.resume {
+        Some(dir) => Checkpoint::load(dir, &fingerprint).map_err(|e| InputError(e.to_string()))?,
+        None => Checkpoint::new(fingerprint),
+    };
+    crate::io::create_folder(&a.out)?;
+    let stop = super::interrupt::install()?;
+
     let extra = planned_fits(&plan, opts.spec.kind, &models);
     let bar = progress_bar(plan.n_fits() + extra, a.quiet);
-    let mut on_progress = |p: Progress<'_>| match p {
-        Progress::Fit { scene, fit } => {
-            bar.set_message(format!("{scene} {} delta {:.4}", fit.label, fit.log_error));
-            bar.inc(1);
+    let mut announced = false;
+    let mut on_progress = |p: Progress<'_>| {
+        match p {
+            Progress::Fit { scene, fit } => {
+                bar.set_message(format!("{scene} {} delta {:.4}", fit.label, fit.log_error));
+                bar.inc(1);
+            }
+            Progress::Skipped { scene, fits } => {
+                say(&bar, format!("rrfit: warning: a fit of {scene} failed"));
+                bar.inc(fits as u64);
+            }
         }
-        Progress::Skipped { scene, fits } => {
-            bar.println(format!("rrfit: warning: a fit of {scene} failed"));
-            bar.inc(fits as u64);
+        if !announced && stop.load(std::sync::atomic::Ordering::SeqCst) {
+            announced = true;
+            say(
+                &bar,
+                "rrfit: interrupted: finishing the fits in progress, then writing the report \
+                 (interrupt again to stop at once)",
+            );
         }
     };
-    let mut study = run_study(&opened.backend(), plan, &opts, &mut on_progress);
+    let out = a.out.clone();
+    let mut on_unit = |cp: &Checkpoint| {
+        if let Err(e) = cp.save(&out) {
+            say(
+                &bar,
+                format!("rrfit: warning: {e}; --resume will redo these fits"),
+            );
+        }
+    };
+    let mut on_warning = |w: &str| say(&bar, format!("rrfit: warning: {w}"));
+    let mut control = Control::new(&mut on_unit, &mut on_warning);
+    control.stop = Some(stop.as_ref());
+    control.checkpoint = checkpoint;
+    control.lose_device_after = resume::lose_device_after_from_env();
+    let backend = opened.backend();
+    let mut study = run_study_with(&backend, plan, &opts, &mut on_progress, &mut control);
     let t_models = Instant::now();
     if models.len() > 1 {
-        fit_other_models(&opened.backend(), &mut study, &models, &mut on_progress);
+        fit_other_models_with(
+            &backend,
+            &mut study,
+            &models,
+            &mut on_progress,
+            &mut control,
+        );
     }
     let models_s = t_models.elapsed().as_secs_f64();
+    let lost = control.lost.clone();
+    drop(control);
     bar.finish_and_clear();
     study.search_on = format!("{} ({})", study.search_on, opened.why);
-
-    std::fs::create_dir_all(&a.out).map_err(|e| crate::io::WriteError {
-        path: a.out.display().to_string(),
-        message: e.to_string(),
-    })?;
+    if let Some(e) = lost {
+        study
+            .search_on
+            .push_str("; the CPU twin after the device was lost");
+        study.notes.push(format!(
+            "The GPU device was lost during the study ({e}); the fits after it ran on the CPU \
+             twin (`search_on` of each fit says where it ran)."
+        ));
+    }
     let mut timing = Timing {
         started,
         steps: vec![
@@ -125,6 +189,17 @@ pub fn run(a: StudyArgs) -> anyhow::Result<()> {
         timing.steps.push(("other models' fits".into(), models_s));
     }
     let written = write_study(&a.out, &study, &timing)?;
+    if !study.complete() {
+        let fits: usize = study.missing.iter().map(|m| m.fits).sum();
+        return Err(super::Interrupted(format!(
+            "interrupted: {} fits done, {fits} not made; {} is marked incomplete and \
+             `--resume {}` (with the same files and options) goes on from it",
+            study.n_fits,
+            written.report_md.display(),
+            a.out.display()
+        ))
+        .into());
+    }
 
     println!(
         "rrfit study: {} material(s) at one wavelength each, {} fits in {:.1} s ({:.3} s per fit; search on {})",

@@ -72,6 +72,7 @@ pub struct SynthArgs {
 }
 
 pub fn run(a: SynthArgs) -> anyhow::Result<()> {
+    super::check_outputs(&[Some(&a.out)], &[])?;
     let space = ParamSpace::default();
     for (i, v) in a.params.to_array().into_iter().enumerate() {
         space.check(i, v)?;

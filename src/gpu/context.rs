@@ -226,6 +226,29 @@ impl GpuContext {
         Ok(())
     }
 
+    /// A buffer holding `contents` (padded to 4 bytes), written through the queue. wgpu's
+    /// `create_buffer_init` panics when the device is lost (it cannot map the invalid buffer);
+    /// here a lost device gives an invalid buffer and an error for the scopes and `check`.
+    pub fn init_buffer(
+        &self,
+        label: &str,
+        contents: &[u8],
+        usage: wgpu::BufferUsages,
+    ) -> wgpu::Buffer {
+        let align = wgpu::COPY_BUFFER_ALIGNMENT as usize;
+        let size = contents.len().div_ceil(align).max(1) * align;
+        let buffer = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size: size as u64,
+            usage: usage | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let mut padded = contents.to_vec();
+        padded.resize(size, 0);
+        self.queue.write_buffer(&buffer, 0, &padded);
+        buffer
+    }
+
     /// A shader module from composed WGSL, inside error scopes.
     pub fn shader_module(
         &self,

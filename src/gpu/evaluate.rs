@@ -14,7 +14,6 @@ use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 
 use bytemuck::{Pod, Zeroable};
-use wgpu::util::DeviceExt;
 
 use super::context::{GpuContext, GpuError, layout_entries};
 use super::layout::{CHANNEL_PER_POINT, GpuPoint, WORKGROUP_SIZE};
@@ -230,11 +229,11 @@ impl<'c> Evaluator<'c> {
             .map(|p| GpuPoint::new(p, spec.convention))
             .collect();
         let points_buf = self.ctx.scoped("evaluator points buffer", || {
-            dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("evaluate points"),
-                contents: bytemuck::cast_slice(&gpu_points),
-                usage: wgpu::BufferUsages::STORAGE,
-            })
+            self.ctx.init_buffer(
+                "evaluate points",
+                bytemuck::cast_slice(&gpu_points),
+                wgpu::BufferUsages::STORAGE,
+            )
         })?;
         let buffer = |label: &str, size: u64, usage: wgpu::BufferUsages| {
             self.ctx.scoped(label, || {

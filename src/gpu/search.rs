@@ -6,8 +6,6 @@ use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
-use wgpu::util::DeviceExt;
-
 use super::context::{AdapterPolicy, GpuContext, GpuError, layout_entries};
 use super::layout::*;
 use super::shaders;
@@ -237,18 +235,18 @@ impl GpuSearcher {
             )));
         }
         let points_buf = self.ctx.scoped("points buffer", || {
-            dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("points"),
-                contents: bytemuck::cast_slice(&gpu_points),
-                usage: wgpu::BufferUsages::STORAGE,
-            })
+            self.ctx.init_buffer(
+                "points",
+                bytemuck::cast_slice(&gpu_points),
+                wgpu::BufferUsages::STORAGE,
+            )
         })?;
         let fit_buf = self.ctx.scoped("fit buffer", || {
-            dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("fit"),
-                contents: bytemuck::cast_slice(&fit),
-                usage: wgpu::BufferUsages::STORAGE,
-            })
+            self.ctx.init_buffer(
+                "fit",
+                bytemuck::cast_slice(&fit),
+                wgpu::BufferUsages::STORAGE,
+            )
         })?;
         let t_index = self.storage("t_index", n_index * np * 4)?;
         let t_shape = self.storage("t_shape", n_shape * np * 4)?;
@@ -278,11 +276,11 @@ impl GpuSearcher {
             }
         }
         let bind = |config: &GpuConfig| {
-            let ubuf = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                label: Some("config"),
-                contents: bytemuck::bytes_of(config),
-                usage: wgpu::BufferUsages::STORAGE,
-            });
+            let ubuf = self.ctx.init_buffer(
+                "config",
+                bytemuck::bytes_of(config),
+                wgpu::BufferUsages::STORAGE,
+            );
             let buffers = [
                 (BINDING_CONFIG, &ubuf),
                 (BINDING_POINTS, &points_buf),

@@ -59,7 +59,7 @@ impl Default for LmConfig {
 }
 
 /// Why a refinement stopped.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum StopReason {
     /// A convergence test passed (cost change, step or gradient below tolerance, or zero cost).

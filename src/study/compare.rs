@@ -4,14 +4,15 @@
 //! a summary line per pair of models ("classic has lower 'all' error than rr for 3 of 7
 //! materials on pp"). The study's own model is the first of the list; its fits are not repeated.
 
-use crate::fit::{FitMode, FitResult, SceneFits, fit_scene};
+use crate::fit::{FitMode, FitResult, SceneFits};
 use crate::model::{Channel, ModelKind, ModelSpec};
 use crate::report::compare::{best_cell, bounds_cell, delta_cell, least};
 use crate::report::tables::Table;
 use crate::search::Backend;
 
+use super::resume::{Checkpoint, Control, Unit, UnitKey};
 use super::tables::Comparison;
-use super::{Failure, Progress, Study, StudyPlan};
+use super::{Progress, Study, StudyPlan};
 
 /// The models of a study's comparison and the other models' fits.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -62,9 +63,24 @@ pub fn fit_other_models(
     models: &[ModelKind],
     progress: &mut dyn FnMut(Progress<'_>),
 ) {
+    let (mut on_unit, mut on_warning) = (|_: &Checkpoint| {}, |_: &str| {});
+    let mut control = Control::new(&mut on_unit, &mut on_warning);
+    fit_other_models_with(backend, study, models, progress, &mut control);
+}
+
+/// [`fit_other_models`] under `control` (resume, stop, device loss: `super::resume`); the
+/// units not started are added to `study.missing`.
+pub fn fit_other_models_with(
+    backend: &Backend<'_>,
+    study: &mut Study,
+    models: &[ModelKind],
+    progress: &mut dyn FnMut(Progress<'_>),
+    control: &mut Control<'_>,
+) {
     let opts = study.options.clone();
+    let missing_before = control.missing.len();
     let mut all = Vec::new();
-    for s in &study.scenes {
+    for s in &mut study.scenes {
         let mut fits = Vec::new();
         for m in others(opts.spec.kind, models) {
             let spec = ModelSpec {
@@ -75,49 +91,33 @@ pub fn fit_other_models(
                 let Some(scene) = s.data.get(&c) else {
                     continue;
                 };
-                let label = format!("{} {c} ({m})", s.label());
-                let planned = crate::fit::planned_fits(scene, &opts.space, FitMode::Both);
-                let mut done = 0;
-                let r = fit_scene(
-                    backend,
+                let what = format!("{c} ({m})");
+                let unit = Unit {
+                    key: UnitKey {
+                        data_file: s.data_file.clone(),
+                        material: s.material.clone(),
+                        wavelength_um: s.wavelength_um,
+                        channels: scene.channels.clone(),
+                        model: m,
+                    },
                     scene,
                     spec,
-                    &opts.space,
-                    FitMode::Both,
-                    &opts.fit,
-                    &mut |f| {
-                        done += 1;
-                        progress(Progress::Fit {
-                            scene: &label,
-                            fit: f,
-                        });
-                    },
-                );
-                match r {
-                    Ok(sf) => fits.push((m, sf)),
-                    Err(e) => {
-                        progress(Progress::Skipped {
-                            scene: &label,
-                            fits: planned.saturating_sub(done),
-                        });
-                        study.failures.push(Failure {
-                            data_file: s.data_file.clone(),
-                            material: Some(s.material.clone()),
-                            wavelength_um: Some(s.wavelength_um),
-                            what: Some(format!("{c} ({m})")),
-                            message: e.to_string(),
-                            input: matches!(
-                                e,
-                                crate::fit::FitError::NoFiniteStart { .. }
-                                    | crate::fit::FitError::CrossInPlane { .. }
-                            ),
-                        });
-                    }
+                    label: format!("{} {what}", s.label()),
+                    what: what.clone(),
+                };
+                if let Some(done) =
+                    control.run_unit(backend, &unit, &opts, &mut study.failures, progress)
+                {
+                    s.search_on.insert(what, done.search_on);
+                    fits.push((m, done.fits));
                 }
             }
         }
         all.push(fits);
     }
+    study
+        .missing
+        .extend(control.missing[missing_before..].iter().cloned());
     study.models = ModelComparison {
         models: models.to_vec(),
         fits: all,

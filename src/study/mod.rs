@@ -20,6 +20,7 @@
 
 pub mod compare;
 pub mod report;
+pub mod resume;
 pub mod tables;
 
 use std::collections::BTreeMap;
@@ -29,12 +30,14 @@ use std::time::Instant;
 
 use crate::data::IncidenceRange;
 use crate::data::{self, Dataset, Scene, SceneSelector, same_wavelength};
-use crate::fit::{FitError, FitMode, FitOptions, FitResult, SceneFits, fit_scene, planned_fits};
+use crate::fit::{FitMode, FitOptions, FitResult, SceneFits, planned_fits};
 use crate::model::{Channel, Convention, ModelSpec, ParamSpace, log_error};
 use crate::report::cross::{
     GroupFit, SourceFits, cross_delta, cross_groups, targets, usable_target,
 };
 use crate::search::Backend;
+
+use resume::{Checkpoint, Control, Missing, Unit, UnitKey, searched_on};
 
 /// Why a study cannot start (bad options); failures during a study are [`Failure`]s instead.
 #[derive(Debug, thiserror::Error)]
@@ -567,6 +570,9 @@ pub struct SceneStudy {
     pub joint: Option<JointFits>,
     pub cross: CrossTerms,
     pub notes: Vec<String>,
+    /// Where each unit's searches ran, by its name ("ss", "ss+pp", "ss (classic)"): the GPU
+    /// adapter, or "CPU" (after a device loss, or with `--backend cpu`).
+    pub search_on: BTreeMap<String, String>,
 }
 
 impl SceneStudy {
@@ -599,9 +605,23 @@ pub struct Study {
     pub run_time_s: f64,
     /// The other models' fits (`rrfit study --models`, `compare::fit_other_models`).
     pub models: compare::ModelComparison,
+    /// The units not fitted because the study was interrupted: empty for a complete study.
+    pub missing: Vec<Missing>,
 }
 
 impl Study {
+    /// Whether every planned unit was fitted or failed (not interrupted).
+    pub fn complete(&self) -> bool {
+        self.missing.is_empty()
+    }
+
+    /// Whether the searches of some units ran on another backend than others' (a device loss).
+    pub fn mixed_backends(&self) -> bool {
+        let mut on = self.scenes.iter().flat_map(|s| s.search_on.values());
+        let first = on.next();
+        on.any(|b| Some(b) != first)
+    }
+
     pub fn fit_results(&self) -> impl Iterator<Item = &FitResult> {
         self.scenes.iter().flat_map(|s| {
             s.fits
@@ -628,56 +648,52 @@ pub fn run_study(
     opts: &StudyOptions,
     progress: &mut dyn FnMut(Progress<'_>),
 ) -> Study {
+    let (mut on_unit, mut on_warning) = (|_: &Checkpoint| {}, |_: &str| {});
+    let mut control = Control::new(&mut on_unit, &mut on_warning);
+    run_study_with(backend, plan, opts, progress, &mut control)
+}
+
+/// [`run_study`] under `control`: units of a resumed study are taken from its checkpoint, a
+/// stop starts no new unit (the study returned lists them as missing), and a lost GPU device
+/// hands the rest to the CPU twin.
+pub fn run_study_with(
+    backend: &Backend<'_>,
+    plan: StudyPlan,
+    opts: &StudyOptions,
+    progress: &mut dyn FnMut(Progress<'_>),
+    control: &mut Control<'_>,
+) -> Study {
     let t0 = Instant::now();
     let mut failures = plan.failures;
     let mut scenes = Vec::new();
     for p in plan.scenes {
+        let mut search_on = BTreeMap::new();
+        let mut run = |scene: &Scene, spec: ModelSpec, failures: &mut Vec<Failure>| {
+            let what = channel_names(&scene.channels);
+            let unit = Unit {
+                key: unit_key(&p, scene, spec),
+                scene,
+                spec,
+                label: format!("{} {what}", p.label()),
+                what: what.clone(),
+            };
+            let done = control.run_unit(backend, &unit, opts, failures, progress)?;
+            search_on.insert(what, done.search_on);
+            Some(done.fits)
+        };
         let mut fits = Vec::new();
         for &c in &p.fitted {
-            let Some(scene) = p.data.get(&c) else {
-                continue;
-            };
-            let label = format!("{} {c}", p.label());
-            if let Some(sf) = fit_one(
-                backend,
-                scene,
-                opts.spec,
-                opts,
-                &label,
-                &p,
-                &mut failures,
-                progress,
-            ) {
+            if let Some(sf) = p
+                .data
+                .get(&c)
+                .and_then(|s| run(s, opts.spec, &mut failures))
+            {
                 fits.push(sf);
             }
         }
         let joint = p.joint.as_ref().and_then(|scene| {
-            let label = format!("{} {}", p.label(), channel_names(&scene.channels));
             let spec = opts.joint_spec();
-            let sf = fit_one(
-                backend,
-                scene,
-                spec,
-                opts,
-                &label,
-                &p,
-                &mut failures,
-                progress,
-            )?;
-            let all = sf.fits.iter().find(|f| f.label == "all")?;
-            let all_by_channel = scene
-                .channels
-                .iter()
-                .filter_map(|&c| {
-                    let sub = scene.channel_subset(c)?;
-                    Some((c, log_error(spec, &all.params, &sub.eval_points())))
-                })
-                .collect();
-            Some(JointFits {
-                scene: scene.clone(),
-                fits: sf,
-                all_by_channel,
-            })
+            joint_fits(scene, spec, run(scene, spec, &mut failures)?)
         });
         let sources: Vec<SourceFits> = fits.iter().filter_map(source_fits).collect();
         let cross = cross_terms(opts.spec, &sources, &p.data);
@@ -690,23 +706,21 @@ pub fn run_study(
             joint,
             cross,
             notes: p.notes,
+            search_on,
         });
     }
-    let search_on = match backend {
-        Backend::Gpu(g) => g.context().adapter_name(),
-        Backend::Cpu => "CPU".to_string(),
-    };
     let mut study = Study {
         files: plan.files,
         options: opts.clone(),
         scenes,
         failures,
         notes: plan.notes,
-        search_on,
+        search_on: searched_on(backend),
         n_fits: 0,
         fit_time_s: 0.0,
         run_time_s: 0.0,
         models: Default::default(),
+        missing: control.missing.clone(),
     };
     study.n_fits = study.fit_results().count();
     study.fit_time_s = study.fit_results().map(|f| f.time_s).sum();
@@ -714,55 +728,32 @@ pub fn run_study(
     study
 }
 
-/// One `fit_scene` call (per-angle and 'all'); a failure is recorded and the progress bar
-/// skips the fits that will not run.
-#[allow(clippy::too_many_arguments)]
-fn fit_one(
-    backend: &Backend<'_>,
-    scene: &Scene,
-    spec: ModelSpec,
-    opts: &StudyOptions,
-    label: &str,
-    plan: &ScenePlan,
-    failures: &mut Vec<Failure>,
-    progress: &mut dyn FnMut(Progress<'_>),
-) -> Option<SceneFits> {
-    let planned = planned_fits(scene, &opts.space, FitMode::Both);
-    let mut done = 0;
-    let result = fit_scene(
-        backend,
-        scene,
-        spec,
-        &opts.space,
-        FitMode::Both,
-        &opts.fit,
-        &mut |f| {
-            done += 1;
-            progress(Progress::Fit {
-                scene: label,
-                fit: f,
-            });
-        },
-    );
-    match result {
-        Ok(sf) => Some(sf),
-        Err(e) => {
-            progress(Progress::Skipped {
-                scene: label,
-                fits: planned.saturating_sub(done),
-            });
-            failures.push(Failure {
-                data_file: plan.data_file.clone(),
-                material: Some(plan.material.clone()),
-                wavelength_um: Some(plan.wavelength_um),
-                what: Some(channel_names(&scene.channels)),
-                message: e.to_string(),
-                input: matches!(
-                    e,
-                    FitError::NoFiniteStart { .. } | FitError::CrossInPlane { .. }
-                ),
-            });
-            None
-        }
+/// The key of a unit of scene plan `p`: its file, material, wavelength, channels and model.
+fn unit_key(p: &ScenePlan, scene: &Scene, spec: ModelSpec) -> UnitKey {
+    UnitKey {
+        data_file: p.data_file.clone(),
+        material: p.material.clone(),
+        wavelength_um: p.wavelength_um,
+        channels: scene.channels.clone(),
+        model: spec.kind,
     }
+}
+
+/// A joint fit with the error of its 'all' parameters on each channel alone; None without an
+/// 'all' fit.
+fn joint_fits(scene: &Scene, spec: ModelSpec, fits: SceneFits) -> Option<JointFits> {
+    let all = fits.fits.iter().find(|f| f.label == "all")?;
+    let all_by_channel = scene
+        .channels
+        .iter()
+        .filter_map(|&c| {
+            let sub = scene.channel_subset(c)?;
+            Some((c, log_error(spec, &all.params, &sub.eval_points())))
+        })
+        .collect();
+    Some(JointFits {
+        scene: scene.clone(),
+        fits,
+        all_by_channel,
+    })
 }

@@ -315,6 +315,7 @@ fn markdown(
 ) -> String {
     let o = &study.options;
     let mut md = String::from("# rrfit study\n\n");
+    incomplete_section(&mut md, study);
     let files = study
         .files
         .iter()
@@ -432,6 +433,14 @@ fn markdown(
         if !s.notes.is_empty() {
             md.push('\n');
         }
+        if study.mixed_backends() {
+            let on: Vec<String> = s
+                .search_on
+                .iter()
+                .map(|(w, b)| format!("{w} on {b}"))
+                .collect();
+            md.push_str(&format!("Searches: {}.\n\n", on.join(", ")));
+        }
         for sf in &s.fits {
             let Some(&c) = sf.channels.first() else {
                 continue;
@@ -487,6 +496,50 @@ fn markdown(
     md
 }
 
+/// An interrupted study's warning and the list of what it did not fit.
+fn incomplete_section(md: &mut String, study: &Study) {
+    if study.complete() {
+        return;
+    }
+    let fits: usize = study.missing.iter().map(|m| m.fits).sum();
+    md.push_str(&format!(
+        "**Incomplete: the study was interrupted.** {} fits are reported; {} fits in {} \
+         units were not made (listed below). `rrfit study` with the same files and options \
+         and `--resume DIR` goes on from here.\n\n## Missing fits\n\n\
+         | file | material | λ (um) | fit | fits |\n| --- | --- | --- | --- | --- |\n",
+        study.n_fits,
+        fits,
+        study.missing.len()
+    ));
+    for m in &study.missing {
+        md.push_str(&format!(
+            "| `{}` | {} | {} | {} | {} |\n",
+            m.data_file,
+            md_escape(&m.material),
+            m.wavelength_um,
+            m.what,
+            m.fits
+        ));
+    }
+    md.push('\n');
+}
+
+/// Marks a unit's report (`report_json`) and each of its fits with where the searches ran.
+fn with_search_on(mut doc: Value, on: Option<&String>) -> Value {
+    let Some(on) = on else {
+        return doc;
+    };
+    if let Some(fits) = doc.get_mut("fits").and_then(Value::as_array_mut) {
+        for f in fits.iter_mut().filter_map(Value::as_object_mut) {
+            f.insert("search_on".into(), json!(on));
+        }
+    }
+    if let Some(d) = doc.as_object_mut() {
+        d.insert("search_on".into(), json!(on));
+    }
+    doc
+}
+
 /// The labels of a scene's incidence groups, "0.001, 15, 30" or "0-10, 10-20".
 fn group_list(scene: &Scene) -> String {
     scene
@@ -528,16 +581,16 @@ fn json_report(
                 .filter_map(|sf| {
                     let c = sf.channels.first()?;
                     let grouping = &s.data.get(c)?.grouping;
-                    Some((
-                        c.name().to_string(),
-                        report_json(&s.data_file, o.spec, grouping, sf),
-                    ))
+                    let doc = report_json(&s.data_file, o.spec, grouping, sf);
+                    let on = s.search_on.get(c.name());
+                    Some((c.name().to_string(), with_search_on(doc, on)))
                 })
                 .collect();
-            let joint = s
-                .joint
-                .as_ref()
-                .map(|j| report_json(&s.data_file, o.joint_spec(), &j.scene.grouping, &j.fits));
+            let joint = s.joint.as_ref().map(|j| {
+                let doc = report_json(&s.data_file, o.joint_spec(), &j.scene.grouping, &j.fits);
+                let names: Vec<&str> = j.scene.channels.iter().map(|c| c.name()).collect();
+                with_search_on(doc, s.search_on.get(&names.join("+")))
+            });
             let joint_by_channel: serde_json::Map<String, Value> = s
                 .joint
                 .iter()
@@ -569,10 +622,9 @@ fn json_report(
                         .get(c)
                         .map(|d| d.grouping.clone())
                         .unwrap_or_default();
-                    by.insert(
-                        c.name().into(),
-                        report_json(&s.data_file, spec, &grouping, sf),
-                    );
+                    let doc = report_json(&s.data_file, spec, &grouping, sf);
+                    let on = s.search_on.get(&format!("{c} ({m})"));
+                    by.insert(c.name().into(), with_search_on(doc, on));
                 }
             }
             json!({
@@ -609,6 +661,8 @@ fn json_report(
         "top_k": o.fit.top_k,
         "seed": o.fit.seed,
         "search_on": study.search_on,
+        "complete": study.complete(),
+        "missing": study.missing,
         "truncate_backscatter": o.truncate.iter().map(|t| t.to_string()).collect::<Vec<_>>(),
         "time": {
             "total_s": total_s,
