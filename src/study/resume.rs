@@ -295,7 +295,7 @@ impl Control<'_> {
         progress: &mut dyn FnMut(Progress<'_>),
     ) -> (Result<SceneFits, FitError>, Backend<'b>) {
         let backend = match gpu {
-            Backend::Gpu(g) if self.lost.is_none() => Backend::Gpu(*g),
+            Backend::Gpu(g) if self.lost.is_none() => Backend::Gpu(g),
             _ => Backend::Cpu,
         };
         let lose_after = self.lose_device_after;
