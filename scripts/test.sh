@@ -6,7 +6,8 @@
 # 2. Makes sure rustfmt and clippy are installed (rustup components).
 # 3. Logs the Vulkan adapter, then runs, stopping at the first failure:
 #    cargo fmt --check, cargo clippy --all-targets -- -D warnings, the same for the headless
-#    build (--no-default-features), cargo test (the doctests, then all targets).
+#    build (--no-default-features), cargo test (the doctests, then all targets), and runs the
+#    library examples (examples/*.rs).
 #
 # RRFIT_REQUIRE_GPU (set to 1 by CI, see .ci/run) is passed through to the tests unchanged: with
 # it, tests that need a GPU adapter fail instead of being skipped when none is found. Without
@@ -157,6 +158,22 @@ cargo test --doc
 
 log "cargo test --all-targets"
 cargo test --all-targets
+
+# The library examples, on the test profile's build above (their output is checked for rows).
+run_example() {
+    local out
+    out="$(cargo run -q --profile test --example "$@")"
+    if [ "$(printf '%s\n' "$out" | wc -l)" -lt 3 ]; then
+        echo "error: example $1 printed less than a table: $out" >&2
+        return 1
+    fi
+}
+log "examples: fit_file, batch_fit, eval_grid"
+run_example fit_file
+run_example batch_fit examples/data/glossy_paint_rr_abc.csv examples/data/polished_metal_rr_gauss.csv
+for model in rr classic priest-germer; do
+    run_example eval_grid "$model"
+done
 
 gpu_skip_summary
 tests_ran=0 # said once; the exit trap says it only for a run that failed in the tests
