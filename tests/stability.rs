@@ -563,12 +563,18 @@ fn every_command_rejects_bad_files_with_file_and_line() {
     let err = stderr(&o);
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("truncated.json: line 3"), "{err}");
-    // `synth` reads no file: its output folder must exist.
+    // `synth` reads no file: its output folder must exist (an output that cannot be written
+    // is exit 1, README's "anything else", found before the work).
     let o = rrfit_in(
         dir.path(),
         &["synth", "--params", PARAMS, "--out", "missing/x.csv"],
     );
-    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("found before the work started"),
+        "{}",
+        stderr(&o)
+    );
     assert!(stderr(&o).contains("missing"), "{}", stderr(&o));
     // A missing file is named.
     let o = rrfit_in(dir.path(), &["scenes", "nowhere.csv"]);
