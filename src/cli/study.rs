@@ -12,11 +12,11 @@ use super::fit::progress_bar;
 use crate::data::LoadOptions;
 use crate::report::compare::ModelList;
 use crate::study::compare::{fit_other_models_with, planned_fits};
-use crate::study::report::{Timing, write_study};
+use crate::study::report::{Timing, Written, write_study};
 use crate::study::resume::{self, Checkpoint, Control};
 use crate::study::tables::comparisons;
 use crate::study::{
-    Progress, StudyOptions, Truncation, load_inputs_with, plan_study, run_study_with,
+    Inputs, Progress, Study, StudyOptions, Truncation, load_inputs_with, plan_study, run_study_with,
 };
 
 #[derive(Args, Debug)]
@@ -76,42 +76,8 @@ pub fn run(mut a: StudyArgs) -> anyhow::Result<()> {
         a.out = dir.clone();
     }
     super::check_outputs(&[], &[Some(&a.out)])?;
-    let fit = a.search.fit_options()?;
-    let mut truncate = Vec::new();
-    for t in &a.truncate_backscatter {
-        for x in Truncation::parse_list(t).map_err(|e| InputError(e.to_string()))? {
-            if !truncate.contains(&x) {
-                truncate.push(x);
-            }
-        }
-    }
-    let mut spec = a.model.spec();
-    if let Some(m) = &a.models {
-        spec.kind = m.first();
-    }
-    let opts = StudyOptions {
-        channels: parse_channels(a.channels.as_deref().unwrap_or("ss,pp"))?,
-        spec,
-        space: a.model.space()?,
-        fit,
-        truncate,
-        cross_out_of_plane: a.channels.is_none(),
-    };
-
-    let load = LoadOptions {
-        material: a.material.clone(),
-        skip_bad: a.skip_bad,
-    };
-    let inputs = load_inputs_with(&a.files, &load);
-    for note in &inputs.notes {
-        eprintln!("rrfit: note: {note}");
-    }
-    for f in &inputs.failures {
-        eprintln!("rrfit: warning: {}; going on without this file", f.message);
-    }
-    if inputs.datasets.is_empty() {
-        return Err(InputError("no data file could be loaded".into()).into());
-    }
+    let opts = study_options(&a)?;
+    let inputs = load_study_inputs(&a)?;
     let plan = plan_study(&inputs, &opts).map_err(|e| InputError(e.to_string()))?;
     let load_s = started.elapsed().as_secs_f64();
     let t_open = Instant::now();
@@ -180,16 +146,7 @@ pub fn run(mut a: StudyArgs) -> anyhow::Result<()> {
     let lost = control.lost.clone();
     drop(control);
     bar.finish_and_clear();
-    study.search_on = format!("{} ({})", study.search_on, opened.why);
-    if let Some(e) = lost {
-        study
-            .search_on
-            .push_str("; the CPU twin after the device was lost");
-        study.notes.push(format!(
-            "The GPU device was lost during the study ({e}); the fits after it ran on the CPU \
-             twin (`search_on` of each fit says where it ran)."
-        ));
-    }
+    note_backend(&mut study, &opened.why, lost);
     let mut timing = Timing {
         started,
         steps: vec![
@@ -220,7 +177,70 @@ pub fn run(mut a: StudyArgs) -> anyhow::Result<()> {
         ))
         .into());
     }
+    print_summary(&study, &written);
+    report_failures(&study, &written)
+}
 
+/// The options of the study's fits from its arguments.
+fn study_options(a: &StudyArgs) -> anyhow::Result<StudyOptions> {
+    let mut truncate = Vec::new();
+    for t in &a.truncate_backscatter {
+        for x in Truncation::parse_list(t).map_err(|e| InputError(e.to_string()))? {
+            if !truncate.contains(&x) {
+                truncate.push(x);
+            }
+        }
+    }
+    let mut spec = a.model.spec();
+    if let Some(m) = &a.models {
+        spec.kind = m.first();
+    }
+    Ok(StudyOptions {
+        channels: parse_channels(a.channels.as_deref().unwrap_or("ss,pp"))?,
+        spec,
+        space: a.model.space()?,
+        fit: a.search.fit_options()?,
+        truncate,
+        cross_out_of_plane: a.channels.is_none(),
+    })
+}
+
+/// Loads the files, saying on stderr which rows were skipped and which files failed; an error
+/// when none loads.
+fn load_study_inputs(a: &StudyArgs) -> anyhow::Result<Inputs> {
+    let load = LoadOptions {
+        material: a.material.clone(),
+        skip_bad: a.skip_bad,
+    };
+    let inputs = load_inputs_with(&a.files, &load);
+    for note in &inputs.notes {
+        eprintln!("rrfit: note: {note}");
+    }
+    for f in &inputs.failures {
+        eprintln!("rrfit: warning: {}; going on without this file", f.message);
+    }
+    if inputs.datasets.is_empty() {
+        return Err(InputError("no data file could be loaded".into()).into());
+    }
+    Ok(inputs)
+}
+
+/// Adds why the backend was chosen to `search_on`, and a note where the GPU device was lost.
+fn note_backend(study: &mut Study, why: &str, lost: Option<String>) {
+    study.search_on = format!("{} ({why})", study.search_on);
+    if let Some(e) = lost {
+        study
+            .search_on
+            .push_str("; the CPU twin after the device was lost");
+        study.notes.push(format!(
+            "The GPU device was lost during the study ({e}); the fits after it ran on the CPU \
+             twin (`search_on` of each fit says where it ran)."
+        ));
+    }
+}
+
+/// The terminal summary: the fit count and time, and the comparisons across materials.
+fn print_summary(study: &Study, written: &Written) {
     println!(
         "rrfit study: {} material(s) at one wavelength each, {} fits in {:.1} s ({:.3} s per fit; search on {})",
         study.scenes.len(),
@@ -233,7 +253,7 @@ pub fn run(mut a: StudyArgs) -> anyhow::Result<()> {
         },
         study.search_on
     );
-    for c in comparisons(&study) {
+    for c in comparisons(study) {
         println!("\n{}\n  {}.", c.title, c.summary);
         print!("{}", c.table.terminal());
     }
@@ -243,6 +263,10 @@ pub fn run(mut a: StudyArgs) -> anyhow::Result<()> {
         written.report_json.display(),
         written.figures.len()
     );
+}
+
+/// Lists the failures on stderr; an error (of the input where every failure is) when any.
+fn report_failures(study: &Study, written: &Written) -> anyhow::Result<()> {
     let failures: Vec<_> = study.failures.iter().chain(&written.failures).collect();
     if failures.is_empty() {
         return Ok(());

@@ -120,14 +120,7 @@ fn brdf_plot<'a>(
         .y_grid_spacer(decade_marks)
         .y_axis_formatter(decade_label)
         .label_formatter(|h| {
-            let (name, p) = match h {
-                HoverPosition::NearDataPoint {
-                    plot_name,
-                    position,
-                    ..
-                } => (format!("{plot_name}\n"), position),
-                HoverPosition::Elsewhere { position } => (String::new(), position),
-            };
+            let (name, p) = hover_name_and_position(h);
             Some(format!(
                 "{name}theta_s = {:.1} deg\nBRDF = {:.3e}",
                 p.x,
@@ -505,14 +498,7 @@ fn polar_plot(ui: &mut egui::Ui, id: &str, caption: &str, layers: &[ColourLayer]
             .default_x_bounds(-100.0, 100.0)
             .default_y_bounds(-100.0, 100.0)
             .label_formatter(|h| {
-                let (name, p) = match h {
-                    HoverPosition::NearDataPoint {
-                        plot_name,
-                        position,
-                        ..
-                    } => (format!("{plot_name}\n"), position),
-                    HoverPosition::Elsewhere { position } => (String::new(), position),
-                };
+                let (name, p) = hover_name_and_position(h);
                 let ts = p.x.hypot(p.y);
                 let phi = p.y.atan2(p.x).to_degrees();
                 Some(format!("{name}theta_s = {ts:.1} deg\nphi_s = {phi:.1} deg"))
@@ -607,4 +593,16 @@ fn colour_bar(
             );
         }
     });
+}
+
+/// The hovered series' name (with a line break; empty away from data) and the plot position.
+fn hover_name_and_position(h: &HoverPosition<'_>) -> (String, egui_plot::PlotPoint) {
+    match h {
+        HoverPosition::NearDataPoint {
+            plot_name,
+            position,
+            ..
+        } => (format!("{plot_name}\n"), *position),
+        HoverPosition::Elsewhere { position } => (String::new(), *position),
+    }
 }
