@@ -11,7 +11,7 @@ use crate::model::complex::C64;
 use crate::model::distribution::ln_d;
 use crate::model::facet::ln_t2_channel;
 use crate::model::q::{eps_minus_one, ln_fresnel_channel, q_all};
-use crate::model::{Channel, Convention, Geometry, ModelSpec, Params, PointTerms, ln_f};
+use crate::model::{Channel, Convention, ModelSpec, Params, PointTerms, ln_f};
 
 #[derive(Args, Debug)]
 pub struct EvalArgs {
@@ -37,29 +37,9 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
         kind: a.model,
         convention: a.convention,
     };
-    let em1 = eps_minus_one(a.params.n - 1.0, a.params.kappa);
-    let factors = factor_names(a.model).join(",");
-    let mut out = format!("theta_i_deg,theta_s_deg,phi_s_deg,{factors},d,f\n");
-    for r in &rows {
-        let terms = PointTerms::new(Geometry::from_degrees(
-            r.theta_i_deg,
-            r.theta_s_deg,
-            r.phi_s_deg,
-        ));
-        let q = polarization_factors(a.model, em1, &terms);
-        let d = ln_d(a.params.s, a.params.q, terms.tan2_th).exp();
-        let f = ln_f(spec, &a.params, a.polarization, &terms).exp();
-        let cols = [
-            r.theta_i_deg,
-            r.theta_s_deg,
-            r.phi_s_deg,
-            q[0],
-            q[1],
-            q[2],
-            q[3],
-            d,
-            f,
-        ];
+    let table = evaluate(spec, &a.params, a.polarization, &rows);
+    let mut out = format!("{}\n", table.names.join(","));
+    for cols in &table.rows {
         let line: Vec<String> = cols.iter().map(|v| format!("{v:.16e}")).collect();
         out.push_str(&line.join(","));
         out.push('\n');
@@ -68,12 +48,57 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The columns of `rrfit eval` at each geometry: the three angles, the model's four
+/// polarization factors, D and f.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EvalTable {
+    /// theta_i_deg, theta_s_deg, phi_s_deg, the factor names ([`factor_names`]), d, f.
+    pub names: Vec<String>,
+    pub rows: Vec<[f64; 9]>,
+}
+
+/// Evaluates the model's factors, D and f of `channel` at every geometry row.
+pub fn evaluate(
+    spec: ModelSpec,
+    params: &Params,
+    channel: Channel,
+    rows: &[data::GeometryRow],
+) -> EvalTable {
+    let em1 = eps_minus_one(params.n - 1.0, params.kappa);
+    let mut names: Vec<String> = ["theta_i_deg", "theta_s_deg", "phi_s_deg"]
+        .map(String::from)
+        .into();
+    names.extend(factor_names(spec.kind));
+    names.extend(["d", "f"].map(String::from));
+    let rows = rows
+        .iter()
+        .map(|r| {
+            let terms = PointTerms::new(r.geometry());
+            let q = polarization_factors(spec.kind, em1, &terms);
+            let d = ln_d(params.s, params.q, terms.tan2_th).exp();
+            let f = ln_f(spec, params, channel, &terms).exp();
+            [
+                r.theta_i_deg,
+                r.theta_s_deg,
+                r.phi_s_deg,
+                q[0],
+                q[1],
+                q[2],
+                q[3],
+                d,
+                f,
+            ]
+        })
+        .collect();
+    EvalTable { names, rows }
+}
+
 /// The polarized channels in the order of the factor columns.
 const POLARIZED: [Channel; 4] = [Channel::Ss, Channel::Sp, Channel::Ps, Channel::Pp];
 
 /// The names of the polarization-factor columns: Rayleigh-Rice `q_ab`, the classic model's
 /// Fresnel `fresnel_ab` or the facet model's `t2_ab` = |T_ab|^2.
-fn factor_names(kind: ModelKind) -> [String; 4] {
+pub fn factor_names(kind: ModelKind) -> [String; 4] {
     let prefix = match kind {
         ModelKind::Rr => "q",
         ModelKind::Classic => "fresnel",

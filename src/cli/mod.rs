@@ -22,7 +22,9 @@ use clap::{Parser, Subcommand};
 
 /// The backend choice of `--backend`, also the library's ([`crate::Fit::backend`]).
 pub use args::{BackendChoice, OpenedBackend};
-pub use args::{SceneArgs, parse_angle_list};
+pub use args::{ModelArgs, SceneArgs, SearchSettings, parse_angle_list};
+pub use cross::{CrossSources, NamedReport};
+pub use eval::{EvalTable, evaluate, factor_names};
 
 /// A run stopped by SIGINT or SIGTERM after writing what it had: exit code 130.
 #[derive(Debug, thiserror::Error)]
@@ -132,7 +134,8 @@ fn private_runtime_dir() -> Option<tempfile::TempDir> {
     Some(dir)
 }
 
-fn format_chain(e: &anyhow::Error) -> String {
+/// An error and its causes in one line, each cause once.
+pub fn format_chain(e: &anyhow::Error) -> String {
     let mut s = e.to_string();
     for cause in e.chain().skip(1) {
         let c = cause.to_string();
@@ -162,7 +165,7 @@ fn check_outputs(
 
 /// 130 for an interrupted run; 2 when the root of the error is the user's input; 1 otherwise
 /// (an output that cannot be written, the GPU).
-fn exit_code(e: &anyhow::Error) -> u8 {
+pub fn exit_code(e: &anyhow::Error) -> u8 {
     if e.chain().any(|c| c.is::<Interrupted>()) {
         return interrupt::EXIT_CODE;
     }
