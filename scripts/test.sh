@@ -6,8 +6,10 @@
 # 2. Makes sure rustfmt and clippy are installed (rustup components).
 # 3. Logs the Vulkan adapter, then runs, stopping at the first failure:
 #    cargo fmt --check, cargo clippy --all-targets -- -D warnings, the same for the headless
-#    build (--no-default-features), cargo test (the doctests, then all targets), and runs the
-#    library examples (examples/*.rs).
+#    build (--no-default-features) and the Python module (python/), cargo test (the doctests,
+#    then all targets), runs the library examples (examples/*.rs), installs the Python package
+#    into a virtual environment (target/python-venv) with `pip install .`, and runs its tests
+#    (pytest, python/tests) and its example (examples/python/fit_nist.py).
 #
 # RRFIT_REQUIRE_GPU (set to 1 by CI, see .ci/run) is passed through to the tests unchanged: with
 # it, tests that need a GPU adapter fail instead of being skipped when none is found. Without
@@ -141,8 +143,8 @@ log "RRFIT_REQUIRE_GPU=${RRFIT_REQUIRE_GPU:-} WGPU_BACKEND=${WGPU_BACKEND:-} WGP
 
 # ----- checks -------------------------------------------------------------------------------
 
-log "cargo fmt --check"
-cargo fmt --check
+log "cargo fmt --all --check"
+cargo fmt --all --check
 
 log "cargo clippy --all-targets -- -D warnings"
 cargo clippy --all-targets -- -D warnings
@@ -150,6 +152,8 @@ cargo clippy --all-targets -- -D warnings
 # The headless build (no viewer, no GUI toolkit) must stay one too.
 log "cargo clippy --no-default-features -- -D warnings"
 cargo clippy --no-default-features -- -D warnings
+log "cargo clippy -p rrfit-python -- -D warnings"
+cargo clippy -p rrfit-python -- -D warnings
 
 # Doctests first: their "running 0 tests" (while there are none) must not be the last word.
 log "cargo test --doc"
@@ -174,6 +178,37 @@ run_example batch_fit examples/data/glossy_paint_rr_abc.csv examples/data/polish
 for model in rr classic priest-germer; do
     run_example eval_grid "$model"
 done
+
+# ----- Python package -------------------------------------------------------------------------
+
+# A virtual environment with the test requirements (python3-venv from apt where it is missing).
+python_venv() {
+    local venv=target/python-venv
+    if [ ! -x "$venv/bin/python" ]; then
+        if ! python3 -m venv "$venv" 2>/dev/null; then
+            rm -rf "$venv"
+            command -v apt-get >/dev/null 2>&1 || {
+                echo "error: python3 -m venv failed and no apt-get to install python3-venv" >&2
+                return 1
+            }
+            log "installing python3-venv"
+            apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y python3-venv
+            python3 -m venv "$venv"
+        fi
+    fi
+    "$venv/bin/pip" install -q -r python/requirements-test.txt
+}
+
+log "Python package: pip install . (dev profile: the dependencies of the build above)"
+python_venv
+MATURIN_PEP517_ARGS="--profile dev" target/python-venv/bin/pip install -q --force-reinstall --no-deps .
+log "pytest python/tests"
+RRFIT_BIN=target/debug/rrfit target/python-venv/bin/python -m pytest -q python/tests
+log "example: examples/python/fit_nist.py"
+py_out="$(mktemp -d "${TMPDIR:-/tmp}/rrfit-py.XXXXXX")"
+cleanup+=("$py_out")
+target/python-venv/bin/python examples/python/fit_nist.py --out "$py_out/fit_nist.png"
+[ -s "$py_out/fit_nist.png" ] || { echo "error: the Python example wrote no figure" >&2; exit 1; }
 
 gpu_skip_summary
 tests_ran=0 # said once; the exit trap says it only for a run that failed in the tests

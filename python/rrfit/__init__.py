@@ -53,6 +53,7 @@ __all__ = [
     "evaluate",
     "fit",
     "load",
+    "open_backend",
     "study",
     "synth",
 ]
@@ -308,6 +309,14 @@ class Scene:
 
     def __repr__(self) -> str:
         return f"Scene({self.label!r}: {len(self)} points, groups {', '.join(self.groups)})"
+
+
+def open_backend(backend: str = "auto") -> Dict[str, str]:
+    """Opens the backend that ``rrfit.fit(..., backend=backend)`` runs on and says which it is
+    (``{"search": "gpu"|"cpu", "device": ..., "why": ...}``). A backend is opened once per
+    process, by the first fit on it or by this call: finding the adapter takes tens of
+    milliseconds, a GPU's pipelines more; later fits reuse it."""
+    return json.loads(_rrfit.open_backend(backend))
 
 
 def load(path: PathLike, *, material: Optional[str] = None, skip_bad: bool = False) -> Data:

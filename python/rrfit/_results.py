@@ -54,7 +54,7 @@ class FitResult:
         self.theta_i_deg: List[float] = list(r["theta_i_deg"])
         self.channels: List[str] = list(r["channels"])
         self.n_points: int = r["n_points"]
-        self.params: Dict[str, float] = dict(r["params"])
+        self.params: Dict[str, float] = {k: r["params"][k] for k in PARAM_NAMES}
         self.log_error: float = _number(r["log_error"])
         self.weighted_log_error: Optional[float] = r.get("weighted_log_error")
         self.at_bounds: List[str] = list(r["at_bounds"])

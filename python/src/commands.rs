@@ -19,6 +19,9 @@ pub fn run_cli(py: Python<'_>, args: Vec<String>) -> PyResult<()> {
         .map_err(|e| command_error(py, &e))
 }
 
+/// A cross-term table for Python: (title, header, rows of cells, notes).
+type CrossCells = (String, Vec<String>, Vec<Vec<String>>, Vec<String>);
+
 /// The cross terms of fit reports (`(name, JSON text)` pairs) over a data set, as
 /// `rrfit cross` prints them: (title, header, rows, notes).
 #[pyfunction]
@@ -28,7 +31,7 @@ pub fn cross_table(
     reports: Vec<(String, String)>,
     data: &PyData,
     convention: Option<&str>,
-) -> PyResult<(String, Vec<String>, Vec<Vec<String>>, Vec<String>)> {
+) -> PyResult<CrossCells> {
     let convention: Option<Convention> =
         convention.map(|c| parse(py, "convention", c)).transpose()?;
     let reports: Vec<NamedReport> = reports

@@ -196,6 +196,7 @@ impl PyData {
     /// `--theta-i`, `--theta-i-bins` and `--truncate-backscatter` select it.
     #[pyo3(signature = (*, material=None, wavelength=None, channels=Vec::new(), theta_i=None,
         theta_i_bins=None, truncate_backscatter=false))]
+    #[allow(clippy::too_many_arguments)]
     fn select(
         &self,
         py: Python<'_>,

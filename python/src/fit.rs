@@ -1,7 +1,9 @@
 //! `fit_scene`: the fits `rrfit fit` makes of a scene, returned as its JSON report.
 
+use std::sync::{Arc, Mutex};
+
 use pyo3::prelude::*;
-use rrfit::cli::{BackendChoice, ModelArgs, SearchSettings};
+use rrfit::cli::{BackendChoice, ModelArgs, OpenedBackend, SearchSettings};
 use rrfit::fit::{FitMode, FitOptions, FitResult, Weights};
 use rrfit::model::{ModelSpec, ParamSpace};
 
@@ -104,13 +106,62 @@ pub fn fit_scene(
     report.map_err(|e| command_error(py, &e))
 }
 
-/// Opens the backend, fits and writes the report as `rrfit fit` does.
+/// The backends opened in this process, by choice: the first fit on each pays for finding
+/// the adapter (tens of milliseconds even for a software one) and building the pipelines.
+static OPENED: Mutex<Vec<(BackendChoice, Arc<OpenedBackend>)>> = Mutex::new(Vec::new());
+
+/// The backend for `choice`, opened once per process.
+fn opened(choice: BackendChoice) -> Result<Arc<OpenedBackend>, rrfit::gpu::GpuError> {
+    let mut opened = OPENED.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some((_, b)) = opened.iter().find(|(c, _)| *c == choice) {
+        return Ok(b.clone());
+    }
+    let b = Arc::new(choice.open()?);
+    opened.push((choice, b.clone()));
+    Ok(b)
+}
+
+/// Forgets the opened backend of `choice` (after a GPU error: the next fit opens it anew).
+fn forget(choice: BackendChoice) {
+    let mut opened = OPENED.lock().unwrap_or_else(|e| e.into_inner());
+    opened.retain(|(c, _)| *c != choice);
+}
+
+/// Opens (once per process) the backend `rrfit.fit` runs on for `backend` and says which it
+/// is: {"search": "gpu"|"cpu", "device": ..., "why": ...}, as the report's `backend`.
+#[pyfunction]
+#[pyo3(signature = (backend="auto"))]
+pub fn open_backend(py: Python<'_>, backend: &str) -> PyResult<String> {
+    let choice: BackendChoice = value_enum(py, "backend", backend)?;
+    let b = py
+        .detach(|| opened(choice))
+        .map_err(|e| command_error(py, &e.into()))?;
+    Ok(b.json().to_string())
+}
+
+/// Fits and writes the report as `rrfit fit` does, on the process's opened backend.
 fn run(
     scene: &rrfit::Scene,
     setup: &FitSetup,
     on_fit: &mut dyn FnMut(&FitResult),
 ) -> anyhow::Result<String> {
-    let opened = setup.backend.open()?;
+    let opened = opened(setup.backend)?;
+    let fitted = fit_on(&opened, scene, setup, on_fit);
+    if fitted
+        .as_ref()
+        .is_err_and(|e| e.chain().any(|c| c.is::<rrfit::gpu::GpuError>()))
+    {
+        forget(setup.backend);
+    }
+    fitted
+}
+
+fn fit_on(
+    opened: &OpenedBackend,
+    scene: &rrfit::Scene,
+    setup: &FitSetup,
+    on_fit: &mut dyn FnMut(&FitResult),
+) -> anyhow::Result<String> {
     let sf = rrfit::fit::fit_scene(
         &opened.backend(),
         scene,

@@ -19,6 +19,7 @@ fn _rrfit(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(data::load, m)?)?;
     m.add_function(wrap_pyfunction!(fit::fit_scene, m)?)?;
     m.add_function(wrap_pyfunction!(fit::planned_fits, m)?)?;
+    m.add_function(wrap_pyfunction!(fit::open_backend, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate::evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(commands::run_cli, m)?)?;
     m.add_function(wrap_pyfunction!(commands::cross_table, m)?)?;

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 import threading
 import time
 import warnings
@@ -133,7 +136,8 @@ def test_an_exception_in_the_callback_is_raised_after_the_fits():
 
 
 def test_the_gil_is_released_while_fitting():
-    # Another Python thread runs while a fit is in Rust: with the GIL held it could not.
+    # With forced switches off, another thread runs only where the GIL is released: it
+    # counts through the fit when rrfit.fit releases it, and not at all when it holds it.
     done = threading.Event()
     ticks = 0
 
@@ -141,22 +145,22 @@ def test_the_gil_is_released_while_fitting():
         nonlocal ticks
         while not done.is_set():
             ticks += 1
+            time.sleep(0)  # gives the GIL back, so the main thread gets it between ticks
 
-    rrfit.fit(GLOSSY, polarization="pp", mode="all", backend="cpu", **quick())  # warm
+    scene = rrfit.load(GLOSSY).select("pp")  # loading releases the GIL too
+    old = sys.getswitchinterval()
+    sys.setswitchinterval(60.0)
     t = threading.Thread(target=count)
     t.start()
-    start = time.perf_counter()
     try:
         before = ticks
-        rrfit.fit(GLOSSY, polarization="pp", backend="cpu", **quick())
+        rrfit.fit(scene, backend="cpu", **quick())
         during = ticks - before
     finally:
         done.set()
         t.join()
-    elapsed = time.perf_counter() - start
-    # Held GIL: the counter gets at most a switch interval (5 ms) at each Python call, a few
-    # hundred ticks. Released: it counts through the whole fit.
-    assert during > 20_000, f"{during} ticks in {elapsed:.2f} s: the GIL was held"
+        sys.setswitchinterval(old)
+    assert during > 100, f"{during} ticks of another thread during the fit: the GIL was held"
 
 
 def test_the_gpu_path_gives_the_cli_gpu_report(tmp_path):
@@ -172,3 +176,13 @@ def test_no_warnings_from_a_plain_fit():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         rrfit.fit(GLOSSY, polarization="pp", mode="all", backend="cpu", **quick())
+
+
+def test_no_mesa_noise_on_stderr_without_a_runtime_dir():
+    gpu_or_skip("test_no_mesa_noise_on_stderr_without_a_runtime_dir")
+    env = {k: v for k, v in os.environ.items() if k != "XDG_RUNTIME_DIR"}
+    code = (f"import rrfit; rrfit.fit({str(GLOSSY)!r}, polarization='pp', mode='all', "
+            "candidates=64, top_k=1, backend='gpu')")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert out.stderr == "", out.stderr
