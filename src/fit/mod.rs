@@ -1,0 +1,508 @@
+//! scene -> search -> refine -> `FitResult`: the GPU (or CPU) candidate search, then
+//! Levenberg-Marquardt from each of the K best basins in parallel on CPU threads, then the best
+//! by delta, with standard errors, correlations, bound flags and the error-against-time trace.
+//!
+//! A fit's stages, each a function with typed input and output: the search ranks candidates
+//! (on a coarse subset of a large scene, `Split`), every start gets a short probe and the most
+//! promising continue to convergence (`probes`), the best ends are polished towards the least
+//! delta (`polish`), and the answer is assembled with its uncertainty and trace (`Trace`). Their
+//! rules are a [`Strategy`].
+
+mod polish;
+mod probes;
+mod scene;
+mod strategy;
+mod trace;
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use crate::data::{IncidenceRange, Scene};
+use crate::gpu::GpuError;
+use crate::model::params::RHO_D;
+use crate::model::{
+    Channel, EvalPoint, ModelKind, ModelSpec, PARAM_NAMES, ParamSpace, Params, log_error,
+};
+use crate::refine::{self, FitProblem, LmConfig, LmOutcome, StopReason};
+use crate::search::{self, Backend, SearchOptions, SearchOutput, SearchProblem, TopCandidate};
+
+use polish::{Answer, Steps};
+use probes::Problems;
+pub use scene::{
+    FitMode, MIN_POINTS_PER_FREE_PARAM, SceneFits, SkippedFit, angle_label, fit_scene,
+    group_weights, min_points, planned_fits, too_few_points,
+};
+pub use strategy::Strategy;
+use trace::Trace;
+
+/// A parameter closer to a bound than this fraction of its range is flagged as at the bound.
+pub const AT_BOUND_FRACTION: f64 = 1e-6;
+
+/// How the points of a fit share its objective.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Weights {
+    /// Every point alike: delta as defined (thesis Eq. 29)
+    #[default]
+    Points,
+    /// Every incidence group (and channel) the same total weight, however finely sampled
+    Groups,
+}
+
+/// How a fit searches and refines.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FitOptions {
+    pub candidates: u64,
+    pub top_k: usize,
+    pub seed: u64,
+    pub lm: LmConfig,
+    /// The weighting of 'all' and joint fits (the search ranks unweighted either way).
+    pub weights: Weights,
+    /// The rules of the stages after the search.
+    pub strategy: Strategy,
+}
+
+impl FitOptions {
+    /// The options of a fit's search.
+    pub fn search(&self) -> SearchOptions {
+        SearchOptions {
+            candidates: self.candidates,
+            top_k: self.top_k,
+            seed: self.seed,
+            all: false,
+        }
+    }
+}
+
+impl Default for FitOptions {
+    fn default() -> Self {
+        Self {
+            candidates: 1 << 11,
+            top_k: 32,
+            seed: 1,
+            lm: LmConfig::default(),
+            weights: Weights::Points,
+            strategy: Strategy::default(),
+        }
+    }
+}
+
+/// One correlation between two fitted parameters.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Correlation {
+    pub a: String,
+    pub b: String,
+    #[serde(deserialize_with = "crate::io::nonfinite::f64")]
+    pub r: f64,
+}
+
+/// The outcome of one fit (one incidence group, or 'all'). Deserialize reads a study's resume
+/// file back (`study::resume`), where a non-finite number was written as null.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct FitResult {
+    /// The incidence group ("30" for a discrete angle, "10-20" for a bin) or "all".
+    pub label: String,
+    /// The distinct incident angles of the points.
+    pub theta_i_deg: Vec<f64>,
+    /// The incidence group's range (None for 'all').
+    pub theta_i_range: Option<IncidenceRange>,
+    pub channels: Vec<Channel>,
+    pub n_points: usize,
+    pub params: Params,
+    /// delta as defined: the unweighted mean over the points.
+    #[serde(deserialize_with = "crate::io::nonfinite::f64")]
+    pub log_error: f64,
+    /// The weighted delta the fit minimized (`--weights groups`), None when unweighted.
+    pub weighted_log_error: Option<f64>,
+    /// Free parameters at a bound, e.g. "q=lo", "kappa=hi".
+    pub at_bounds: Vec<String>,
+    /// Standard error per parameter (null when fixed, at a bound, or not identifiable).
+    pub stderr: std::collections::BTreeMap<String, Option<f64>>,
+    /// How `stderr` and `correlations` were formed (`refine::uncertainty`).
+    pub stderr_method: refine::StderrMethod,
+    /// The strongest correlations between free parameters, |r| descending.
+    pub correlations: Vec<Correlation>,
+    /// Parameters that the data do not determine, in words.
+    pub warnings: Vec<String>,
+    #[serde(deserialize_with = "crate::io::nonfinite::f64")]
+    pub condition_jtj: f64,
+    /// How many of the K refinements ended within 1 % of the best delta.
+    pub basin_count: usize,
+    pub refinements: usize,
+    pub candidates: u64,
+    pub top_k: usize,
+    pub stop_reason: StopReason,
+    pub iterations: u64,
+    /// The best delta of the search alone, before refinement.
+    #[serde(deserialize_with = "crate::io::nonfinite::f64")]
+    pub search_log_error: f64,
+    pub time_s: f64,
+    /// Where time_s went.
+    pub phase_s: PhaseTimes,
+    /// (seconds since the fit started, best delta so far) through the search and each
+    /// Levenberg-Marquardt iteration.
+    #[serde(deserialize_with = "crate::io::nonfinite::pairs")]
+    pub trace: Vec<(f64, f64)>,
+    /// delta of these parameters on each incidence group alone, keyed by the group's angle
+    /// (`IncidenceGroup::angle_deg`: its angle, or a bin's centre): the thesis' "30 (All)" rows.
+    #[serde(deserialize_with = "crate::io::nonfinite::pairs")]
+    pub log_error_by_angle: Vec<(f64, f64)>,
+}
+
+/// Where a fit's time went, seconds; they add up to its time_s.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct PhaseTimes {
+    /// The candidate search, and the start deltas over all points.
+    pub search: f64,
+    /// The short Levenberg-Marquardt probe of every start.
+    pub probes: f64,
+    /// The continuations of the most promising probes to convergence.
+    pub continuations: f64,
+    /// The least-absolute-deviation polish of the best few.
+    pub polish: f64,
+    /// Standard errors, correlations and the rest of the report.
+    pub uncertainty: f64,
+}
+
+/// Why a fit could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum FitError {
+    #[error(transparent)]
+    Gpu(#[from] GpuError),
+    #[error(
+        "fit {label}: no candidate gives a finite, positive model at all {n_points} points (check the bounds and fixed parameters)"
+    )]
+    NoFiniteStart { label: String, n_points: usize },
+    #[error(
+        "fit {channel}: every {channel} row lies in the plane of incidence (phi_s = 0 or 180 deg), where the {model} model's cross-polarized factor is 0 (Q_sp = Q_ps = 0; Priest-Germer T_sp = T_ps = 0): the model is rho_d / pi alone and says nothing of rho_s, s, q, n or kappa; fit {channel} on out-of-plane rows (phi_s other than 0 and 180), or fit ss, pp or unpolarized (alone, or with {channel} in a joint fit --channels)"
+    )]
+    CrossInPlane { channel: Channel, model: ModelKind },
+}
+
+/// The in-plane cross-polarized check: a scene of sp and/or ps only, every row in the plane of
+/// incidence, with a model whose cross-polarized factor vanishes there (rr, Priest-Germer) and a
+/// diffuse term that can be positive (with rho_d = 0 the
+/// model is not finite there at all, and the search says so).
+fn check_cross_in_plane(
+    scene: &Scene,
+    spec: ModelSpec,
+    space: &ParamSpace,
+) -> Result<(), FitError> {
+    let cross_only = scene
+        .channels
+        .iter()
+        .all(|c| matches!(c, Channel::Sp | Channel::Ps));
+    let diffuse_free = space.fixed[RHO_D].is_none_or(|v| v > 0.0) && space.hi[RHO_D] > 0.0;
+    let vanishes = matches!(spec.kind, ModelKind::Rr | ModelKind::PriestGermer);
+    if vanishes && cross_only && diffuse_free && !scene.has_out_of_plane() {
+        return Err(FitError::CrossInPlane {
+            channel: scene.channels[0],
+            model: spec.kind,
+        });
+    }
+    Ok(())
+}
+
+/// Fits one set of points.
+pub fn fit_points(
+    backend: &Backend<'_>,
+    label: &str,
+    theta_i_deg: Vec<f64>,
+    spec: ModelSpec,
+    points: Vec<EvalPoint>,
+    space: &ParamSpace,
+    opts: &FitOptions,
+) -> Result<FitResult, FitError> {
+    fit_points_weighted(backend, label, theta_i_deg, spec, points, None, space, opts)
+}
+
+/// `fit_points` with point weights (mean 1, one per point; `group_weights`): the search ranks
+/// its candidates on the unweighted delta, the refinements, the polish and the choice of the
+/// answer use the weighted one; the result reports both.
+#[allow(clippy::too_many_arguments)]
+pub fn fit_points_weighted(
+    backend: &Backend<'_>,
+    label: &str,
+    theta_i_deg: Vec<f64>,
+    spec: ModelSpec,
+    points: Vec<EvalPoint>,
+    weights: Option<Vec<f64>>,
+    space: &ParamSpace,
+    opts: &FitOptions,
+) -> Result<FitResult, FitError> {
+    let t0 = Instant::now();
+    let s = &opts.strategy;
+    let channels = distinct_channels(&points);
+    let (search_points, split) = Split::of(points, weights);
+    let problem = SearchProblem::new(spec, search_points, space.clone());
+    let found = search::run(backend, &problem, &opts.search())?;
+    let (fp, coarse) = split.problems(spec, space, problem.points);
+    let starts = Starts::of(&found, &fp, coarse.is_some());
+    let problems = Problems::new(fp, coarse, starts.best, s);
+    let search_s = t0.elapsed().as_secs_f64();
+    let coarse = problems.coarse.is_some();
+    let mut trace = Trace::of_search(&found.trace, coarse, search_s, starts.best);
+    let lm_start = t0.elapsed().as_secs_f64();
+    let mut outcomes = probes::probe(&problems, &starts.top, &opts.lm, s);
+    let probes_end = t0.elapsed().as_secs_f64();
+    probes::continue_probes(&problems, &mut outcomes, &opts.lm, s);
+    let continuations_end = t0.elapsed().as_secs_f64();
+    let fp = &problems.fp;
+    let mut pool = answer_pool(&outcomes).ok_or_else(|| FitError::NoFiniteStart {
+        label: label.to_string(),
+        n_points: fp.points.len(),
+    })?;
+    let mut steps: Steps = outcomes
+        .iter()
+        .flat_map(|o| o.trace.iter().map(|&(t, d)| (lm_start + t, d)))
+        .collect();
+    let starts_of_polish = polish::polish_starts(&outcomes, s);
+    let polished = polish::polish(fp, starts_of_polish, problems.small, &opts.lm, s, t0);
+    let polish_end = t0.elapsed().as_secs_f64();
+    for (a, t) in polished {
+        steps.extend(t);
+        pool.push(a);
+    }
+    let best = pool
+        .iter()
+        .min_by(|a, b| a.log_error.total_cmp(&b.log_error))
+        .cloned()
+        .expect("pool is not empty");
+    trace.add_running_min(steps, search_s, starts.best, best.log_error);
+    let ends = Ends {
+        label,
+        theta_i_deg,
+        channels,
+        outcomes: &outcomes,
+        best,
+        search_best: starts.best,
+        candidates: found.plan.candidates(),
+        phases: [lm_start, probes_end, continuations_end, polish_end],
+    };
+    Ok(ends.assemble(fp, space, opts, trace, t0))
+}
+
+/// The distinct channels of the points, in channel order.
+fn distinct_channels(points: &[EvalPoint]) -> Vec<Channel> {
+    let mut channels: Vec<Channel> = points.iter().map(|p| p.channel).collect();
+    channels.sort();
+    channels.dedup();
+    channels
+}
+
+/// What a fit keeps of its points beside those the search ranks on (a large scene's coarse
+/// subset, `search::subset`): everything after the probes, and every delta reported, uses all
+/// the points.
+struct Split {
+    /// All the points, where the search ranks on a subset.
+    all_points: Option<Vec<EvalPoint>>,
+    weights: Option<Arc<[f64]>>,
+    /// The weights of the search's points.
+    search_weights: Option<Arc<[f64]>>,
+}
+
+impl Split {
+    /// The search's points, and the rest.
+    fn of(points: Vec<EvalPoint>, weights: Option<Vec<f64>>) -> (Vec<EvalPoint>, Self) {
+        let coarse = search::subset::coarse_subset(&points);
+        let search_weights: Option<Arc<[f64]>> = match (&coarse, &weights) {
+            (Some(ix), Some(w)) => Some(ix.iter().map(|&i| w[i]).collect()),
+            _ => weights.as_deref().map(Arc::from),
+        };
+        let weights: Option<Arc<[f64]>> = weights.map(Arc::from);
+        let (search_points, all_points) = match coarse {
+            Some(ix) => (ix.iter().map(|&i| points[i]).collect(), Some(points)),
+            None => (points, None),
+        };
+        let split = Self {
+            all_points,
+            weights,
+            search_weights,
+        };
+        (search_points, split)
+    }
+
+    /// The problem of all points and the coarse one the probes run on (None: the same), from
+    /// the search's points (handed back by the search problem).
+    fn problems(
+        self,
+        spec: ModelSpec,
+        space: &ParamSpace,
+        search_points: Vec<EvalPoint>,
+    ) -> (FitProblem, Option<FitProblem>) {
+        let (mut fp, mut coarse) = match self.all_points {
+            Some(all) => (
+                FitProblem::new(spec, all, space.clone()),
+                Some(FitProblem::new(spec, search_points, space.clone())),
+            ),
+            None => (FitProblem::new(spec, search_points, space.clone()), None),
+        };
+        fp.weights = self.weights;
+        if let Some(c) = coarse.as_mut() {
+            c.weights = self.search_weights;
+        }
+        (fp, coarse)
+    }
+}
+
+/// The search's top candidates as refinement starts, with their deltas over all the points
+/// (and weighted) where the search ranked otherwise.
+struct Starts {
+    top: Vec<TopCandidate>,
+    /// The best start's delta.
+    best: f64,
+}
+
+impl Starts {
+    fn of(found: &SearchOutput, fp: &FitProblem, coarse: bool) -> Self {
+        let mut top = found.top.clone();
+        let rescored = coarse || fp.weights.is_some();
+        if rescored {
+            for c in &mut top {
+                c.log_error = fp.delta(&c.params);
+            }
+        }
+        let best = top
+            .iter()
+            .map(|c| c.log_error)
+            .fold(f64::INFINITY, f64::min);
+        Self { top, best }
+    }
+}
+
+/// Every point a refinement passed through is a possible answer: least squares (what LM
+/// minimizes) and delta (the mean absolute log error the thesis reports) need not agree on the
+/// best one, so the answer is the lowest delta seen. None when no delta is finite.
+fn answer_pool(outcomes: &[LmOutcome]) -> Option<Vec<Answer>> {
+    let mut pool: Vec<Answer> = outcomes
+        .iter()
+        .flat_map(|o| {
+            [
+                Answer::of(o, o.params, o.log_error),
+                Answer::of(o, o.best_iterate.0, o.best_iterate.1),
+            ]
+        })
+        .filter(|a| a.log_error.is_finite())
+        .collect();
+    pool.sort_by(|a, b| a.log_error.total_cmp(&b.log_error));
+    pool.dedup_by(|a, b| (a.log_error - b.log_error).abs() <= 1e-12 * b.log_error);
+    (!pool.is_empty()).then_some(pool)
+}
+
+/// What a fit ended with, to be assembled into its result.
+struct Ends<'a> {
+    label: &'a str,
+    theta_i_deg: Vec<f64>,
+    channels: Vec<Channel>,
+    outcomes: &'a [LmOutcome],
+    best: Answer,
+    search_best: f64,
+    candidates: u64,
+    /// Seconds since the fit started at the end of the search and of the probes,
+    /// continuations and polish.
+    phases: [f64; 4],
+}
+
+impl Ends<'_> {
+    /// Basins: refinements whose best point lies within `basin_tolerance` of the best
+    /// refinement's (before the polish, which starts from the best few only).
+    fn basin_count(&self, s: &Strategy) -> usize {
+        let refined_best = self
+            .outcomes
+            .iter()
+            .map(|o| o.best_iterate.1)
+            .fold(f64::INFINITY, f64::min);
+        self.outcomes
+            .iter()
+            .filter(|o| o.best_iterate.1 <= refined_best * s.basin_tolerance)
+            .count()
+    }
+
+    /// The result: the answer with its uncertainty, bound flags, basins, times and trace.
+    fn assemble(
+        self,
+        fp: &FitProblem,
+        space: &ParamSpace,
+        opts: &FitOptions,
+        trace: Trace,
+        t0: Instant,
+    ) -> FitResult {
+        let best = self.best;
+        let basin_count = self.basin_count(&opts.strategy);
+        let u = refine::uncertainty(fp, &best.params);
+        let at_bounds = at_bounds(space, &best.params);
+        let stderr = PARAM_NAMES
+            .iter()
+            .zip(u.stderr)
+            .map(|(n, s)| (n.to_string(), s))
+            .collect();
+        let correlations = u
+            .correlations
+            .iter()
+            .take(3)
+            .map(|&(a, b, r)| Correlation {
+                a: PARAM_NAMES[a].to_string(),
+                b: PARAM_NAMES[b].to_string(),
+                r,
+            })
+            .collect();
+        let time_s = t0.elapsed().as_secs_f64();
+        // delta as defined, and the weighted one that was minimized.
+        let (delta, weighted_log_error) = match &fp.weights {
+            Some(_) => (
+                log_error(fp.spec, &best.params, &fp.points),
+                Some(best.log_error),
+            ),
+            None => (best.log_error, None),
+        };
+        let [lm_start, probes_end, continuations_end, polish_end] = self.phases;
+        FitResult {
+            label: self.label.to_string(),
+            theta_i_deg: self.theta_i_deg,
+            theta_i_range: None,
+            channels: self.channels,
+            n_points: fp.points.len(),
+            params: best.params,
+            log_error: delta,
+            weighted_log_error,
+            at_bounds,
+            stderr,
+            stderr_method: u.method,
+            correlations,
+            warnings: u.unidentifiable,
+            condition_jtj: u.condition_jtj,
+            basin_count,
+            refinements: self.outcomes.len(),
+            candidates: self.candidates,
+            top_k: opts.top_k,
+            stop_reason: best.stop,
+            iterations: best.iterations,
+            search_log_error: self.search_best,
+            time_s,
+            phase_s: PhaseTimes {
+                search: lm_start,
+                probes: probes_end - lm_start,
+                continuations: continuations_end - probes_end,
+                polish: polish_end - continuations_end,
+                uncertainty: time_s - polish_end,
+            },
+            trace: trace.finish(time_s, best.log_error),
+            log_error_by_angle: Vec::new(),
+        }
+    }
+}
+
+/// Free parameters that ended at a bound.
+pub fn at_bounds(space: &ParamSpace, p: &Params) -> Vec<String> {
+    let v = p.to_array();
+    let mut out = Vec::new();
+    for i in space.free() {
+        let tol = AT_BOUND_FRACTION * (space.hi[i] - space.lo[i]);
+        if v[i] <= space.lo[i] + tol {
+            out.push(format!("{}=lo", PARAM_NAMES[i]));
+        } else if v[i] >= space.hi[i] - tol {
+            out.push(format!("{}=hi", PARAM_NAMES[i]));
+        }
+    }
+    out
+}

@@ -1,0 +1,183 @@
+//! The polish: from the best refinement ends, minimize delta itself (a smoothed absolute
+//! deviation with shrinking eps), on small scenes also from the specular-only face.
+
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use super::Strategy;
+use crate::model::Params;
+use crate::model::params::{RHO_D, RHO_S};
+use crate::refine::{self, FitProblem, LmConfig, LmOutcome, StopReason};
+
+/// (seconds since the fit started, delta) at each step of a stage.
+pub(super) type Steps = Vec<(f64, f64)>;
+
+/// A possible answer of a fit: parameters, their delta, and the run that produced them.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct Answer {
+    pub params: Params,
+    pub log_error: f64,
+    pub stop: StopReason,
+    pub iterations: u64,
+}
+
+impl Answer {
+    pub fn of(o: &LmOutcome, params: Params, log_error: f64) -> Self {
+        Self {
+            params,
+            log_error,
+            stop: o.stop,
+            iterations: o.iterations,
+        }
+    }
+
+    /// The better end of a refinement (its best iterate: never worse than its end point).
+    fn best_of(o: &LmOutcome) -> Self {
+        Self::of(o, o.best_iterate.0, o.best_iterate.1)
+    }
+}
+
+/// Where the polish starts: the better end of the best few refinements, not two ends of
+/// one optimum (`Strategy::polish_same_delta`).
+pub(super) fn polish_starts(outcomes: &[LmOutcome], s: &Strategy) -> Vec<Answer> {
+    let mut ends: Vec<Answer> = outcomes
+        .iter()
+        .map(Answer::best_of)
+        .filter(|a| a.log_error.is_finite())
+        .collect();
+    ends.sort_by(|a, b| a.log_error.total_cmp(&b.log_error));
+    let mut starts: Vec<Answer> = Vec::new();
+    for a in ends {
+        if starts.len() == s.polish_starts {
+            break;
+        }
+        if !starts
+            .iter()
+            .any(|b| (a.log_error - b.log_error).abs() <= s.polish_same_delta * b.log_error)
+        {
+            starts.push(a);
+        }
+    }
+    starts
+}
+
+/// Polishes from each start in parallel; on small scenes the specular-only face polishes of
+/// the first few come first, so that rayon starts them at once (each runs two polishes).
+pub(super) fn polish(
+    fp: &FitProblem,
+    starts: Vec<Answer>,
+    small: bool,
+    lm: &LmConfig,
+    s: &Strategy,
+    t0: Instant,
+) -> Vec<(Answer, Steps)> {
+    let face: Vec<Answer> = if small {
+        starts
+            .iter()
+            .take(s.small_scene_face_starts)
+            .filter_map(|a| specular_face_start(fp, a))
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let jobs: Vec<(Answer, bool)> = face
+        .into_iter()
+        .map(|a| (a, true))
+        .chain(starts.into_iter().map(|a| (a, false)))
+        .collect();
+    jobs.into_par_iter()
+        .map(|(a, on_face)| {
+            if on_face {
+                face_polish(fp, a, lm, s, t0)
+            } else {
+                l1_polish(fp, a, lm, s, t0)
+            }
+        })
+        .collect()
+}
+
+/// Minimizes delta = mean |r_k| itself from a least-squares result: Levenberg-Marquardt on the
+/// smoothed absolute deviation sum (sqrt(r_k^2 + eps^2) - eps) (`refine::soft_l1`), with eps
+/// shrinking over the stages of `Strategy::polish_eps` (fractions of the start's mean |r_k|),
+/// so that each stage starts near its own optimum. Keeps the lowest delta seen.
+fn l1_polish(
+    fp: &FitProblem,
+    start: Answer,
+    lm: &LmConfig,
+    s: &Strategy,
+    t0: Instant,
+) -> (Answer, Steps) {
+    let mut best = start;
+    let mut trace = Vec::new();
+    let config = LmConfig {
+        max_iters: s.polish_iters,
+        ..*lm
+    };
+    let mean_abs = start.log_error;
+    if !mean_abs.is_finite() {
+        return (best, trace);
+    }
+    for frac in s.polish_eps {
+        let smoothed = FitProblem {
+            soft_l1: Some((frac * mean_abs).max(1e-12)),
+            ..fp.clone()
+        };
+        let offset = t0.elapsed().as_secs_f64();
+        let o = refine::refine(&smoothed, best.params, &config);
+        trace.extend(o.trace.iter().map(|&(t, d)| (offset + t, d)));
+        let (p, d) = o.best_iterate;
+        if d < best.log_error {
+            best = Answer {
+                params: p,
+                log_error: d,
+                stop: o.stop,
+                iterations: best.iterations + o.iterations,
+            };
+        }
+    }
+    (best, trace)
+}
+
+/// The start of the specular-only polish from answer `a`: rho_d at its lower bound (the face
+/// of the box where the diffuse term vanishes for the default bound 0) and ln rho_s shifted by
+/// the median of the residuals there (with rho_d = 0 the shift that minimizes delta exactly);
+/// `None` when rho_d or rho_s is not free, or the model is not finite there.
+fn specular_face_start(fp: &FitProblem, a: &Answer) -> Option<Answer> {
+    if !(fp.is_free(RHO_D) && fp.is_free(RHO_S)) {
+        return None;
+    }
+    let mut p = a.params;
+    p.rho_d = fp.space.lo[RHO_D];
+    let mut r: Vec<f64> = fp.residuals(&p).iter().copied().collect();
+    if r.is_empty() || !r.iter().all(|v| v.is_finite()) {
+        return None;
+    }
+    r.sort_by(f64::total_cmp);
+    let median = r[r.len() / 2];
+    p.rho_s = (p.rho_s * (-median).exp()).clamp(fp.space.lo[RHO_S], fp.space.hi[RHO_S]);
+    let log_error = fp.delta(&p);
+    log_error.is_finite().then_some(Answer {
+        params: p,
+        log_error,
+        ..*a
+    })
+}
+
+/// `l1_polish` on the specular-only face (rho_d held at its lower bound), then on the whole
+/// box from where that ended: an optimum with a vanishing diffuse term is reached from there,
+/// not from diffuse-dominated ends (docs/TUNING.md).
+fn face_polish(
+    fp: &FitProblem,
+    start: Answer,
+    lm: &LmConfig,
+    s: &Strategy,
+    t0: Instant,
+) -> (Answer, Steps) {
+    let mut face = fp.clone();
+    face.space.fixed[RHO_D] = Some(start.params.rho_d);
+    let (on_face, mut trace) = l1_polish(&face, start, lm, s, t0);
+    let (best, rest) = l1_polish(fp, on_face, lm, s, t0);
+    trace.extend(rest);
+    (best, trace)
+}

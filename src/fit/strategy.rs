@@ -1,0 +1,66 @@
+//! How a fit spends its refinements after the search: the rules of the probes, the
+//! continuations and the polish. The evidence for each default value is in docs/TUNING.md.
+
+/// The rules of a fit's stages after the search (`FitOptions::strategy`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Strategy {
+    /// Levenberg-Marquardt iterations every start gets before the starts are ranked.
+    pub probe_iters: u64,
+    /// Probes whose deltas agree to this fraction stand at one level: one of them continues.
+    pub probe_same_delta: f64,
+    /// How many of the unconverged probes (one per level, best first) continue to convergence.
+    pub continue_starts: usize,
+    /// Of those, how many are chosen for their distance in parameter space, not their delta.
+    pub diverse_starts: usize,
+    /// Only probes within this factor of the best probe's delta may be chosen for distance.
+    pub diverse_delta_factor: f64,
+    /// The continuations take the geodesic acceleration (`refine::lm`), except on small scenes.
+    pub continue_geodesic: bool,
+    /// eps of the smoothed absolute deviation that probes and continuations minimize, as a
+    /// fraction of the best start's delta (small scenes: least squares).
+    pub refine_eps: f64,
+    /// Scenes of fewer points are small: least-squares refinement without the geodesic
+    /// acceleration, and polishes from the specular-only face too.
+    pub small_scene_points: usize,
+    /// On small scenes, how many polish starts also polish from the specular-only face.
+    pub small_scene_face_starts: usize,
+    /// How many of the best refinement ends are polished towards the least delta.
+    pub polish_starts: usize,
+    /// Refinement ends whose deltas agree to this fraction are one optimum: one polish.
+    pub polish_same_delta: f64,
+    /// The polish's stages: eps of the smoothed absolute deviation, as fractions of the
+    /// start's delta, each a short Levenberg-Marquardt run.
+    pub polish_eps: [f64; 3],
+    /// Iterations of each polish stage at most.
+    pub polish_iters: u64,
+    /// Refinements whose best delta lies within this factor of the best count as one basin.
+    pub basin_tolerance: f64,
+}
+
+impl Default for Strategy {
+    fn default() -> Self {
+        Self {
+            probe_iters: 10,
+            probe_same_delta: 1e-3,
+            continue_starts: 6,
+            diverse_starts: 2,
+            diverse_delta_factor: 3.0,
+            continue_geodesic: true,
+            refine_eps: 0.1,
+            small_scene_points: 64,
+            small_scene_face_starts: 2,
+            polish_starts: 2,
+            polish_same_delta: 1e-7,
+            polish_eps: [0.1, 0.01, 0.001],
+            polish_iters: 300,
+            basin_tolerance: 1.01,
+        }
+    }
+}
+
+impl Strategy {
+    /// Whether a fit of `n_points` is a small scene.
+    pub fn is_small(&self, n_points: usize) -> bool {
+        n_points < self.small_scene_points
+    }
+}
