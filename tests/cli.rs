@@ -925,7 +925,7 @@ fn help_of_every_subcommand_exits_0() {
     let dir = temp();
     let top = ok(&rrfit_in(dir.path(), ["--help"]), "rrfit --help");
     let listed = listed_subcommands(&top);
-    // The options each documented command must show (README "The command line").
+    // The options each documented command must show (docs/CLI.md).
     let expected: [(&str, &[&str]); 3] = [
         ("scenes", &["<FILE>"]),
         (

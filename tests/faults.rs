@@ -58,7 +58,7 @@ fn temporaries(dir: &Path) -> Vec<PathBuf> {
     out
 }
 
-/// The one-line error of a command whose output cannot be written: exit 1 (README: an output
+/// The one-line error of a command whose output cannot be written: exit 1 (docs/CLI.md: an output
 /// that cannot be written is not bad input), one line, found before the work.
 fn assert_refused_before_work(o: &Output, what: &str) {
     let err = stderr(o);

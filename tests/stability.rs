@@ -564,7 +564,7 @@ fn every_command_rejects_bad_files_with_file_and_line() {
     assert_eq!(o.status.code(), Some(2), "{err}");
     assert!(err.contains("truncated.json: line 3"), "{err}");
     // `synth` reads no file: its output folder must exist (an output that cannot be written
-    // is exit 1, README's "anything else", found before the work).
+    // is exit 1, docs/CLI.md's "anything else", found before the work).
     let o = rrfit_in(
         dir.path(),
         &["synth", "--params", PARAMS, "--out", "missing/x.csv"],

@@ -35,6 +35,28 @@ pub use scene::{
 pub use strategy::Strategy;
 use trace::Trace;
 
+/// What a fit covers: one incidence group, or every point of the scene (the 'all' fit; in
+/// reports its `label` is [`FitScope::ALL_LABEL`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FitScope {
+    Group,
+    All,
+}
+
+impl FitScope {
+    /// The label of the 'all' fit in reports and tables.
+    pub const ALL_LABEL: &'static str = "all";
+
+    /// The scope of a fit labelled `label` (a group's label, or "all").
+    pub fn of_label(label: &str) -> Self {
+        if label == Self::ALL_LABEL {
+            FitScope::All
+        } else {
+            FitScope::Group
+        }
+    }
+}
+
 /// A parameter closer to a bound than this fraction of its range is flagged as at the bound.
 pub const AT_BOUND_FRACTION: f64 = 1e-6;
 
@@ -147,6 +169,18 @@ pub struct FitResult {
     /// (`IncidenceGroup::angle_deg`: its angle, or a bin's centre): the thesis' "30 (All)" rows.
     #[serde(deserialize_with = "crate::io::nonfinite::pairs")]
     pub log_error_by_angle: Vec<(f64, f64)>,
+}
+
+impl FitResult {
+    /// Whether this is a group's fit or the 'all' fit.
+    pub fn scope(&self) -> FitScope {
+        FitScope::of_label(&self.label)
+    }
+
+    /// The 'all' fit.
+    pub fn is_all(&self) -> bool {
+        self.scope() == FitScope::All
+    }
 }
 
 /// Where a fit's time went, seconds; they add up to its time_s.

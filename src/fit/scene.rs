@@ -2,7 +2,9 @@
 
 use std::collections::BTreeMap;
 
-use super::{FitError, FitOptions, FitResult, Weights, check_cross_in_plane, fit_points_weighted};
+use super::{
+    FitError, FitOptions, FitResult, FitScope, Weights, check_cross_in_plane, fit_points_weighted,
+};
 use crate::data::{IncidenceGroup, Scene};
 use crate::model::{Channel, Convention, ModelSpec, ParamSpace, log_error};
 use crate::search::{self, Backend, SearchProblem};
@@ -35,6 +37,18 @@ pub struct SceneFits {
     pub skipped: Vec<SkippedFit>,
     /// How the scene's incidences were grouped, where that needs saying (one line each).
     pub notes: Vec<String>,
+}
+
+impl SceneFits {
+    /// The 'all' fit, if it was made.
+    pub fn all_fit(&self) -> Option<&FitResult> {
+        self.fits.iter().find(|f| f.is_all())
+    }
+
+    /// The fits of the incidence groups, in group order.
+    pub fn group_fits(&self) -> impl Iterator<Item = &FitResult> {
+        self.fits.iter().filter(|f| !f.is_all())
+    }
 }
 
 /// No fit runs on fewer points than this many per free parameter.
@@ -124,7 +138,7 @@ pub fn planned_fits(scene: &Scene, space: &ParamSpace, mode: FitMode) -> usize {
         .iter()
         .filter(|g| too_few_points(&g.label, g.points.len(), space).is_none())
         .count();
-    let all = usize::from(too_few_points("all", scene.points.len(), space).is_none());
+    let all = usize::from(too_few_points(FitScope::ALL_LABEL, scene.points.len(), space).is_none());
     match mode {
         FitMode::PerAngle => groups,
         FitMode::All => all,
@@ -170,7 +184,7 @@ pub fn fit_scene(
         }
     }
     if matches!(mode, FitMode::All | FitMode::Both) {
-        match too_few_points("all", scene.points.len(), space) {
+        match too_few_points(FitScope::ALL_LABEL, scene.points.len(), space) {
             Some(s) => skipped.push(s),
             None => fits.push(job.fit_all(progress)?),
         }
@@ -226,7 +240,7 @@ impl SceneJob<'_, '_> {
         let scene = self.scene;
         let mut r = fit_points_weighted(
             self.backend,
-            "all",
+            FitScope::ALL_LABEL,
             scene.theta_i_deg.clone(),
             self.spec,
             scene.eval_points(),

@@ -58,7 +58,7 @@ pub fn scene_figures(
     spec: ModelSpec,
 ) -> Result<Vec<PathBuf>, PlotError> {
     let stem = scene_stem(sf);
-    let all = sf.fits.iter().find(|f| f.label == "all");
+    let all = sf.all_fit();
     let mut written = Vec::new();
     for &c in &scene.channels {
         let out_of_plane = has_out_of_plane(scene.points.iter().filter(|p| p.channel == c));
@@ -94,7 +94,7 @@ pub fn scene_figures(
                 points: pts.iter().map(|p| (signed(p), p.brdf)).collect(),
             });
             let per_angle = sf.fits.iter().find(|f| {
-                f.label != "all" && f.theta_i_deg.first().is_some_and(|t| (t - ti).abs() < 1e-9)
+                !f.is_all() && f.theta_i_deg.first().is_some_and(|t| (t - ti).abs() < 1e-9)
             });
             if let Some(f) = per_angle {
                 solid.push(model_curve(spec, &f.params, c, ti, format!("fit {a}°")));
@@ -169,7 +169,7 @@ pub fn group_fit<'a>(sf: &'a SceneFits, group: &IncidenceGroup) -> Option<&'a Fi
     sf.fits
         .iter()
         .find(|f| f.label == group.label)
-        .or_else(|| sf.fits.iter().find(|f| f.label == "all"))
+        .or_else(|| sf.all_fit())
 }
 
 /// `<stem>_<channel>_hemisphere_<group>.png` for each incidence group (the scene's, as its
@@ -192,11 +192,7 @@ fn hemisphere_figures(
         };
         let model = |p: &Point| ln_f(spec, &fit.params, c, &PointTerms::new(p.geometry())).exp();
         let samples = hemisphere_samples(scene, &group, c, model);
-        let which = if fit.label == "all" {
-            "'all' fit"
-        } else {
-            "own fit"
-        };
+        let which = if fit.is_all() { "'all' fit" } else { "own fit" };
         let delta = samples.iter().map(|s| s.residual().abs()).sum::<f64>() / samples.len() as f64;
         let title = format!(
             "{} {} um {c}, theta_i {}°: {which}, delta = {delta:.4}",

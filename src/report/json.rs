@@ -5,7 +5,7 @@ use serde::Deserialize;
 use serde_json::json;
 
 use crate::data::{GroupRule, IncidenceRange};
-use crate::fit::SceneFits;
+use crate::fit::{FitScope, SceneFits};
 use crate::model::{Channel, Convention, ModelKind, ModelSpec, Params};
 
 use super::cross::{GroupFit, SourceFits};
@@ -88,6 +88,13 @@ pub struct FitIn {
     pub model: Option<ModelKind>,
 }
 
+impl FitIn {
+    /// The 'all' fit (its label is [`FitScope::ALL_LABEL`]).
+    pub fn is_all(&self) -> bool {
+        FitScope::of_label(&self.label) == FitScope::All
+    }
+}
+
 impl ReportIn {
     /// The fits of the scene's model (a comparison report holds other models' fits too).
     pub fn own_fits(&self) -> impl Iterator<Item = &FitIn> {
@@ -105,12 +112,12 @@ impl ReportIn {
             channel: *channel,
             per_group: self
                 .own_fits()
-                .filter(|f| f.label != "all")
+                .filter(|f| !f.is_all())
                 .filter_map(|f| {
                     GroupFit::from_fit(&f.label, f.theta_i_range, &f.theta_i_deg, f.params)
                 })
                 .collect(),
-            all: self.own_fits().find(|f| f.label == "all").map(|f| f.params),
+            all: self.own_fits().find(|f| f.is_all()).map(|f| f.params),
         })
     }
 }

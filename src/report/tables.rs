@@ -130,10 +130,10 @@ pub fn parameter_table(sf: &SceneFits) -> Table {
         f.weighted_log_error
             .map_or("-".into(), |w| format!("{w:.4}"))
     };
-    let all = sf.fits.iter().find(|f| f.label == "all");
+    let all = sf.all_fit();
     let mut rows = Vec::new();
     let mut flagged = Vec::new();
-    for f in sf.fits.iter().filter(|f| f.label != "all") {
+    for f in sf.group_fits() {
         let mut row = vec![f.label.clone()];
         row.extend(param_cells(f));
         row.push(format!("{:.4}", f.log_error));

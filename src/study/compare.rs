@@ -157,7 +157,7 @@ pub fn model_fits(
 }
 
 fn all_fit(sf: &SceneFits) -> Option<&FitResult> {
-    sf.fits.iter().find(|f| f.label == "all")
+    sf.all_fit()
 }
 
 /// "classic has lower 'all' error than rr for 3 of 7 materials on pp", for every pair of models

@@ -514,10 +514,10 @@ pub fn source_fits(sf: &SceneFits) -> Option<SourceFits> {
         per_group: sf
             .fits
             .iter()
-            .filter(|f| f.label != "all")
+            .filter(|f| !f.is_all())
             .filter_map(|f| GroupFit::from_fit(&f.label, f.theta_i_range, &f.theta_i_deg, f.params))
             .collect(),
-        all: sf.fits.iter().find(|f| f.label == "all").map(|f| f.params),
+        all: sf.all_fit().map(|f| f.params),
     })
 }
 
@@ -783,7 +783,7 @@ fn unit_key(p: &ScenePlan, scene: &Scene, spec: ModelSpec) -> UnitKey {
 /// A joint fit with the error of its 'all' parameters on each channel alone; None without an
 /// 'all' fit.
 fn joint_fits(scene: &Scene, spec: ModelSpec, fits: SceneFits) -> Option<JointFits> {
-    let all = fits.fits.iter().find(|f| f.label == "all")?;
+    let all = fits.all_fit()?;
     let all_by_channel = scene
         .channels
         .iter()

@@ -173,7 +173,7 @@ fn cross_plot(
     let Some(scene) = s.data.get(&col.target) else {
         return Ok(None);
     };
-    let all = sf.fits.iter().find(|f| f.label == "all");
+    let all = sf.all_fit();
     let (mut data, mut solid, mut dashed) = (Vec::new(), Vec::new(), Vec::new());
     // One series per incidence group (a bin's curves at its centre).
     for g in scene.groups() {
@@ -232,12 +232,12 @@ fn run_time_text(study: &Study, steps: &[(String, f64)], total_s: f64) -> String
     let times: Vec<f64> = fits.iter().map(|f| f.time_s).collect();
     let per_angle: Vec<f64> = fits
         .iter()
-        .filter(|f| f.label != "all")
+        .filter(|f| !f.is_all())
         .map(|f| f.time_s)
         .collect();
     let all: Vec<f64> = fits
         .iter()
-        .filter(|f| f.label == "all")
+        .filter(|f| f.is_all())
         .map(|f| f.time_s)
         .collect();
     let steps = steps

@@ -74,7 +74,7 @@ fn plural_materials(n: usize) -> &'static str {
 }
 
 fn all_fit(sf: &SceneFits) -> Option<&FitResult> {
-    sf.fits.iter().find(|f| f.label == "all")
+    sf.all_fit()
 }
 
 fn params_row(s: &SceneStudy, label: &str, f: &FitResult) -> Vec<String> {

@@ -201,7 +201,7 @@ pub fn load_params(path: &str) -> Result<ParamSet, FileError> {
             .fits
             .fits
             .iter()
-            .find(|f| f.label == "all")
+            .find(|f| f.is_all())
             .or(report.fits.fits.first())
             .map(|f| f.params)
             .ok_or_else(|| content("the report holds no fit".into()))?;

@@ -61,7 +61,7 @@ pub fn fits_match_scene(fits: &SceneFits, scene: &Scene) -> bool {
 fn fit_at(fits: &SceneFits, theta_i_deg: f64) -> Option<&FitResult> {
     fits.fits
         .iter()
-        .find(|f| f.label != "all" && f.theta_i_deg.iter().any(|&t| same_angle(t, theta_i_deg)))
+        .find(|f| !f.is_all() && f.theta_i_deg.iter().any(|&t| same_angle(t, theta_i_deg)))
 }
 
 impl Overlay {

@@ -150,7 +150,7 @@ impl FitRun {
     /// The fit of the incidence group holding an incident angle, if the run has it.
     pub fn per_angle(&self, theta_i_deg: f64) -> Option<&crate::fit::FitResult> {
         self.fits.fits.iter().find(|f| {
-            f.label != "all"
+            !f.is_all()
                 && match f.theta_i_range {
                     Some(r) => r.contains(theta_i_deg),
                     None => f
@@ -163,7 +163,7 @@ impl FitRun {
 
     /// The 'all' fit, if the run has one.
     pub fn all(&self) -> Option<&crate::fit::FitResult> {
-        self.fits.fits.iter().find(|f| f.label == "all")
+        self.fits.all_fit()
     }
 
     /// The parameters a finished run hands to the controls: those of the 'all' fit, else of
