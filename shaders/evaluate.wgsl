@@ -65,7 +65,7 @@ fn ln_polarization_factor(channel: u32, em1: vec2<f32>, pt: GpuPoint) -> f32 {
     return ln_q_channel(channel, em1, pt);
 }
 
-@compute @workgroup_size(64)
+@compute @workgroup_size(EVAL_WG)
 fn evaluate(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
     let id = (wid.y * config.wg_x + wid.x) * EVAL_WG + lid;
     if id >= config.n_params * config.n_points {

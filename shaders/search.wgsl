@@ -93,7 +93,7 @@ fn linear_id(wid: vec3<u32>, lid: u32) -> u32 {
 }
 
 // Rust: index_table
-@compute @workgroup_size(64)
+@compute @workgroup_size(WG)
 fn index_table(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
     let id = linear_id(wid, lid);
     let n_index = 1u << config.bits_index;
@@ -110,7 +110,7 @@ fn index_table(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_
 
 // Rust: shape_table. Stored point-major (t_shape[p * n_shape + m]): the 64 candidates of a
 // workgroup read 64 consecutive entries.
-@compute @workgroup_size(64)
+@compute @workgroup_size(WG)
 fn shape_table(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
     let id = linear_id(wid, lid);
     let n_shape = 1u << config.bits_shape;
@@ -253,7 +253,7 @@ var<workgroup> group_best: array<Best, 64>;
 // their best (ties to the lower index, as on the CPU). Consecutive candidates share their
 // index row (the shape sample is the low part of the index), so a workgroup reads one index
 // row and 64 shape rows.
-@compute @workgroup_size(64)
+@compute @workgroup_size(WG)
 fn search(@builtin(workgroup_id) wid: vec3<u32>, @builtin(local_invocation_index) lid: u32) {
     let g = config.base / WG + wid.y * config.wg_x + wid.x;
     let c = g * WG + lid;

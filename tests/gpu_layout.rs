@@ -254,3 +254,60 @@ fn check_overrides(module: &naga::Module, expect: &[(&str, &str)]) {
         assert_eq!(id.map(|i| i.to_string()).as_deref(), Some(key), "{name}");
     }
 }
+
+/// The value of a module-scope `const` of a WGSL module (a literal), as f64.
+fn wgsl_const(module: &naga::Module, name: &str) -> f64 {
+    let (_, c) = module
+        .constants
+        .iter()
+        .find(|(_, c)| c.name.as_deref() == Some(name))
+        .unwrap_or_else(|| panic!("the shader has no const {name}"));
+    match module.global_expressions[c.init] {
+        naga::Expression::Literal(naga::Literal::F32(v)) => f64::from(v),
+        naga::Expression::Literal(naga::Literal::U32(v)) => f64::from(v),
+        ref e => panic!("const {name} is not an f32 or u32 literal: {e:?}"),
+    }
+}
+
+#[test]
+fn constants_shared_by_wgsl_and_rust_agree() {
+    use rrfit::model::brdf;
+    use rrfit::search::cpu;
+    let search = search_module();
+    let evaluate = shaders::validate("evaluate.wgsl", &shaders::evaluate_source())
+        .expect("evaluate.wgsl validates")
+        .0;
+    // The workgroup size: the shaders' consts, every entry point, and the search's grouping.
+    assert_eq!(wgsl_const(&search, "WG"), f64::from(WORKGROUP_SIZE));
+    assert_eq!(wgsl_const(&evaluate, "EVAL_WG"), f64::from(WORKGROUP_SIZE));
+    assert_eq!(rrfit::search::WORKGROUP, u64::from(WORKGROUP_SIZE));
+    for module in [&search, &evaluate] {
+        for ep in &module.entry_points {
+            assert_eq!(ep.workgroup_size, [WORKGROUP_SIZE, 1, 1], "{}", ep.name);
+        }
+    }
+    assert_eq!(
+        wgsl_const(&search, "CHANNEL_PER_POINT"),
+        f64::from(CHANNEL_PER_POINT)
+    );
+    assert_eq!(
+        wgsl_const(&evaluate, "EVAL_CHANNEL_PER_POINT"),
+        f64::from(CHANNEL_PER_POINT)
+    );
+    assert_eq!(
+        wgsl_const(&search, "SCALE_PASSES"),
+        f64::from(cpu::SCALE_PASSES)
+    );
+    // f32 constants hold the Rust f64 value rounded to f32.
+    let f32_consts = [
+        ("SCALE_IRLS_FLOOR", cpu::SCALE_IRLS_FLOOR),
+        ("SCALE_DAMPING", brdf::SCALE_DAMPING),
+        ("SCALE_TINY", brdf::SCALE_TINY),
+        ("SCALE_STEP_MAX", brdf::SCALE_STEP_MAX),
+        ("SCALE_COLLINEAR", brdf::SCALE_COLLINEAR),
+        ("EXP_ARG_MAX", brdf::EXP_ARG_MAX),
+    ];
+    for (name, v) in f32_consts {
+        assert_eq!(wgsl_const(&search, name), f64::from(v as f32), "{name}");
+    }
+}

@@ -165,13 +165,16 @@ fn ln_fresnel_channel(channel: u32, em1: vec2<f32>, cos_t: f32, cos_2t: f32) -> 
     }
 }
 
-// Rust: log_sum_exp. exp's argument is kept above -88 so no inf reaches it.
+// Rust: EXP_ARG_MAX. exp's argument is kept above -EXP_ARG_MAX so that no inf reaches it.
+const EXP_ARG_MAX: f32 = 88.0;
+
+// Rust: log_sum_exp.
 fn log_sum_exp(a: f32, b: f32) -> f32 {
     let m = max(a, b);
     if m == neg_inf() {
         return m;
     }
-    return m + log(1.0 + exp(-min(abs(a - b), 88.0)));
+    return m + log(1.0 + exp(-min(abs(a - b), EXP_ARG_MAX)));
 }
 
 // ---- distribution.rs ----
@@ -236,7 +239,7 @@ const SCALE_STEP_MAX: f32 = 4.0;
 // Rust: ln_f_weight. Returns (ln f, specular share w).
 fn ln_f_weight(s: f32, t: f32) -> vec2<f32> {
     // Branch-free: the two cases differ only in which term leads.
-    let e = exp(-min(abs(s - t), 88.0));
+    let e = exp(-min(abs(s - t), EXP_ARG_MAX));
     let inv = 1.0 / (1.0 + e);
     let spec_first = s >= t;
     return vec2<f32>(select(t, s, spec_first) + log(1.0 + e), select(e * inv, inv, spec_first));

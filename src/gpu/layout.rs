@@ -15,7 +15,8 @@ pub const BINDING_T_SHAPE: u32 = 4;
 pub const BINDING_BEST: u32 = 5;
 pub const BINDING_SCORED: u32 = 6;
 
-/// Workgroup size of every entry point of the search shader.
+/// Workgroup size of every entry point of the search and evaluation shaders (their `WG` and
+/// `EVAL_WG`).
 pub const WORKGROUP_SIZE: u32 = 64;
 
 /// Override ids of `shaders/search.wgsl`.

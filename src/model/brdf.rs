@@ -242,12 +242,16 @@ pub const SCALE_TINY: f64 = 1e-30;
 /// Largest move of ln rho_s or ln rho_d in one step of the scale solve.
 pub const SCALE_STEP_MAX: f64 = 4.0;
 
+/// exp's argument is kept above -EXP_ARG_MAX in `ln_f_weight` (and the WGSL `log_sum_exp`), so
+/// that f32, in the WGSL twins, never overflows. WGSL: `EXP_ARG_MAX`.
+pub const EXP_ARG_MAX: f64 = 88.0;
+
 /// ln f and the specular share of f at a point, from s = ln(rho_s e^A) and t = ln(rho_d e^B)
 /// (A = ln D + ln_index_term, B = ln(c_d / pi)): ln f = max(s, t) + ln(1 + e^-|s - t|) and
 /// w = e^s / (e^s + e^t), which is d ln f / d ln rho_s (1 - w is d ln f / d ln rho_d).
 /// WGSL: `ln_f_weight`.
 pub fn ln_f_weight(s: f64, t: f64) -> (f64, f64) {
-    let e = (-(s - t).abs().min(88.0)).exp();
+    let e = (-(s - t).abs().min(EXP_ARG_MAX)).exp();
     let inv = 1.0 / (1.0 + e);
     if s >= t {
         (s + (1.0 + e).ln(), inv)

@@ -14,8 +14,8 @@ use crate::model::brdf::ln_diffuse_scale;
 use crate::model::{Channel, EvalPoint, ModelSpec, ParamSpace, Params};
 pub use plan::SearchPlan;
 
-/// Candidates per workgroup; each workgroup reports its best.
-pub const WORKGROUP: u64 = 64;
+/// Candidates per workgroup; each workgroup reports its best (the shaders' `WG`).
+pub const WORKGROUP: u64 = crate::gpu::layout::WORKGROUP_SIZE as u64;
 /// Up to this many candidates the top K are chosen from every candidate, above it from the
 /// best of each workgroup (whose 64 candidates share one index sample: when one shape fits
 /// best for every index sample, the per-group bests all have that shape, and the strata of
