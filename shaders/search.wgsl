@@ -14,7 +14,7 @@
 @id(3) override HAS_DIFFUSE: bool = true; // false when rho_d is fixed at 0
 @id(4) override WRITE_ALL: bool = false;  // also write every candidate's delta
 // Map codes of the internal parameters (rho_d, rho_s, s, q, n - 1, kappa), 2 bits each:
-// 0 fixed, 1 linear, 2 log (ParamMap::code).
+// 0 fixed, 1 linear, 2 log, 3 solved by the scale solve (rho_d, rho_s) (ParamMap::code).
 @id(5) override MAP_CODES: u32 = 0u;
 
 const CHANNEL_PER_POINT: u32 = 5u;
