@@ -13,13 +13,14 @@ use std::time::{Duration, Instant};
 use egui::accesskit::Role;
 use egui_kittest::kittest::Queryable;
 use egui_kittest::{Harness, SnapshotOptions, SnapshotResults};
+use rrfit::BackendChoice;
 use rrfit::fit::{FitMode, FitResult, SceneFits, fit_scene};
 use rrfit::gpu::{GpuContext, GpuError};
 use rrfit::model::{Channel, Convention, ModelKind, ModelSpec, Params};
 use rrfit::refine::StopReason;
 use rrfit::report::figures::model_curve;
 use rrfit::search::Backend;
-use rrfit::viewer::state::{BackendPref, FitRun, Tab};
+use rrfit::viewer::state::{FitRun, Tab};
 use rrfit::viewer::{ViewerApp, ViewerOptions, gpu as viewer_gpu};
 
 /// The longest a small fit may take here (CPU, 2^10 candidates, two refinements per fit).
@@ -52,7 +53,7 @@ fn quick_settings(app: &mut ViewerApp, mode: FitMode) {
     s.candidates_log2 = 10;
     s.top_k = 2;
     s.mode = mode;
-    s.backend = BackendPref::Cpu;
+    s.backend = BackendChoice::Cpu;
 }
 
 /// Steps the harness until the run has ended, within FIT_TIMEOUT.
@@ -501,7 +502,7 @@ fn a_fit_on_the_window_device() {
         viewer_gpu::shared_searcher(&rs).expect("the search builds on the window's device"),
     ));
     quick_settings(&mut app, FitMode::All);
-    app.state.settings.backend = BackendPref::Gpu;
+    app.state.settings.backend = BackendChoice::Gpu;
     let renderer = egui_kittest::wgpu::WgpuTestRenderer::from_render_state(rs);
     let mut h = Harness::builder()
         .with_size([900.0, 600.0])

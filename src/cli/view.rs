@@ -27,15 +27,10 @@ pub struct ViewArgs {
 
 #[cfg(feature = "viewer")]
 pub fn run(a: ViewArgs) -> anyhow::Result<()> {
-    use crate::viewer::state::BackendPref;
     use crate::viewer::{ViewerOptions, run as run_viewer};
     use anyhow::Context as _;
 
-    let backend = match a.backend {
-        BackendChoice::Auto => BackendPref::Auto,
-        BackendChoice::Gpu => BackendPref::Gpu,
-        BackendChoice::Cpu => BackendPref::Cpu,
-    };
+    let backend = a.backend;
     run_viewer(ViewerOptions {
         file: a.file,
         report: a.report,

@@ -11,8 +11,9 @@ use crate::gpu::GpuSearcher;
 use super::files::DEFAULT_EXAMPLE;
 use super::overlay::FitTarget;
 use super::panels;
-use super::state::{BackendPref, FitRun, Tab, ViewerState};
+use super::state::{FitRun, Tab, ViewerState};
 use super::worker::{FitJob, FitOutcome, FitProgress, FitRequest};
+use crate::cli::BackendChoice;
 
 /// How often the window redraws while a fit runs (progress, elapsed time).
 const PROGRESS_REPAINT: Duration = Duration::from_millis(100);
@@ -24,7 +25,7 @@ pub struct ViewerOptions {
     pub file: Option<PathBuf>,
     /// A fit report to show; its data file is opened where FILE is left out.
     pub report: Option<PathBuf>,
-    pub backend: BackendPref,
+    pub backend: BackendChoice,
     /// How a data file in NIST's Mueller layout is read.
     pub load: crate::data::LoadOptions,
 }

@@ -3,6 +3,7 @@
 //! last fit (or of a loaded report), what the plots show, and the error panel. The actions that
 //! change it are methods here; the panels call them and read the rest.
 
+use crate::cli::BackendChoice;
 use crate::data::{Dataset, Scene, SceneSelector, SceneSummary, same_angle, same_wavelength};
 use crate::fit::{FitMode, FitOptions, SceneFits};
 use crate::model::params::ParamError;
@@ -24,28 +25,6 @@ pub const START_PARAMS: Params = Params {
 /// The channel picked first when a file holds several (the CLI's default for `fit`).
 pub const PREFERRED_CHANNEL: Channel = Channel::Pp;
 
-/// Which evaluator the Fit button searches with.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum BackendPref {
-    /// The GPU when there is one (the window's own device first), else the CPU.
-    #[default]
-    Auto,
-    Gpu,
-    Cpu,
-}
-
-impl BackendPref {
-    pub const ALL: [BackendPref; 3] = [BackendPref::Auto, BackendPref::Gpu, BackendPref::Cpu];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            BackendPref::Auto => "auto",
-            BackendPref::Gpu => "gpu",
-            BackendPref::Cpu => "cpu",
-        }
-    }
-}
-
 /// How the Fit button fits: the model, which fits, and the search and refinement sizes.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FitSettings {
@@ -55,7 +34,7 @@ pub struct FitSettings {
     pub candidates_log2: u32,
     pub top_k: usize,
     pub seed: u64,
-    pub backend: BackendPref,
+    pub backend: BackendChoice,
 }
 
 /// The candidate counts the settings offer: 2^10 to 2^24.
@@ -71,7 +50,7 @@ impl Default for FitSettings {
             candidates_log2: opts.candidates.max(1).ilog2(),
             top_k: opts.top_k,
             seed: opts.seed,
-            backend: BackendPref::Auto,
+            backend: BackendChoice::Auto,
         }
     }
 }

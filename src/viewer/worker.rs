@@ -17,7 +17,7 @@ use crate::gpu::{AdapterPolicy, GpuError, GpuSearcher};
 use crate::model::{ModelSpec, ParamSpace};
 use crate::search::Backend;
 
-use super::state::BackendPref;
+use crate::cli::BackendChoice;
 
 /// Everything a run needs, owned, so it can move to the worker.
 pub struct FitRequest {
@@ -26,7 +26,7 @@ pub struct FitRequest {
     pub space: ParamSpace,
     pub mode: FitMode,
     pub options: FitOptions,
-    pub backend: BackendPref,
+    pub backend: BackendChoice,
     /// A searcher already open (the window's device, or one opened by an earlier run).
     pub gpu: Option<Arc<GpuSearcher>>,
 }
@@ -187,12 +187,12 @@ fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
 /// Picks the searcher: the one given, else one opened here. As in the CLI, auto falls back to
 /// the CPU when no adapter is found and passes over software renderers (the CPU twin is faster).
 fn open_backend(
-    pref: BackendPref,
+    pref: BackendChoice,
     given: Option<Arc<GpuSearcher>>,
 ) -> Result<(Option<Arc<GpuSearcher>>, bool, String), GpuError> {
-    let auto = pref == BackendPref::Auto;
+    let auto = pref == BackendChoice::Auto;
     let software = |name: &str| format!("CPU (auto: {name} is a software renderer)");
-    if pref == BackendPref::Cpu {
+    if pref == BackendChoice::Cpu {
         return Ok((None, false, "CPU".into()));
     }
     if let Some(g) = given {

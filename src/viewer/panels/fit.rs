@@ -1,10 +1,11 @@
 //! The fit settings, the Fit and Cancel buttons and the progress of a run.
 
+use crate::cli::BackendChoice;
 use crate::fit::FitMode;
 use crate::report::compare::all_models;
 use crate::viewer::app::{Action, FitStatus};
 use crate::viewer::panels::fmt_delta;
-use crate::viewer::state::{BackendPref, CANDIDATES_LOG2_RANGE, ViewerState};
+use crate::viewer::state::{CANDIDATES_LOG2_RANGE, ViewerState};
 
 pub fn show(
     ui: &mut egui::Ui,
@@ -40,7 +41,7 @@ pub fn show(
             egui::ComboBox::from_id_salt("backend")
                 .selected_text(s.backend.name())
                 .show_ui(ui, |ui| {
-                    for b in BackendPref::ALL {
+                    for b in BackendChoice::ALL {
                         ui.selectable_value(&mut s.backend, b, b.name());
                     }
                 })
