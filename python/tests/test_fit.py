@@ -186,3 +186,10 @@ def test_no_mesa_noise_on_stderr_without_a_runtime_dir():
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     assert out.stderr == "", out.stderr
+
+
+def test_progress_true_draws_a_tqdm_bar(capsys):
+    # tqdm is a test requirement (python/requirements-test.txt).
+    rrfit.fit(GLOSSY, polarization="pp", backend="cpu", progress=True, **quick())
+    err = capsys.readouterr().err
+    assert "5/5" in err, err
