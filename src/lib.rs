@@ -26,5 +26,5 @@ pub mod viewer;
 pub use api::{ApiError, Fit, load, load_with};
 pub use cli::{BackendChoice, OpenedBackend};
 pub use data::{Dataset, LoadOptions, Scene, SceneSelector};
-pub use fit::{FitMode, FitResult, FitScope, SceneFits, Strategy, Weights};
+pub use fit::{FitMode, FitResult, FitScope, SceneFits, Strategy, TracePoint, Weights};
 pub use model::{Channel, Convention, ModelKind, ModelSpec, ParamSpace, Params};

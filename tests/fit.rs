@@ -102,7 +102,7 @@ fn noise_free_scene_is_fitted_to_the_truth() {
         assert!(
             f.trace
                 .windows(2)
-                .all(|w| w[1].0 >= w[0].0 && w[1].1 <= w[0].1)
+                .all(|w| w[1].t_s >= w[0].t_s && w[1].delta <= w[0].delta)
         );
         assert_eq!(f.log_error_by_angle.len(), f.theta_i_deg.len());
     }

@@ -150,7 +150,9 @@ fn fixed_fit(label: &str, theta_i: Vec<f64>, params: Params, delta: f64) -> FitR
         search_log_error: delta * 3.0,
         time_s: 0.5,
         phase_s: Default::default(),
-        trace: vec![(0.1, delta * 3.0), (0.3, delta * 1.5), (0.5, delta)],
+        trace: [(0.1, delta * 3.0), (0.3, delta * 1.5), (0.5, delta)]
+            .map(|(t_s, delta)| rrfit::TracePoint { t_s, delta })
+            .to_vec(),
         log_error_by_angle: theta_i.iter().map(|&t| (t, delta)).collect(),
     }
 }

@@ -161,14 +161,39 @@ pub struct FitResult {
     pub time_s: f64,
     /// Where time_s went.
     pub phase_s: PhaseTimes,
-    /// (seconds since the fit started, best delta so far) through the search and each
-    /// Levenberg-Marquardt iteration.
-    #[serde(deserialize_with = "crate::io::nonfinite::pairs")]
-    pub trace: Vec<(f64, f64)>,
+    /// The best delta so far against the time since the fit started, through the search and
+    /// each Levenberg-Marquardt iteration (`[t_s, delta]` pairs in JSON).
+    #[serde(deserialize_with = "trace_points")]
+    pub trace: Vec<TracePoint>,
     /// delta of these parameters on each incidence group alone, keyed by the group's angle
     /// (`IncidenceGroup::angle_deg`: its angle, or a bin's centre): the thesis' "30 (All)" rows.
     #[serde(deserialize_with = "crate::io::nonfinite::pairs")]
     pub log_error_by_angle: Vec<(f64, f64)>,
+}
+
+/// One point of a fit's error-against-time trace: what the user would have had, had the fit
+/// stopped then. Written as the pair `[t_s, delta]`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TracePoint {
+    /// Seconds since the fit started.
+    pub t_s: f64,
+    /// The best delta so far.
+    pub delta: f64,
+}
+
+impl serde::Serialize for TracePoint {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        serde::Serialize::serialize(&(self.t_s, self.delta), s)
+    }
+}
+
+/// A trace read back (a non-finite number was written as null).
+fn trace_points<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<TracePoint>, D::Error> {
+    let pairs = crate::io::nonfinite::pairs(d)?;
+    Ok(pairs
+        .into_iter()
+        .map(|(t_s, delta)| TracePoint { t_s, delta })
+        .collect())
 }
 
 impl FitResult {

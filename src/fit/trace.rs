@@ -1,5 +1,6 @@
 //! A fit's error against run time: what the user would have had, had the fit stopped then.
 
+use super::TracePoint;
 use super::polish::Steps;
 
 /// The trace of a fit as it is assembled: the search's entries, then the running minimum of
@@ -52,8 +53,11 @@ impl Trace {
     }
 
     /// The trace, ending at the reported delta at the fit's end.
-    pub fn finish(mut self, time_s: f64, answer: f64) -> Steps {
+    pub fn finish(mut self, time_s: f64, answer: f64) -> Vec<TracePoint> {
         self.points.push((time_s, answer));
         self.points
+            .into_iter()
+            .map(|(t_s, delta)| TracePoint { t_s, delta })
+            .collect()
     }
 }

@@ -143,7 +143,10 @@ pub fn scene_figures(
     let traces: Vec<(String, Vec<(f64, f64)>)> = sf
         .fits
         .iter()
-        .map(|f| (format!("fit {}", f.label), f.trace.clone()))
+        .map(|f| {
+            let pts = f.trace.iter().map(|p| (p.t_s, p.delta)).collect();
+            (format!("fit {}", f.label), pts)
+        })
         .collect();
     let path = dir.join(format!("{stem}_trace.png"));
     trace_plot(

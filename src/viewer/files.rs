@@ -424,7 +424,10 @@ impl FitRecord {
             search_log_error: self.search_log_error.unwrap_or(f64::INFINITY),
             time_s: self.time_s.unwrap_or(f64::NAN),
             phase_s: self.phase_s,
-            trace: pairs(self.trace),
+            trace: pairs(self.trace)
+                .into_iter()
+                .map(|(t_s, delta)| crate::fit::TracePoint { t_s, delta })
+                .collect(),
             log_error_by_angle: pairs(self.log_error_by_angle),
             label: self.label,
         })

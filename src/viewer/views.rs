@@ -221,7 +221,7 @@ impl Views {
                         .fits
                         .iter()
                         .map(|f| {
-                            let pts = f.trace.iter().map(|&(t, d)| [t, d]).collect();
+                            let pts = f.trace.iter().map(|p| [p.t_s, p.delta]).collect();
                             (format!("fit {}", f.label), pts)
                         })
                         .collect()
