@@ -439,6 +439,33 @@ fn resume_refuses_a_state_of_other_options_and_a_folder_without_one() {
     assert!(!empty.join("report.json").exists(), "nothing was fitted");
 }
 
+#[test]
+fn resume_refuses_a_state_of_other_load_options() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let data = study_file(dir.path());
+    let out = dir.path().join("out");
+    let o = rrfit(&study_args(text(&data), "--out", text(&out)));
+    assert!(o.status.success(), "study: {}", stderr(&o));
+    assert!(
+        out.join("resume.json").exists(),
+        "the study keeps its state"
+    );
+    for extra in [
+        ["--material", "other label"].as_slice(),
+        ["--skip-bad"].as_slice(),
+    ] {
+        let mut args = study_args(text(&data), "--resume", text(&out));
+        args.extend(extra);
+        let o = rrfit(&args);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {}", stderr(&o));
+        assert!(
+            stderr(&o).contains("other files or options"),
+            "{extra:?}: {}",
+            stderr(&o)
+        );
+    }
+}
+
 /// Whether a PNG decodes whole.
 fn png_whole(p: &Path) -> bool {
     let Ok(f) = std::fs::File::open(p) else {

@@ -85,7 +85,7 @@ pub fn run(mut a: StudyArgs) -> anyhow::Result<()> {
     let open_s = t_open.elapsed().as_secs_f64();
 
     let models = a.models.as_ref().map(|m| m.0.clone()).unwrap_or_default();
-    let fingerprint = resume::fingerprint(&a.files, &opts, &models);
+    let fingerprint = resume::fingerprint(&a.files, &load_options(&a), &opts, &models);
     let checkpoint = match &a.resume {
         Some(dir) => Checkpoint::load(dir, &fingerprint).map_err(|e| InputError(e.to_string()))?,
         None => Checkpoint::new(fingerprint),
@@ -207,12 +207,16 @@ fn study_options(a: &StudyArgs) -> anyhow::Result<StudyOptions> {
 
 /// Loads the files, saying on stderr which rows were skipped and which files failed; an error
 /// when none loads.
-fn load_study_inputs(a: &StudyArgs) -> anyhow::Result<Inputs> {
-    let load = LoadOptions {
+/// How the study's files are loaded (`--material`, `--skip-bad`).
+fn load_options(a: &StudyArgs) -> LoadOptions {
+    LoadOptions {
         material: a.material.clone(),
         skip_bad: a.skip_bad,
-    };
-    let inputs = load_inputs_with(&a.files, &load);
+    }
+}
+
+fn load_study_inputs(a: &StudyArgs) -> anyhow::Result<Inputs> {
+    let inputs = load_inputs_with(&a.files, &load_options(a));
     for note in &inputs.notes {
         eprintln!("rrfit: note: {note}");
     }

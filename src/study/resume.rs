@@ -124,9 +124,15 @@ fn fnv1a(bytes: &[u8]) -> u64 {
 }
 
 /// What a resumed study must share with the one it goes on from: the files (by path and
-/// content), the options and the models compared.
-pub fn fingerprint(files: &[PathBuf], opts: &StudyOptions, models: &[ModelKind]) -> String {
-    let mut text = format!("{opts:?} {models:?}");
+/// content), how they were loaded (a Mueller file's material label, `--skip-bad`), the options
+/// and the models compared.
+pub fn fingerprint(
+    files: &[PathBuf],
+    load: &crate::data::LoadOptions,
+    opts: &StudyOptions,
+    models: &[ModelKind],
+) -> String {
+    let mut text = format!("{opts:?} {models:?} {load:?}");
     for f in files {
         let hash = std::fs::read(f).map_or(0, |b| fnv1a(&b));
         text.push_str(&format!(" {}:{hash:016x}", f.display()));
