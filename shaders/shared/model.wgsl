@@ -165,7 +165,8 @@ fn ln_fresnel_channel(channel: u32, em1: vec2<f32>, cos_t: f32, cos_2t: f32) -> 
     }
 }
 
-// Rust: EXP_ARG_MAX. exp's argument is kept above -EXP_ARG_MAX so that no inf reaches it.
+// exp's argument is kept above -EXP_ARG_MAX so that no inf reaches it (the same constant in
+// model::brdf; tests/gpu_layout.rs holds them equal).
 const EXP_ARG_MAX: f32 = 88.0;
 
 // Rust: log_sum_exp.

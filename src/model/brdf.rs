@@ -243,7 +243,8 @@ pub const SCALE_TINY: f64 = 1e-30;
 pub const SCALE_STEP_MAX: f64 = 4.0;
 
 /// exp's argument is kept above -EXP_ARG_MAX in `ln_f_weight` (and the WGSL `log_sum_exp`), so
-/// that f32, in the WGSL twins, never overflows. WGSL: `EXP_ARG_MAX`.
+/// that f32, in the WGSL twins, never overflows; the shaders hold the same constant
+/// (tests/gpu_layout.rs).
 pub const EXP_ARG_MAX: f64 = 88.0;
 
 /// ln f and the specular share of f at a point, from s = ln(rho_s e^A) and t = ln(rho_d e^B)
