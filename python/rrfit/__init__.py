@@ -362,9 +362,9 @@ def _pairs_text(value: Union[None, str, Mapping[str, Any]], kind: str) -> Option
 Progress = Union[None, bool, Callable[[str, float], Any], Any]
 
 
-def _progress_callback(progress: Progress, total: int) -> tuple:
+def _progress_callback(progress: Progress, total: Callable[[], int]) -> tuple:
     """(callback for each fit, closer) for a progress option: a callable(label, log_error),
-    a tqdm-like bar (``update``), True for a tqdm bar, or None."""
+    a tqdm-like bar (``update``), True for a tqdm bar of ``total()`` fits, or None."""
     if progress is None or progress is False:
         return None, lambda: None
     bar = None
@@ -373,7 +373,7 @@ def _progress_callback(progress: Progress, total: int) -> tuple:
             from tqdm.auto import tqdm
         except ImportError:
             raise InputError("progress=True needs tqdm (pip install tqdm); or pass a callable")
-        bar = progress = tqdm(total=total, unit="fit")
+        bar = progress = tqdm(total=total(), unit="fit")
     if hasattr(progress, "update"):
         target = progress
 
@@ -431,8 +431,9 @@ def fit(
         warnings.warn("a joint fit uses the Mueller-consistent convention", stacklevel=2)
         convention = "mueller"
     b, f = _pairs_text(bounds, "bounds"), _pairs_text(fix, "fix")
-    total = _rrfit.planned_fits(scene._native, mode=mode, bounds=b, fix=f)
-    on_fit, close = _progress_callback(progress, total)
+    on_fit, close = _progress_callback(
+        progress, lambda: _rrfit.planned_fits(scene._native, mode=mode, bounds=b, fix=f)
+    )
     try:
         text = _rrfit.fit_scene(
             scene._native, model=model, convention=convention, bounds=b, fix=f, mode=mode,
