@@ -1,4 +1,4 @@
-//! The stability report (`rrfit stability`): the f32 GPU model (`gpu::evaluate`, the twin of
+//! The stability report (`rrfit stability`): the f32 GPU model (`model::gpu::evaluate`, the twin of
 //! `model::ln_f`) against the f64 reference on a grid of extreme parameters and geometries,
 //! for every channel. It gives the largest |ln f_gpu - ln f_cpu|, the largest relative errors
 //! of Q_ab and ln D, where they occur, and the same figures for each region where f32 is known
@@ -24,10 +24,10 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::gpu::GpuError;
-use crate::gpu::evaluate::{Evaluator, GpuEvalOut};
 use crate::model::complex::{C64, c_abs2, c_add, c_mul, c_scale};
 use crate::model::distribution::ln_d;
 use crate::model::facet::ln_t2_channel;
+use crate::model::gpu::evaluate::{Evaluator, GpuEvalOut};
 use crate::model::q::{eps_minus_one, ln_q_channel, root_a};
 use crate::model::{Channel, EvalPoint, Geometry, ModelKind, ModelSpec, Params, PointTerms, ln_f};
 

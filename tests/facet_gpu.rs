@@ -5,12 +5,12 @@
 
 mod common;
 
-use rrfit::gpu::GpuSearcher;
-use rrfit::gpu::evaluate::Evaluator;
+use rrfit::model::gpu::evaluate::Evaluator;
 use rrfit::model::{
     Channel, Convention, EvalPoint, Geometry, ModelKind, ModelSpec, ParamSpace, Params, PointTerms,
     ln_f, log_error,
 };
+use rrfit::search::GpuSearcher;
 use rrfit::search::{self, Backend, SearchOptions, SearchProblem};
 use rrfit::stability::{self, Grid};
 

@@ -3,8 +3,10 @@
 
 use std::mem::{offset_of, size_of};
 
-use rrfit::gpu::layout::*;
+use rrfit::gpu::WORKGROUP_SIZE;
 use rrfit::gpu::shaders;
+use rrfit::model::gpu::{CHANNEL_PER_POINT, GpuPoint};
+use rrfit::search::gpu::layout::*;
 
 fn search_module() -> naga::Module {
     shaders::validate("search.wgsl", &shaders::search_source())
@@ -150,7 +152,7 @@ fn overrides_have_the_ids_rust_uses() {
 
 #[test]
 fn evaluator_structs_bindings_and_overrides_match_wgsl() {
-    use rrfit::gpu::evaluate::*;
+    use rrfit::model::gpu::evaluate::*;
     let module = shaders::validate("evaluate.wgsl", &shaders::evaluate_source())
         .expect("evaluate.wgsl validates")
         .0;

@@ -1,5 +1,5 @@
 //! Stiff and extreme cases, end to end:
-//! 1. the f32 GPU model (`gpu::evaluate`) against the f64 reference on the grid of
+//! 1. the f32 GPU model (`model::gpu::evaluate`) against the f64 reference on the grid of
 //!    `rrfit stability`, through the binary, and the evaluator's chunking and channels;
 //! 2. fits of synthetic scenes made with `rrfit synth` from the thesis' most extreme fitted
 //!    parameters: each reaches the noise floor, is finite, states its stop reason, flags
@@ -17,7 +17,7 @@ use std::time::{Duration, Instant};
 use rrfit::data::{self, SceneSelector};
 use rrfit::fit::{AT_BOUND_FRACTION, FitMode, FitOptions, fit_scene};
 use rrfit::gpu::GpuError;
-use rrfit::gpu::evaluate::Evaluator;
+use rrfit::model::gpu::evaluate::Evaluator;
 use rrfit::model::{
     Channel, Convention, EvalPoint, Geometry, ModelKind, ModelSpec, PARAM_NAMES, ParamSpace,
     PointTerms,
@@ -326,7 +326,7 @@ fn stiff_thesis_scenes_are_fitted_to_the_noise_floor() {
 }
 
 /// The search backends to fit with: the CPU twin, and the GPU where there is one.
-fn backends(gpu: &Option<rrfit::gpu::GpuSearcher>) -> Vec<Backend<'_>> {
+fn backends(gpu: &Option<rrfit::search::GpuSearcher>) -> Vec<Backend<'_>> {
     let mut out = vec![Backend::Cpu];
     if let Some(g) = gpu {
         out.push(Backend::Gpu(g));

@@ -526,7 +526,7 @@ fn a_fit_on_the_window_device() {
     // The fit `rrfit fit` makes of the same scene with the same options and seed
     // (`fit_scene`, on a searcher of its own on the default adapter): the window's device
     // runs the same shader on the same inputs, so the answer is the same bit for bit.
-    let own = rrfit::gpu::GpuSearcher::new().expect("the default adapter");
+    let own = rrfit::search::GpuSearcher::new().expect("the default adapter");
     let scene = st.scene.as_ref().expect("the fitted scene");
     let library = fit_scene(
         &Backend::Gpu(&own),

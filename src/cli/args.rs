@@ -200,7 +200,7 @@ impl BackendChoice {
 
 /// The evaluator a command runs its searches on, and why that one.
 pub struct OpenedBackend {
-    pub gpu: Option<crate::gpu::GpuSearcher>,
+    pub gpu: Option<crate::search::GpuSearcher>,
     /// One line for the terminal header and the report, e.g. "CPU (auto: ...)".
     pub why: String,
 }
@@ -232,7 +232,8 @@ impl OpenedBackend {
 impl BackendChoice {
     /// Opens the GPU when asked for (or a hardware one is available, for `auto`).
     pub fn open(self) -> Result<OpenedBackend, crate::gpu::GpuError> {
-        use crate::gpu::{AdapterPolicy, GpuError, GpuSearcher};
+        use crate::gpu::{AdapterPolicy, GpuError};
+        use crate::search::GpuSearcher;
         let cpu = |why: String| OpenedBackend { gpu: None, why };
         match self {
             BackendChoice::Cpu => Ok(cpu("--backend cpu".into())),
@@ -259,7 +260,7 @@ impl BackendChoice {
 }
 
 /// The search backend for an opened (or absent) GPU.
-pub fn backend(gpu: &Option<crate::gpu::GpuSearcher>) -> crate::search::Backend<'_> {
+pub fn backend(gpu: &Option<crate::search::GpuSearcher>) -> crate::search::Backend<'_> {
     match gpu {
         Some(g) => crate::search::Backend::Gpu(g),
         None => crate::search::Backend::Cpu,

@@ -10,8 +10,8 @@ use clap::Args;
 use serde_json::json;
 
 use super::args::{ModelArgs, SceneArgs};
-use crate::gpu::GpuSearcher;
 use crate::io::write_atomic;
+use crate::search::GpuSearcher;
 use crate::search::{self, Backend, SearchOptions, SearchProblem};
 
 const DEFAULT_FILE: &str = "examples/data/glossy_paint_rr_abc.csv";

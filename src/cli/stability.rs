@@ -7,9 +7,9 @@ use anyhow::Context;
 use clap::Args;
 
 use crate::gpu::GpuContext;
-use crate::gpu::evaluate::Evaluator;
 use crate::io::write_atomic;
 use crate::model::brdf::ModelKind;
+use crate::model::gpu::evaluate::Evaluator;
 use crate::model::{Convention, ModelSpec};
 use crate::stability::{self, Grid};
 

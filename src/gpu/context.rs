@@ -249,6 +249,53 @@ impl GpuContext {
         buffer
     }
 
+    /// An uninitialised buffer of at least `bytes` (16 at least: wgpu refuses empty bindings),
+    /// inside error scopes.
+    pub fn buffer(
+        &self,
+        label: &str,
+        bytes: u64,
+        usage: wgpu::BufferUsages,
+    ) -> Result<wgpu::Buffer, GpuError> {
+        self.scoped(label, || {
+            self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size: bytes.max(16),
+                usage,
+                mapped_at_creation: false,
+            })
+        })
+    }
+
+    /// Records commands with `record` and submits them, inside error scopes.
+    pub fn submit(
+        &self,
+        what: &str,
+        record: impl FnOnce(&mut wgpu::CommandEncoder),
+    ) -> Result<(), GpuError> {
+        self.scoped(what, || {
+            let mut enc = self.device.create_command_encoder(&Default::default());
+            record(&mut enc);
+            self.queue.submit([enc.finish()]);
+        })
+    }
+
+    /// Copies the first `bytes` of a storage buffer (COPY_SRC) to the host.
+    pub fn read_buffer<T: bytemuck::Pod>(
+        &self,
+        buf: &wgpu::Buffer,
+        bytes: u64,
+    ) -> Result<Vec<T>, GpuError> {
+        use wgpu::BufferUsages as U;
+        let staging = self.buffer("staging buffer", bytes, U::MAP_READ | U::COPY_DST)?;
+        self.submit("readback copy", |enc| {
+            enc.copy_buffer_to_buffer(buf, 0, &staging, 0, bytes)
+        })?;
+        let mut out = Vec::new();
+        self.read_mapped(&staging, bytes, &mut out)?;
+        Ok(out)
+    }
+
     /// A shader module from composed WGSL, inside error scopes.
     pub fn shader_module(
         &self,
@@ -330,46 +377,4 @@ impl GpuContext {
             .map_err(|e| GpuError::DeviceLost(format!("{what}: {e}")))?;
         self.check(what)
     }
-}
-
-/// A compute-stage buffer binding of a bind group layout; `min` 0 for no minimum size.
-fn layout_entry(binding: u32, ty: wgpu::BufferBindingType, min: u64) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::COMPUTE,
-        ty: wgpu::BindingType::Buffer {
-            ty,
-            has_dynamic_offset: false,
-            min_binding_size: wgpu::BufferSize::new(min),
-        },
-        count: None,
-    }
-}
-
-/// The entries of a pipeline's bind group: the config of `config_size` bytes at
-/// `config_binding`, then storage buffers as (binding, writable). The config is a read-only
-/// storage buffer, not a uniform one: lavapipe inlines uniform values into the shader it
-/// compiles, so every new config (a fit's point count, seed, base) compiled the search
-/// again, 15-25 ms a dispatch on 2 cores (measured: a 64-candidate, 18-point search took
-/// 16-28 ms as uniform, 0.4 ms as storage); on real GPUs the two cost the same here.
-pub fn layout_entries(
-    config_binding: u32,
-    config_size: u64,
-    storage: &[(u32, bool)],
-) -> Vec<wgpu::BindGroupLayoutEntry> {
-    let mut entries = vec![layout_entry(
-        config_binding,
-        wgpu::BufferBindingType::Storage { read_only: true },
-        config_size,
-    )];
-    entries.extend(storage.iter().map(|&(b, writable)| {
-        layout_entry(
-            b,
-            wgpu::BufferBindingType::Storage {
-                read_only: !writable,
-            },
-            0,
-        )
-    }));
-    entries
 }

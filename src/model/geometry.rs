@@ -34,7 +34,7 @@ impl Geometry {
 }
 
 /// Everything about one point that does not depend on the parameters, formed once in f64.
-/// The GPU receives the same fields as f32 (`gpu::layout::GpuPoint`).
+/// The GPU receives the same fields as f32 (`model::gpu::GpuPoint`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PointTerms {
     pub cos_ti: f64,

@@ -7,6 +7,7 @@ pub mod complex;
 pub mod distribution;
 pub mod facet;
 pub mod geometry;
+pub mod gpu;
 pub mod log_error;
 pub mod params;
 pub mod q;

@@ -1,7 +1,8 @@
 //! The candidate search: candidates from their index (`sequence`, `plan`), evaluated on the
-//! GPU (`crate::gpu`) or by the CPU twin (`cpu`), reduced to the K best basins (`topk`).
+//! GPU (`gpu`, on the infrastructure of `crate::gpu`) or by the CPU twin (`cpu`), reduced to the K best basins (`topk`).
 
 pub mod cpu;
+pub mod gpu;
 pub mod plan;
 pub mod sequence;
 pub mod subset;
@@ -9,13 +10,14 @@ pub mod topk;
 
 use std::time::Instant;
 
-use crate::gpu::{GpuError, GpuSearcher};
+use crate::gpu::GpuError;
 use crate::model::brdf::ln_diffuse_scale;
 use crate::model::{Channel, EvalPoint, ModelSpec, ParamSpace, Params};
+pub use gpu::GpuSearcher;
 pub use plan::SearchPlan;
 
 /// Candidates per workgroup; each workgroup reports its best (the shaders' `WG`).
-pub const WORKGROUP: u64 = crate::gpu::layout::WORKGROUP_SIZE as u64;
+pub const WORKGROUP: u64 = crate::gpu::WORKGROUP_SIZE as u64;
 /// Up to this many candidates the top K are chosen from every candidate, above it from the
 /// best of each workgroup (whose 64 candidates share one index sample: when one shape fits
 /// best for every index sample, the per-group bests all have that shape, and the strata of

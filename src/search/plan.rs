@@ -1,6 +1,6 @@
 //! How a search lays out its candidates: which parameters are dimensions, how a unit
 //! coordinate maps into the bounds, and how a candidate index splits into (index, shape,
-//! scale) samples. The GPU receives the same numbers through `gpu::layout::GpuConfig`.
+//! scale) samples. The GPU receives the same numbers through `search::gpu::layout::GpuConfig`.
 
 use crate::model::params::{KAPPA, N, Q, RHO_D, RHO_S, S};
 use crate::model::{ParamSpace, Params};

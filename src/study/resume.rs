@@ -332,7 +332,7 @@ impl Control<'_> {
     /// Whether a GPU error means the device is gone (rather than a bad dispatch): the error
     /// says so, or a poll (which runs the device's lost callback) does.
     fn device_lost(&self, gpu: &Backend<'_>, e: &GpuError) -> bool {
-        let lost = |g: &crate::gpu::GpuSearcher| {
+        let lost = |g: &crate::search::GpuSearcher| {
             matches!(g.context().wait("a study"), Err(GpuError::DeviceLost(_)))
         };
         matches!(e, GpuError::DeviceLost(_)) || matches!(gpu, Backend::Gpu(g) if lost(g))

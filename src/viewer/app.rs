@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Duration;
 
-use crate::gpu::GpuSearcher;
+use crate::search::GpuSearcher;
 
 use super::files::DEFAULT_EXAMPLE;
 use super::overlay::FitTarget;

@@ -6,7 +6,8 @@ use std::sync::Arc;
 
 use eframe::egui_wgpu::{self, WgpuSetup};
 
-use crate::gpu::{GpuContext, GpuError, GpuSearcher};
+use crate::gpu::{GpuContext, GpuError};
+use crate::search::GpuSearcher;
 
 /// The device eframe opens: egui's own request (default limits, 8192 px textures) raised to the
 /// adapter's storage limits where the search needs more. A GL adapter keeps egui's WebGL2

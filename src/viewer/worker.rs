@@ -13,9 +13,10 @@ use std::time::Instant;
 use crate::data::Scene;
 use crate::fit::{FitError, FitMode, FitOptions, FitResult, SceneFits, fit_scene};
 use crate::gpu::context::is_software;
-use crate::gpu::{AdapterPolicy, GpuError, GpuSearcher};
+use crate::gpu::{AdapterPolicy, GpuError};
 use crate::model::{ModelSpec, ParamSpace};
 use crate::search::Backend;
+use crate::search::GpuSearcher;
 
 use crate::cli::BackendChoice;
 

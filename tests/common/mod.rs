@@ -2,8 +2,9 @@
 #![allow(dead_code)]
 
 use rrfit::data::{self, Scene, SceneSelector};
-use rrfit::gpu::{GpuError, GpuSearcher};
+use rrfit::gpu::GpuError;
 use rrfit::model::{Channel, Geometry, Params};
+use rrfit::search::GpuSearcher;
 use serde::Deserialize;
 
 pub const DATA_FILES: [&str; 4] = [
