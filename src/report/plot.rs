@@ -138,10 +138,14 @@ where
         message: e.to_string(),
     })?;
     let drawn = (|| -> DrawResult {
-        let root = BitMapBackend::new(tmp.path(), size).into_drawing_area();
-        root.fill(&WHITE).map_err(msg)?;
-        draw(&root)?;
-        root.present().map_err(msg)
+        let mut rgb = vec![0u8; size.0 as usize * size.1 as usize * 3];
+        {
+            let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
+            root.fill(&WHITE).map_err(msg)?;
+            draw(&root)?;
+            root.present().map_err(msg)?;
+        }
+        encode_png(tmp.as_file(), size, &rgb).map_err(msg)
     })();
     // On error `tmp` is dropped here, which deletes the temporary file.
     drawn.map_err(|message| PlotError::Draw {
@@ -153,6 +157,17 @@ where
         message: e.error.to_string(),
     })?;
     Ok(())
+}
+
+/// Writes an 8-bit RGB image as PNG (the png crate; plotters' own encoder would pull in the
+/// whole image crate).
+fn encode_png(file: &std::fs::File, size: (u32, u32), rgb: &[u8]) -> Result<(), png::EncodingError> {
+    let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), size.0, size.1);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    let mut writer = encoder.write_header()?;
+    writer.write_image_data(rgb)?;
+    writer.finish()
 }
 
 /// Title strip on top, then (plot panel, legend panel).
