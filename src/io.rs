@@ -171,8 +171,24 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), WriteError> {
 pub mod nonfinite {
     use serde::{Deserialize, Deserializer};
 
+    /// A number, null read as infinity (an infinite delta or condition number).
     pub fn f64<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
         Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::INFINITY))
+    }
+
+    /// A number, null read as NaN (a value that is not defined, such as a correlation).
+    pub fn nan_f64<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+    }
+
+    /// The default of an absent delta or condition number.
+    pub fn infinity() -> f64 {
+        f64::INFINITY
+    }
+
+    /// The default of an absent time.
+    pub fn nan() -> f64 {
+        f64::NAN
     }
 
     pub fn pairs<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<(f64, f64)>, D::Error> {

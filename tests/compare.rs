@@ -145,7 +145,7 @@ fn the_comparison_equals_single_model_runs_and_names_the_least_delta() {
     assert!(stdout.contains("Model comparison"), "{stdout}");
     assert_eq!(both_json["models"], serde_json::json!(["rr", "classic"]));
     // The report reads back as the first model's (rrfit cross and the viewer).
-    let rep: rrfit::report::json::ReportIn = serde_json::from_value(both_json).expect("reads");
+    let rep: rrfit::report::json::Report = serde_json::from_value(both_json).expect("reads");
     assert_eq!(rep.own_fits().count(), 3);
     assert!(rep.own_fits().all(|f| f.model == Some(ModelKind::Rr)));
 }

@@ -11,7 +11,7 @@ use rrfit::data::{self, SceneSelector, parse_bytes};
 use rrfit::fit::{FitMode, FitOptions, fit_scene};
 use rrfit::model::{Channel, ModelSpec, ParamSpace};
 use rrfit::report::cross::cross_table;
-use rrfit::report::json::ReportIn;
+use rrfit::report::json::Report;
 use rrfit::search::Backend;
 use rrfit::study::tables::{COMPARISON_ANGLE_DEG, cross_terms_table};
 use rrfit::study::{
@@ -257,7 +257,7 @@ fn study_of_several_materials_matches_single_fits_and_reports_a_bad_file() {
         let sources: Vec<_> = reports
             .iter()
             .map(|r| {
-                let rep: ReportIn =
+                let rep: Report =
                     serde_json::from_str(&std::fs::read_to_string(r).unwrap()).expect("report in");
                 rep.source().expect("single channel")
             })

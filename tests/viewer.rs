@@ -415,7 +415,7 @@ fn reports_parameter_sets_and_png_round_trip() {
 
     // The report reads back as the CLI writes it: rrfit cross accepts it.
     let text = std::fs::read_to_string(dir.path().join("r.json")).unwrap();
-    let rep: rrfit::report::json::ReportIn = serde_json::from_str(&text).unwrap();
+    let rep: rrfit::report::json::Report = serde_json::from_str(&text).unwrap();
     assert_eq!(rep.fits.len(), 5);
 
     let saved = h.state().state.results.clone().unwrap();

@@ -9,7 +9,7 @@ use super::args::load_data;
 use crate::model::{Convention, ModelKind, ModelSpec};
 use crate::report::cross::SourceFits;
 use crate::report::cross::cross_table_grouped;
-use crate::report::json::{ReportIn, SceneIn};
+use crate::report::json::{Report, ReportScene};
 use crate::report::tables::Table;
 
 #[derive(Args, Debug)]
@@ -73,7 +73,7 @@ impl NamedReport {
 /// The fits of one or more reports, read for `rrfit cross`: the first report's scene and
 /// model, and each report's source channel with its fits.
 pub struct CrossSources {
-    pub scene: SceneIn,
+    pub scene: ReportScene,
     pub model: ModelKind,
     pub sources: Vec<SourceFits>,
 }
@@ -84,7 +84,7 @@ impl CrossSources {
         let mut scene = None;
         let mut model = ModelKind::Rr;
         for r in reports {
-            let rep: ReportIn = serde_json::from_str(&r.text).map_err(|e| {
+            let rep: Report = serde_json::from_str(&r.text).map_err(|e| {
                 InputError(format!(
                     "{}: line {}: not an rrfit fit report ({e})",
                     r.name,

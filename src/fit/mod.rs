@@ -114,12 +114,15 @@ impl Default for FitOptions {
 pub struct Correlation {
     pub a: String,
     pub b: String,
-    #[serde(deserialize_with = "crate::io::nonfinite::f64")]
+    /// NaN (null in JSON) where not defined.
+    #[serde(deserialize_with = "crate::io::nonfinite::nan_f64")]
     pub r: f64,
 }
 
-/// The outcome of one fit (one incidence group, or 'all'). Deserialize reads a study's resume
-/// file back (`study::resume`), where a non-finite number was written as null.
+/// The outcome of one fit (one incidence group, or 'all'). Deserialize reads reports
+/// (`report::json::Report`) and a study's resume file (`study::resume`) back: a non-finite
+/// number was written as null, and a field that reports of earlier versions lack takes its
+/// default (no stderr, 0 counts, converged, infinite deltas, NaN times).
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FitResult {
     /// The incidence group ("30" for a discrete angle, "10-20" for a bin) or "all".
@@ -128,46 +131,70 @@ pub struct FitResult {
     pub theta_i_deg: Vec<f64>,
     /// The incidence group's range (None for 'all').
     pub theta_i_range: Option<IncidenceRange>,
+    #[serde(default)]
     pub channels: Vec<Channel>,
+    #[serde(default)]
     pub n_points: usize,
     pub params: Params,
     /// delta as defined: the unweighted mean over the points.
-    #[serde(deserialize_with = "crate::io::nonfinite::f64")]
+    #[serde(
+        default = "crate::io::nonfinite::infinity",
+        deserialize_with = "crate::io::nonfinite::f64"
+    )]
     pub log_error: f64,
     /// The weighted delta the fit minimized (`--weights groups`), None when unweighted.
     pub weighted_log_error: Option<f64>,
     /// Free parameters at a bound, e.g. "q=lo", "kappa=hi".
+    #[serde(default)]
     pub at_bounds: Vec<String>,
     /// Standard error per parameter (null when fixed, at a bound, or not identifiable).
+    #[serde(default)]
     pub stderr: std::collections::BTreeMap<String, Option<f64>>,
     /// How `stderr` and `correlations` were formed (`refine::uncertainty`).
+    #[serde(default)]
     pub stderr_method: refine::StderrMethod,
     /// The strongest correlations between free parameters, |r| descending.
+    #[serde(default)]
     pub correlations: Vec<Correlation>,
     /// Parameters that the data do not determine, in words.
+    #[serde(default)]
     pub warnings: Vec<String>,
-    #[serde(deserialize_with = "crate::io::nonfinite::f64")]
+    #[serde(
+        default = "crate::io::nonfinite::infinity",
+        deserialize_with = "crate::io::nonfinite::f64"
+    )]
     pub condition_jtj: f64,
     /// How many of the K refinements ended within 1 % of the best delta.
+    #[serde(default)]
     pub basin_count: usize,
+    #[serde(default)]
     pub refinements: usize,
+    #[serde(default)]
     pub candidates: u64,
+    #[serde(default)]
     pub top_k: usize,
+    #[serde(default)]
     pub stop_reason: StopReason,
+    #[serde(default)]
     pub iterations: u64,
     /// The best delta of the search alone, before refinement.
-    #[serde(deserialize_with = "crate::io::nonfinite::f64")]
+    #[serde(
+        default = "crate::io::nonfinite::infinity",
+        deserialize_with = "crate::io::nonfinite::f64"
+    )]
     pub search_log_error: f64,
+    #[serde(default = "crate::io::nonfinite::nan")]
     pub time_s: f64,
     /// Where time_s went.
+    #[serde(default)]
     pub phase_s: PhaseTimes,
     /// The best delta so far against the time since the fit started, through the search and
     /// each Levenberg-Marquardt iteration (`[t_s, delta]` pairs in JSON).
-    #[serde(deserialize_with = "trace_points")]
+    #[serde(default, deserialize_with = "trace_points")]
     pub trace: Vec<TracePoint>,
     /// delta of these parameters on each incidence group alone, keyed by the group's angle
     /// (`IncidenceGroup::angle_deg`: its angle, or a bin's centre): the thesis' "30 (All)" rows.
-    #[serde(deserialize_with = "crate::io::nonfinite::pairs")]
+    #[serde(default, deserialize_with = "crate::io::nonfinite::pairs")]
     pub log_error_by_angle: Vec<(f64, f64)>,
 }
 

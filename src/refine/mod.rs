@@ -65,10 +65,12 @@ impl Default for LmConfig {
 }
 
 /// Why a refinement stopped.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum StopReason {
     /// A convergence test passed (cost change, step or gradient below tolerance, or zero cost).
+    /// The default: what a report without the field means.
+    #[default]
     Converged,
     /// `LmConfig::max_iters` accepted steps without convergence.
     MaxIterations,

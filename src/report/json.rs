@@ -1,103 +1,112 @@
 //! The fit report as JSON (field names are part of the interface: others read them), and
 //! reading a report back.
 
-use serde::Deserialize;
-use serde_json::json;
+use serde::{Deserialize, Serialize};
 
-use crate::data::{GroupRule, IncidenceRange};
-use crate::fit::{FitScope, SceneFits};
-use crate::model::{Channel, Convention, ModelKind, ModelSpec, Params};
+use crate::data::GroupRule;
+use crate::fit::{FitResult, SceneFits, SkippedFit};
+use crate::model::{Channel, Convention, ModelKind, ModelSpec};
 
 use super::cross::{GroupFit, SourceFits};
 
-/// The report of the fits of one scene.
-/// `grouping` is the scene's rule (`Scene::grouping`), so that `rrfit cross` groups the data
-/// as the fits did.
+/// A fit report: what `rrfit fit --json` and the viewer write, and what the viewer and
+/// `rrfit cross` read back. Fields absent from reports of earlier versions take their defaults.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Report {
+    #[serde(default)]
+    pub rrfit_version: String,
+    pub data_file: String,
+    pub scene: ReportScene,
+    /// Seconds of set-up before the first fit.
+    #[serde(default)]
+    pub setup_s: f64,
+    pub fits: Vec<ReportFit>,
+    #[serde(default)]
+    pub skipped: Vec<SkippedFit>,
+    #[serde(default)]
+    pub notes: Vec<String>,
+}
+
+/// The report's scene. `grouping` is the scene's rule (`Scene::grouping`), so that
+/// `rrfit cross` groups the data as the fits did.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ReportScene {
+    pub material: String,
+    pub wavelength_um: f64,
+    pub channels: Vec<Channel>,
+    pub convention: Convention,
+    #[serde(default)]
+    pub truncate_backscatter: bool,
+    /// Absent in reports written before it was recorded (the model was rr then).
+    #[serde(default)]
+    pub model: ModelKind,
+    /// Absent in reports of rrfit before incidence groups: discrete angles.
+    #[serde(default)]
+    pub grouping: GroupRule,
+}
+
+/// One fit of a report: the fit's record and its model.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ReportFit {
+    #[serde(flatten)]
+    pub fit: FitResult,
+    /// Absent in reports written before it was recorded: the scene's model.
+    #[serde(default)]
+    pub model: Option<ModelKind>,
+}
+
+impl Report {
+    /// The report of the fits of one scene.
+    pub fn new(data_file: &str, spec: ModelSpec, grouping: &GroupRule, sf: &SceneFits) -> Self {
+        Self {
+            rrfit_version: env!("CARGO_PKG_VERSION").to_string(),
+            data_file: data_file.to_string(),
+            scene: ReportScene {
+                material: sf.material.clone(),
+                wavelength_um: sf.wavelength_um,
+                channels: sf.channels.clone(),
+                convention: sf.convention,
+                truncate_backscatter: sf.truncate_backscatter,
+                model: spec.kind,
+                grouping: grouping.clone(),
+            },
+            setup_s: sf.setup_s,
+            fits: sf
+                .fits
+                .iter()
+                .map(|f| ReportFit {
+                    fit: f.clone(),
+                    model: Some(spec.kind),
+                })
+                .collect(),
+            skipped: sf.skipped.clone(),
+            notes: sf.notes.clone(),
+        }
+    }
+}
+
+/// The report of the fits of one scene, as JSON (`Report::new`).
 pub fn report_json(
     data_file: &str,
     spec: ModelSpec,
     grouping: &GroupRule,
     sf: &SceneFits,
 ) -> serde_json::Value {
-    json!({
-        "rrfit_version": env!("CARGO_PKG_VERSION"),
-        "data_file": data_file,
-        "scene": {
-            "material": sf.material,
-            "wavelength_um": sf.wavelength_um,
-            "channels": sf.channels,
-            "convention": sf.convention,
-            "truncate_backscatter": sf.truncate_backscatter,
-            "model": spec.kind,
-            "grouping": grouping,
-        },
-        "setup_s": sf.setup_s,
-        "fits": fit_records(spec.kind, sf),
-        "skipped": sf.skipped,
-        "notes": sf.notes,
-    })
+    // A report of plain data always serializes; null would only hide a bug.
+    serde_json::to_value(Report::new(data_file, spec, grouping, sf))
+        .expect("a report serializes to JSON")
 }
 
-/// Every fit as serialized, with its model (`model`) added to the record.
-fn fit_records(kind: ModelKind, sf: &SceneFits) -> Vec<serde_json::Value> {
-    sf.fits
-        .iter()
-        .map(|f| {
-            let mut v = json!(f);
-            if let Some(m) = v.as_object_mut() {
-                m.insert("model".into(), json!(kind));
-            }
-            v
-        })
-        .collect()
-}
-
-/// What `rrfit cross` needs of a report.
-#[derive(Clone, Debug, Deserialize)]
-pub struct ReportIn {
-    pub data_file: String,
-    pub scene: SceneIn,
-    pub fits: Vec<FitIn>,
-}
-
-#[derive(Clone, Debug, Deserialize)]
-pub struct SceneIn {
-    pub material: String,
-    pub wavelength_um: f64,
-    pub channels: Vec<Channel>,
-    pub convention: Convention,
-    pub truncate_backscatter: bool,
-    /// Absent in reports of rrfit before incidence groups: discrete angles.
-    #[serde(default)]
-    pub grouping: GroupRule,
-    /// Absent in reports written before it was recorded (the model was rr then).
-    #[serde(default)]
-    pub model: ModelKind,
-}
-
-#[derive(Clone, Debug, Deserialize)]
-pub struct FitIn {
-    pub label: String,
-    pub theta_i_deg: Vec<f64>,
-    /// Absent in reports of rrfit before incidence groups: the fit's (first) angle.
-    #[serde(default)]
-    pub theta_i_range: Option<IncidenceRange>,
-    pub params: Params,
-    /// Absent in reports written before it was recorded: the scene's model.
-    #[serde(default)]
-    pub model: Option<ModelKind>,
-}
-
-impl FitIn {
-    /// The 'all' fit (its label is [`FitScope::ALL_LABEL`]).
+impl ReportFit {
+    /// The 'all' fit (its label is [`crate::fit::FitScope::ALL_LABEL`]).
     pub fn is_all(&self) -> bool {
-        FitScope::of_label(&self.label) == FitScope::All
+        self.fit.is_all()
     }
 }
 
-impl ReportIn {
+impl Report {
     /// The fits of the scene's model (a comparison report holds other models' fits too).
-    pub fn own_fits(&self) -> impl Iterator<Item = &FitIn> {
+    pub fn own_fits(&self) -> impl Iterator<Item = &ReportFit> {
         self.fits
             .iter()
             .filter(|f| f.model.is_none_or(|m| m == self.scene.model))
@@ -114,10 +123,121 @@ impl ReportIn {
                 .own_fits()
                 .filter(|f| !f.is_all())
                 .filter_map(|f| {
-                    GroupFit::from_fit(&f.label, f.theta_i_range, &f.theta_i_deg, f.params)
+                    let r = &f.fit;
+                    GroupFit::from_fit(&r.label, r.theta_i_range, &r.theta_i_deg, r.params)
                 })
                 .collect(),
-            all: self.own_fits().find(|f| f.is_all()).map(|f| f.params),
+            all: self.own_fits().find(|f| f.is_all()).map(|f| f.fit.params),
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fit::{Correlation, TracePoint};
+    use crate::model::Params;
+    use crate::refine::{StderrMethod, StopReason};
+
+    fn scene_fits(fit: FitResult) -> SceneFits {
+        SceneFits {
+            material: "paint".into(),
+            wavelength_um: 0.633,
+            channels: vec![Channel::Pp],
+            convention: Convention::Mueller,
+            truncate_backscatter: false,
+            setup_s: 0.25,
+            fits: vec![fit],
+            skipped: Vec::new(),
+            notes: vec!["a note".into()],
+        }
+    }
+
+    /// A fit whose record uses every field, non-finite numbers included.
+    fn full_fit() -> FitResult {
+        let old: Report = serde_json::from_value(minimal_report()).expect("reads");
+        FitResult {
+            n_points: 20,
+            weighted_log_error: Some(0.11),
+            at_bounds: vec!["q=lo".into()],
+            stderr: [("rho_s".to_string(), Some(0.5)), ("q".to_string(), None)].into(),
+            stderr_method: StderrMethod::LadSandwich,
+            correlations: vec![Correlation {
+                a: "s".into(),
+                b: "q".into(),
+                r: -0.97,
+            }],
+            warnings: vec!["q and s are correlated".into()],
+            condition_jtj: f64::INFINITY,
+            basin_count: 3,
+            refinements: 4,
+            candidates: 4096,
+            top_k: 32,
+            stop_reason: StopReason::MaxIterations,
+            iterations: 200,
+            search_log_error: f64::INFINITY,
+            time_s: 0.75,
+            trace: vec![TracePoint {
+                t_s: 0.5,
+                delta: 0.2,
+            }],
+            log_error_by_angle: vec![(30.0, 0.1)],
+            ..old.fits[0].fit.clone()
+        }
+    }
+
+    /// A report as an early rrfit wrote it: no version, grouping, model or counts.
+    fn minimal_report() -> serde_json::Value {
+        serde_json::json!({
+            "data_file": "paint.csv",
+            "scene": {"material": "paint", "wavelength_um": 0.633, "channels": ["pp"],
+                      "convention": "mueller"},
+            "fits": [{"label": "30", "theta_i_deg": [30.0], "log_error": 0.1,
+                      "params": {"rho_d": 0.01, "rho_s": 1.0, "s": 0.2, "q": 2.0,
+                                 "n": 1.5, "kappa": 0.0}}]
+        })
+    }
+
+    #[test]
+    fn a_written_report_reads_back_to_the_same_fits() {
+        let sf = scene_fits(full_fit());
+        let spec = ModelSpec::default();
+        let text =
+            serde_json::to_string(&report_json("paint.csv", spec, &GroupRule::default(), &sf))
+                .expect("writes");
+        let back: Report = serde_json::from_str(&text).expect("reads");
+        assert_eq!(back.fits.len(), 1);
+        assert_eq!(back.fits[0].fit, sf.fits[0]);
+        assert_eq!(back.fits[0].model, Some(spec.kind));
+        assert_eq!(back.scene.channels, sf.channels);
+        assert_eq!(back.notes, sf.notes);
+        assert_eq!(back.setup_s, sf.setup_s);
+    }
+
+    #[test]
+    fn a_report_of_an_earlier_version_reads_with_the_defaults() {
+        let rep: Report = serde_json::from_value(minimal_report()).expect("reads");
+        let f = &rep.fits[0].fit;
+        assert_eq!(f.params.q, 2.0);
+        assert_eq!(f.log_error, 0.1);
+        assert_eq!(f.stop_reason, StopReason::Converged);
+        assert_eq!(f.stderr_method, StderrMethod::LeastSquares);
+        assert!(f.condition_jtj.is_infinite() && f.search_log_error.is_infinite());
+        assert!(f.time_s.is_nan());
+        assert!(f.channels.is_empty() && f.trace.is_empty() && f.n_points == 0);
+        assert_eq!(rep.scene.model, ModelKind::Rr);
+        assert_eq!(rep.fits[0].model, None);
+        assert!(rep.rrfit_version.is_empty() && rep.skipped.is_empty());
+    }
+
+    #[test]
+    fn a_report_without_fits_params_is_refused_with_the_field() {
+        let mut v = minimal_report();
+        v["fits"][0]
+            .as_object_mut()
+            .expect("object")
+            .remove("params");
+        let e = serde_json::from_value::<Report>(v).expect_err("params are required");
+        assert!(e.to_string().contains("params"), "{e}");
     }
 }

@@ -3,18 +3,16 @@
 //! `rrfit fit --json`, read back with every field the tables show) and the plot as a PNG
 //! (`report::plot::fit_plot`, the figure of `rrfit fit --out`).
 
-use std::collections::BTreeMap;
 use std::path::Path;
 
 use serde::Deserialize;
 use serde_json::{Value, json};
 
 use crate::data::{DataError, Layout, LoadOptions, Loaded, load_file_with, parse_bytes};
-use crate::fit::{Correlation, FitResult, SceneFits};
+use crate::fit::{FitResult, SceneFits};
 use crate::io::{WriteError, write_atomic};
 use crate::model::{Channel, Convention, ModelKind, ModelSpec, PARAM_NAMES, ParamSpace, Params};
-use crate::refine::StopReason;
-use crate::report::json::report_json;
+use crate::report::json::{Report, report_json};
 use crate::report::plot::{PlotError, Series, fit_plot};
 
 use super::state::{FitRun, ViewerState};
@@ -282,197 +280,54 @@ pub struct LoadedReport {
     pub fits: SceneFits,
 }
 
-#[derive(Deserialize)]
-struct ReportRecord {
-    data_file: String,
-    scene: SceneRecord,
-    /// Absent in reports written before it was recorded.
-    #[serde(default)]
-    setup_s: f64,
-    fits: Vec<FitRecord>,
-}
-
-#[derive(Deserialize)]
-struct SceneRecord {
-    material: String,
-    wavelength_um: f64,
-    channels: Vec<Channel>,
-    convention: Convention,
-    #[serde(default)]
-    truncate_backscatter: bool,
-    #[serde(default)]
-    model: ModelKind,
-}
-
-/// One fit of a report. Numbers that JSON could not hold (infinities) were written as null.
-#[derive(Deserialize)]
-struct FitRecord {
-    label: String,
-    theta_i_deg: Vec<f64>,
-    #[serde(default)]
-    theta_i_range: Option<crate::data::IncidenceRange>,
-    #[serde(default)]
-    channels: Vec<Channel>,
-    #[serde(default)]
-    n_points: usize,
-    params: Params,
-    log_error: Option<f64>,
-    #[serde(default)]
-    weighted_log_error: Option<f64>,
-    #[serde(default)]
-    at_bounds: Vec<String>,
-    #[serde(default)]
-    stderr: BTreeMap<String, Option<f64>>,
-    /// Absent in reports written before it was recorded: least squares.
-    #[serde(default)]
-    stderr_method: crate::refine::StderrMethod,
-    #[serde(default)]
-    correlations: Vec<CorrelationRecord>,
-    #[serde(default)]
-    warnings: Vec<String>,
-    #[serde(default)]
-    condition_jtj: Option<f64>,
-    #[serde(default)]
-    basin_count: usize,
-    #[serde(default)]
-    refinements: usize,
-    #[serde(default)]
-    candidates: u64,
-    #[serde(default)]
-    top_k: usize,
-    #[serde(default)]
-    stop_reason: Option<String>,
-    #[serde(default)]
-    iterations: u64,
-    #[serde(default)]
-    search_log_error: Option<f64>,
-    #[serde(default)]
-    time_s: Option<f64>,
-    #[serde(default)]
-    trace: Vec<(Option<f64>, Option<f64>)>,
-    #[serde(default)]
-    log_error_by_angle: Vec<(Option<f64>, Option<f64>)>,
-    /// Absent in reports written before it was recorded.
-    #[serde(default)]
-    phase_s: crate::fit::PhaseTimes,
-    /// Absent in reports written before it was recorded: the scene's model.
-    #[serde(default)]
-    model: Option<ModelKind>,
-}
-
-#[derive(Deserialize)]
-struct CorrelationRecord {
-    a: String,
-    b: String,
-    r: Option<f64>,
-}
-
-fn stop_reason(text: Option<&str>) -> Result<StopReason, String> {
-    match text.unwrap_or("converged") {
-        "converged" => Ok(StopReason::Converged),
-        "max_iterations" => Ok(StopReason::MaxIterations),
-        "stalled" => Ok(StopReason::Stalled),
-        other => Err(format!(
-            "unknown stop_reason '{other}' (expected converged, max_iterations or stalled)"
-        )),
-    }
-}
-
-fn pairs(v: Vec<(Option<f64>, Option<f64>)>) -> Vec<(f64, f64)> {
-    v.into_iter()
-        .map(|(a, b)| (a.unwrap_or(f64::NAN), b.unwrap_or(f64::INFINITY)))
-        .collect()
-}
-
-impl FitRecord {
-    fn into_result(self, scene_channels: &[Channel]) -> Result<FitResult, String> {
-        let stop = stop_reason(self.stop_reason.as_deref())
-            .map_err(|e| format!("fit {}: {e}", self.label))?;
-        let params = checked_params(self.params).map_err(|e| format!("fit {}: {e}", self.label))?;
-        Ok(FitResult {
-            channels: if self.channels.is_empty() {
-                scene_channels.to_vec()
-            } else {
-                self.channels
-            },
-            theta_i_deg: self.theta_i_deg,
-            theta_i_range: self.theta_i_range,
-            n_points: self.n_points,
-            params,
-            log_error: self.log_error.unwrap_or(f64::INFINITY),
-            weighted_log_error: self.weighted_log_error,
-            at_bounds: self.at_bounds,
-            stderr: self.stderr,
-            stderr_method: self.stderr_method,
-            correlations: self
-                .correlations
-                .into_iter()
-                .map(|c| Correlation {
-                    a: c.a,
-                    b: c.b,
-                    r: c.r.unwrap_or(f64::NAN),
-                })
-                .collect(),
-            warnings: self.warnings,
-            condition_jtj: self.condition_jtj.unwrap_or(f64::INFINITY),
-            basin_count: self.basin_count,
-            refinements: self.refinements,
-            candidates: self.candidates,
-            top_k: self.top_k,
-            stop_reason: stop,
-            iterations: self.iterations,
-            search_log_error: self.search_log_error.unwrap_or(f64::INFINITY),
-            time_s: self.time_s.unwrap_or(f64::NAN),
-            phase_s: self.phase_s,
-            trace: pairs(self.trace)
-                .into_iter()
-                .map(|(t_s, delta)| crate::fit::TracePoint { t_s, delta })
-                .collect(),
-            log_error_by_angle: pairs(self.log_error_by_angle),
-            label: self.label,
-        })
-    }
-}
-
 fn parse_report(path: &str, value: &Value) -> Result<LoadedReport, FileError> {
     let content = |message: String| FileError::Content {
         path: path.to_string(),
         message,
     };
-    let rec = ReportRecord::deserialize(value)
+    let rep = Report::deserialize(value)
         .map_err(|e| content(format!("not an rrfit fit report ({e})")))?;
-    if rec.fits.is_empty() {
+    if rep.fits.is_empty() {
         return Err(content("the report holds no fit".into()));
     }
-    let channels = rec.scene.channels.clone();
-    let model = rec.scene.model;
+    let scene = rep.scene;
     // A comparison report (`rrfit fit --model a,b`) holds every model's fits: the scene's
     // model's are shown.
-    let fits = rec
+    let fits = rep
         .fits
         .into_iter()
-        .filter(|f| f.model.is_none_or(|m| m == model))
-        .map(|f| f.into_result(&channels))
+        .filter(|f| f.model.is_none_or(|m| m == scene.model))
+        .map(|f| checked_fit(f.fit, &scene.channels))
         .collect::<Result<Vec<_>, _>>()
         .map_err(content)?;
     Ok(LoadedReport {
-        data_file: rec.data_file,
+        data_file: rep.data_file,
         spec: ModelSpec {
-            kind: rec.scene.model,
-            convention: rec.scene.convention,
+            kind: scene.model,
+            convention: scene.convention,
         },
         fits: SceneFits {
-            material: rec.scene.material,
-            wavelength_um: rec.scene.wavelength_um,
-            channels,
-            convention: rec.scene.convention,
-            truncate_backscatter: rec.scene.truncate_backscatter,
-            setup_s: rec.setup_s,
+            material: scene.material,
+            wavelength_um: scene.wavelength_um,
+            channels: scene.channels,
+            convention: scene.convention,
+            truncate_backscatter: scene.truncate_backscatter,
+            setup_s: rep.setup_s,
             fits,
             skipped: Vec::new(),
             notes: Vec::new(),
         },
     })
+}
+
+/// A fit of a report with checked parameters; a fit of a report that predates the fits'
+/// own channels gets the scene's.
+fn checked_fit(mut fit: FitResult, scene_channels: &[Channel]) -> Result<FitResult, String> {
+    fit.params = checked_params(fit.params).map_err(|e| format!("fit {}: {e}", fit.label))?;
+    if fit.channels.is_empty() {
+        fit.channels = scene_channels.to_vec();
+    }
+    Ok(fit)
 }
 
 /// Reads a fit report (`rrfit fit --json`, or one the viewer saved).
