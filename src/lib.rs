@@ -12,7 +12,7 @@ pub mod cli;
 pub mod data;
 pub mod fit;
 pub mod gpu;
-pub mod io;
+pub(crate) mod io;
 pub mod model;
 pub mod refine;
 pub mod report;

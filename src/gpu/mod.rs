@@ -3,7 +3,7 @@
 //! model evaluator (`model::gpu`) build their kernels on it.
 
 pub mod context;
-pub mod kernel;
+pub(crate) mod kernel;
 pub mod shaders;
 
 pub use context::{AdapterPolicy, GpuContext, GpuError};

@@ -2,11 +2,11 @@
 //! with the same function name, in the same order; tests hold the two together.
 
 pub mod brdf;
-pub mod channel;
+pub(crate) mod channel;
 pub mod complex;
 pub mod distribution;
 pub mod facet;
-pub mod geometry;
+pub(crate) mod geometry;
 pub mod gpu;
 pub mod log_error;
 pub mod params;

@@ -12,10 +12,10 @@
 //! counts and a trace of the log error delta (thesis Eq. 29) against time; the figure of merit
 //! reported is always delta, the solver minimizes 0.5 sum r^2.
 
-pub mod jacobian;
-pub mod lm;
-pub mod problem;
-pub mod uncertainty;
+pub(crate) mod jacobian;
+pub(crate) mod lm;
+pub(crate) mod problem;
+pub(crate) mod uncertainty;
 
 use std::sync::{Arc, Mutex};
 use std::time::Instant;
@@ -105,7 +105,7 @@ type TracePoints = Arc<Mutex<Vec<(f64, DVector<f64>, f64)>>>;
 
 /// Records the internal point and its delta after init and after every accepted step, with
 /// its time. delta comes from the residuals the solver already holds
-/// (`problem::delta_of_residuals`), so the trace costs no model evaluations.
+/// (`problem::weighted_delta_of_residuals`), so the trace costs no model evaluations.
 struct TraceObserver {
     start: Instant,
     soft_l1: Option<f64>,

@@ -147,12 +147,8 @@ pub fn soft_l1(r: f64, eps: f64) -> (f64, f64) {
 /// with s = sqrt(r^2 + eps^2), so r^2 = (r'^2 / 2) (2 eps + r'^2 / 2); +inf where one is not
 /// finite or there are none. Equal to `log_error` at the same point up to rounding; lets the
 /// solver's trace use the residuals it already has instead of evaluating the model again.
-pub fn delta_of_residuals(soft_l1: Option<f64>, r: &DVector<f64>) -> f64 {
-    weighted_delta_of_residuals(soft_l1, None, r)
-}
-
-/// `delta_of_residuals` of a weighted problem (`FitProblem::weights`): the residuals are
-/// sqrt(w_k) times the transformed ones; the result is the weighted delta (1/N) sum w_k |r_k|.
+/// With `weights` (`FitProblem::weights`) the residuals are sqrt(w_k) times the transformed
+/// ones and the result is the weighted delta (1/N) sum w_k |r_k|.
 pub fn weighted_delta_of_residuals(
     soft_l1: Option<f64>,
     weights: Option<&[f64]>,

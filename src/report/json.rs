@@ -136,7 +136,6 @@ impl Report {
 mod tests {
     use super::*;
     use crate::fit::{Correlation, TracePoint};
-    use crate::model::Params;
     use crate::refine::{StderrMethod, StopReason};
 
     fn scene_fits(fit: FitResult) -> SceneFits {

@@ -3,7 +3,7 @@
 pub mod compare;
 pub mod cross;
 pub mod figures;
-pub mod hemisphere;
+pub(crate) mod hemisphere;
 pub mod json;
 pub mod plot;
 pub mod tables;

@@ -161,7 +161,11 @@ where
 
 /// Writes an 8-bit RGB image as PNG (the png crate; plotters' own encoder would pull in the
 /// whole image crate).
-fn encode_png(file: &std::fs::File, size: (u32, u32), rgb: &[u8]) -> Result<(), png::EncodingError> {
+fn encode_png(
+    file: &std::fs::File,
+    size: (u32, u32),
+    rgb: &[u8],
+) -> Result<(), png::EncodingError> {
     let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), size.0, size.1);
     encoder.set_color(png::ColorType::Rgb);
     encoder.set_depth(png::BitDepth::Eight);

@@ -4,7 +4,7 @@
 pub mod cpu;
 pub mod gpu;
 pub mod plan;
-pub mod sequence;
+pub(crate) mod sequence;
 pub mod subset;
 pub mod topk;
 

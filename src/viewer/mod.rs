@@ -12,15 +12,15 @@
 //! - `gpu`: eframe's device opened with the search's limits and shared with it;
 //! - `app` and `panels`: the eframe app and its egui panels, which only read results.
 
-pub mod app;
-pub mod files;
+pub(crate) mod app;
+pub(crate) mod files;
 pub mod gpu;
 pub mod hemi_view;
-pub mod overlay;
-pub mod panels;
+pub(crate) mod overlay;
+pub(crate) mod panels;
 pub mod state;
-pub mod views;
-pub mod worker;
+pub(crate) mod views;
+pub(crate) mod worker;
 
 pub use app::{ViewerApp, ViewerOptions, run};
 pub use state::ViewerState;
