@@ -33,10 +33,12 @@ pub struct ViewerOptions {
 /// What the panels ask the app to do.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Action {
-    StartFit,
+    /// Fit the scene.
+    Start,
     /// Fit the second model picked for the overlay.
-    StartOverlayFit,
-    CancelFit,
+    StartOverlay,
+    /// Cancel the fit under way.
+    Cancel,
 }
 
 /// A run under way, as the fit panel shows it.
@@ -288,9 +290,9 @@ impl ViewerApp {
             panels::plots::main_plot(ui, &mut self.state);
         });
         match action {
-            Some(Action::StartFit) => self.start_fit(&ctx),
-            Some(Action::StartOverlayFit) => self.start_overlay_fit(&ctx),
-            Some(Action::CancelFit) => self.cancel_fit(),
+            Some(Action::Start) => self.start_fit(&ctx),
+            Some(Action::StartOverlay) => self.start_overlay_fit(&ctx),
+            Some(Action::Cancel) => self.cancel_fit(),
             None => {}
         }
         self.update_title(&ctx);

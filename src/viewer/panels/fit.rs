@@ -69,13 +69,13 @@ pub fn show(
                     .add_enabled(can, egui::Button::new("Fit"))
                     .on_hover_text("Search and refine the selected scene (the full pipeline)");
                 if r.clicked() {
-                    action = Some(Action::StartFit);
+                    action = Some(Action::Start);
                 }
             }
             Some(s) => {
                 let r = ui.add_enabled(!s.cancelling, egui::Button::new("Cancel"));
                 if r.clicked() {
-                    action = Some(Action::CancelFit);
+                    action = Some(Action::Cancel);
                 }
             }
         }
@@ -130,7 +130,7 @@ fn overlay_rows(ui: &mut egui::Ui, st: &mut ViewerState, running: bool) -> Optio
             .add_enabled(can, egui::Button::new("Fit second model"))
             .on_hover_text("Fit the selected scene with the second model, same settings");
         if r.clicked() {
-            action = Some(Action::StartOverlayFit);
+            action = Some(Action::StartOverlay);
         }
     });
     let Some(run) = st.overlay.run_on(st.scene.as_ref()) else {
