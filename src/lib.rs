@@ -7,6 +7,8 @@
 //! The entry point for a caller is [`Fit`] (see [`api`]): load a file with [`load`], select a
 //! scene with [`SceneSelector`], fit it; `examples/` holds programs that do this.
 
+#![warn(missing_docs)]
+
 pub mod api;
 pub mod cli;
 pub mod data;

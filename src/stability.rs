@@ -41,6 +41,7 @@ pub const TARGET_LN_F: f64 = 1e-3;
 /// The grid: parameter sets times geometries, evaluated for every channel.
 #[derive(Clone, Debug)]
 pub struct Grid {
+    /// The parameter sets, each evaluated at every geometry.
     pub params: Vec<Params>,
     /// (theta_i, signed theta_s, phi_s) in degrees.
     pub geometries: Vec<[f64; 3]>,
@@ -125,10 +126,13 @@ impl Grid {
 
 /// What the region tests look at, all from the f64 reference.
 pub struct PairInfo<'a> {
+    /// The parameter set.
     pub params: &'a Params,
+    /// The geometry's per-point terms.
     pub terms: &'a PointTerms,
     /// (theta_i, theta_s, phi_s), degrees.
     pub geometry: [f64; 3],
+    /// The channel evaluated.
     pub channel: Channel,
     /// |n~|.
     pub abs_n: f64,
@@ -137,7 +141,9 @@ pub struct PairInfo<'a> {
     /// |x| / (|A_i A_s cos ps| + |eps sin ti sin ts|) for the numerator of Q_pp as printed,
     /// x = A_i A_s cos ps - eps sin ti sin ts: 1 where its terms do not cancel, 0 at a zero.
     pub pp_printed_ratio: f64,
+    /// ln f of the f64 reference (-inf where the model is exactly 0).
     pub ln_f: f64,
+    /// ln D of the f64 reference.
     pub ln_d: f64,
 }
 
@@ -181,9 +187,13 @@ fn pp_printed_ratio(em1: C64, t: &PointTerms) -> f64 {
 
 /// A region where f32 is at risk: when a value belongs to it, and what the code does there.
 pub struct Region {
+    /// Short name, as the report's tables show it.
     pub name: &'static str,
+    /// When a value belongs to the region, in words.
     pub condition: &'static str,
+    /// What the code does there, in words.
     pub handling: &'static str,
+    /// Whether a value belongs to the region.
     pub test: fn(&PairInfo) -> bool,
 }
 
@@ -243,14 +253,21 @@ pub fn regions() -> Vec<Region> {
 /// Error statistics of a set of values.
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct Stats {
+    /// How many values the figures cover.
     pub values: u64,
+    /// Values where a quantity is finite in the reference and not on the GPU (must be 0).
     pub nonfinite_unexpected: u64,
+    /// Values where a quantity is not finite in the reference and the GPU gives the same.
     pub nonfinite_expected: u64,
+    /// Values where a quantity is not finite in the reference and the GPU gives another result.
     pub nonfinite_mismatch: u64,
+    /// max |ln f_gpu - ln f_cpu| where both are finite.
     pub max_abs_err_ln_f: f64,
     /// max |ln f_gpu - ln f_cpu| / max(|ln f_cpu|, 1).
     pub max_scaled_err_ln_f: f64,
+    /// max |Q_gpu / Q_cpu - 1| of the polarization factor (|T_ab|^2 for Priest-Germer).
     pub max_rel_err_q: f64,
+    /// max |ln D_gpu - ln D_cpu| / max(|ln D_cpu|, 1).
     pub max_rel_err_ln_d: f64,
 }
 
@@ -272,23 +289,36 @@ impl Stats {
 pub struct Worst {
     /// "ln_f", "q_ss", ..., "q_unp" or "ln_d".
     pub quantity: &'static str,
+    /// The error of `quantity`, in its measure (module docs).
     pub error: f64,
+    /// The channel evaluated.
     pub channel: Channel,
+    /// The parameter set.
     pub params: Params,
+    /// Incident angle, degrees.
     pub theta_i_deg: f64,
+    /// Signed scatter angle, degrees.
     pub theta_s_deg: f64,
+    /// Scatter azimuth, degrees.
     pub phi_s_deg: f64,
+    /// The f64 reference's value of the logarithm compared (ln f, ln Q_ab, ln |T_ab|^2 or ln D).
     pub cpu: f64,
+    /// The f32 GPU model's value of it.
     pub gpu: f64,
+    /// The names of the regions the value lies in.
     pub regions: Vec<&'static str>,
 }
 
 /// One region's figures.
 #[derive(Clone, Debug, Serialize)]
 pub struct RegionReport {
+    /// The region's name (`Region::name`).
     pub name: &'static str,
+    /// When a value belongs to the region, in words.
     pub condition: &'static str,
+    /// What the code does there, in words.
     pub handling: &'static str,
+    /// The error statistics of the region's values.
     #[serde(flatten)]
     pub stats: Stats,
     /// The value with the largest ln f error in the region.
@@ -298,43 +328,65 @@ pub struct RegionReport {
 /// The largest relative errors of Q per channel, and of ln D.
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct MaxRel {
+    /// Largest relative error of Q_ss (|T_ss|^2 for Priest-Germer), as `Stats::max_rel_err_q`.
     pub q_ss: f64,
+    /// Largest relative error of Q_sp.
     pub q_sp: f64,
+    /// Largest relative error of Q_ps.
     pub q_ps: f64,
+    /// Largest relative error of Q_pp.
     pub q_pp: f64,
+    /// Largest relative error of the unpolarized factor.
     pub q_unp: f64,
+    /// Largest relative error of ln D over every channel, as `Stats::max_rel_err_ln_d`.
     pub ln_d: f64,
 }
 
 /// Seconds spent on each side.
 #[derive(Clone, Copy, Debug, Default, Serialize)]
 pub struct TimeSplit {
+    /// Seconds of GPU evaluation over every channel.
     pub gpu: f64,
+    /// Seconds of the f64 reference and the comparison over every channel.
     pub cpu: f64,
 }
 
 /// The report (`rrfit stability --json` writes it as is).
 #[derive(Clone, Debug, Serialize)]
 pub struct StabilityReport {
+    /// The name of the GPU adapter that ran the f32 model.
     pub adapter: String,
+    /// The model evaluated (kind and convention).
     pub model: ModelSpec,
+    /// How many parameter sets the grid holds.
     pub parameter_sets: usize,
+    /// How many geometries the grid holds.
     pub geometries: usize,
+    /// The channels evaluated (every channel).
     pub channels: Vec<Channel>,
+    /// Values compared: parameter sets x geometries x channels.
     pub values: u64,
+    /// Over the whole grid, as `Stats::nonfinite_unexpected` (must be 0).
     pub nonfinite_unexpected: u64,
+    /// Over the whole grid, as `Stats::nonfinite_expected`.
     pub nonfinite_expected: u64,
+    /// Over the whole grid, as `Stats::nonfinite_mismatch` (must be 0).
     pub nonfinite_mismatch: u64,
+    /// max |ln f_gpu - ln f_cpu| over the whole grid (the target is `TARGET_LN_F`).
     pub max_abs_err_ln_f: f64,
+    /// max |ln f_gpu - ln f_cpu| / max(|ln f_cpu|, 1) over the whole grid.
     pub max_scaled_err_ln_f: f64,
+    /// The largest relative errors of Q per channel, and of ln D.
     pub max_rel_err: MaxRel,
     /// The worst values of ln f over all channels, then the worst of each Q and of ln D.
     pub worst: Vec<Worst>,
+    /// The figures of each region, in the order of `regions()`.
     pub regions: Vec<RegionReport>,
     /// The values in none of the regions.
     pub elsewhere: Stats,
     /// The value with the largest ln f error among them.
     pub elsewhere_worst: Option<Worst>,
+    /// Seconds spent on the GPU and on the CPU.
     pub time_s: TimeSplit,
 }
 

@@ -11,18 +11,25 @@ use crate::model::{Channel, EvalPoint, Geometry, ModelSpec, Params, PointTerms, 
 /// What to generate.
 #[derive(Clone, Debug)]
 pub struct SynthSpec {
+    /// The material label written on every row.
     pub material: String,
+    /// Wavelength in micrometres, written on every row.
     pub wavelength_um: f64,
+    /// The parameters the data are generated from.
     pub params: Params,
+    /// The model (kind and convention) that generates the data.
     pub model: ModelSpec,
+    /// Incident angles, degrees, of the in-plane and hemisphere geometries.
     pub theta_i_deg: Vec<f64>,
     /// Signed scatter angles of the in-plane grid ([`SynthGeometry::InPlane`]).
     pub theta_s_deg: Vec<f64>,
+    /// The channels generated: one row per channel at every direction.
     pub channels: Vec<Channel>,
     /// Standard deviation of ln x around ln f (0.02 = 2 % log-normal noise).
     pub noise: f64,
     /// Values below the floor are set to the floor (a detector's noise floor); 0 for none.
     pub floor: f64,
+    /// Seed of the noise draws (and, on a stream of their own, of the random directions).
     pub seed: u64,
 }
 
@@ -32,7 +39,9 @@ pub const RANDOM_THETA_S_MAX_DEG: f64 = 85.0;
 /// Incident angles drawn uniformly between `lo` and `hi` (degrees, 0 <= lo <= hi < 90).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct IncidenceRange {
+    /// Lowest incident angle, degrees.
     pub lo: f64,
+    /// Highest incident angle, degrees.
     pub hi: f64,
 }
 
@@ -45,11 +54,16 @@ pub enum SynthGeometry {
     /// At each theta_i, rings theta_s = 0, STEP, 2 STEP, ... below 90 degrees; a ring holds
     /// [`ring_azimuths`] directions, about STEP degrees apart on the sphere, phi_s = 0 and 180
     /// among them.
-    Hemisphere { step_deg: f64 },
+    Hemisphere {
+        /// STEP in degrees: the rings' spacing, and about the directions' spacing on each ring.
+        step_deg: f64,
+    },
     /// `count` directions uniform in solid angle up to [`RANDOM_THETA_S_MAX_DEG`], phi_s uniform,
     /// each with its own theta_i uniform in `theta_i` (drawn from the seed).
     Random {
+        /// How many directions.
         count: usize,
+        /// The range each direction's incident angle is drawn from.
         theta_i: IncidenceRange,
     },
 }
@@ -58,23 +72,35 @@ pub enum SynthGeometry {
 /// theta_s >= 0 and phi_s in (-180, 180] (the data convention).
 #[derive(Clone, Debug, PartialEq)]
 pub struct SynthRow {
+    /// The row's channel.
     pub channel: Channel,
+    /// Incident angle, degrees.
     pub theta_i_deg: f64,
+    /// Scatter angle, degrees (signed in plane).
     pub theta_s_deg: f64,
+    /// Scatter azimuth, degrees.
     pub phi_s_deg: f64,
+    /// The noisy BRDF, 1/sr, at least `SynthSpec::floor`.
     pub brdf: f64,
 }
 
+/// Why a data set could not be generated.
 #[derive(Debug, thiserror::Error)]
 pub enum SynthError {
+    /// The model is not finite and positive at one row's direction and channel.
     #[error(
         "the model is not finite and positive at theta_i = {theta_i_deg}, theta_s = {theta_s_deg}, phi_s = {phi_s_deg} ({channel}): ln f = {ln_f}; use rho_d > 0 or other parameters"
     )]
     NotPositive {
+        /// The row's channel.
         channel: Channel,
+        /// Incident angle, degrees.
         theta_i_deg: f64,
+        /// Scatter angle, degrees.
         theta_s_deg: f64,
+        /// Scatter azimuth, degrees.
         phi_s_deg: f64,
+        /// The model's ln f there (not finite).
         ln_f: f64,
     },
 }

@@ -43,6 +43,7 @@ impl SceneArgs {
         load_data(path, self.material.clone(), self.skip_bad).map(|l| l.dataset)
     }
 
+    /// The scene selector these options describe; fails on a bad `--theta-i` or `--theta-i-bins`.
     pub fn selector(&self) -> Result<SceneSelector, InputError> {
         Ok(SceneSelector {
             material: self.material.clone(),
@@ -153,6 +154,7 @@ pub struct ModelArgs {
 }
 
 impl ModelArgs {
+    /// The model and channel scale convention chosen.
     pub fn spec(&self) -> crate::model::ModelSpec {
         crate::model::ModelSpec {
             kind: self.model,
@@ -160,6 +162,7 @@ impl ModelArgs {
         }
     }
 
+    /// The parameter space: thesis Table 2's bounds with `--bounds` and `--fix` applied.
     pub fn space(&self) -> Result<crate::model::ParamSpace, crate::model::params::ParamError> {
         let mut space = crate::model::ParamSpace::default();
         if let Some(b) = &self.bounds {
@@ -179,7 +182,9 @@ pub enum BackendChoice {
     /// llvmpipe is slower than the CPU twin, so auto does not pick it)
     #[default]
     Auto,
+    /// The GPU, software renderers included; an error when no adapter opens
     Gpu,
+    /// The CPU twin (the search in f64), without opening a GPU
     Cpu,
 }
 
@@ -200,12 +205,14 @@ impl BackendChoice {
 
 /// The evaluator a command runs its searches on, and why that one.
 pub struct OpenedBackend {
+    /// The opened GPU searcher; None means the searches run on the CPU twin.
     pub gpu: Option<crate::search::GpuSearcher>,
     /// One line for the terminal header and the report, e.g. "CPU (auto: ...)".
     pub why: String,
 }
 
 impl OpenedBackend {
+    /// The search backend for a search or fit: the GPU when one was opened, else the CPU twin.
     pub fn backend(&self) -> crate::search::Backend<'_> {
         backend(&self.gpu)
     }

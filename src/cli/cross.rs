@@ -49,7 +49,9 @@ pub fn run(a: CrossArgs) -> anyhow::Result<()> {
 
 /// A fit report's text with the name it is known by (its path) for messages.
 pub struct NamedReport {
+    /// The report's path as given, used in error messages.
     pub name: String,
+    /// The report's JSON text.
     pub text: String,
 }
 
@@ -73,12 +75,16 @@ impl NamedReport {
 /// The fits of one or more reports, read for `rrfit cross`: the first report's scene and
 /// model, and each report's source channel with its fits.
 pub struct CrossSources {
+    /// The first report's scene: material, wavelength, convention and grouping of the data.
     pub scene: ReportScene,
+    /// The model the reports' scenes name (rr when none names one).
     pub model: ModelKind,
+    /// One source channel and its fits per report, in the order given.
     pub sources: Vec<SourceFits>,
 }
 
 impl CrossSources {
+    /// Parses the reports; fails on one that is not a fit report or is a joint fit.
     pub fn from_reports(reports: &[NamedReport]) -> Result<Self, InputError> {
         let mut sources = Vec::new();
         let mut scene = None;

@@ -54,6 +54,7 @@ pub fn run(a: EvalArgs) -> anyhow::Result<()> {
 pub struct EvalTable {
     /// theta_i_deg, theta_s_deg, phi_s_deg, the factor names ([`factor_names`]), d, f.
     pub names: Vec<String>,
+    /// One row per geometry row of the input, in its order, values in the order of `names`.
     pub rows: Vec<[f64; 9]>,
 }
 

@@ -36,6 +36,7 @@ pub struct Interrupted(pub String);
 #[error("{0}")]
 pub struct InputError(pub String);
 
+/// The parsed command line: one subcommand.
 #[derive(Parser, Debug)]
 #[command(
     name = "rrfit",
@@ -44,10 +45,12 @@ pub struct InputError(pub String);
     long_about = None
 )]
 pub struct Cli {
+    /// The subcommand to run, with its arguments.
     #[command(subcommand)]
     pub command: Command,
 }
 
+/// The subcommands of `rrfit`.
 #[derive(Subcommand, Debug)]
 pub enum Command {
     /// List the materials, wavelengths, channels and incident angles in a data file (validates it)
@@ -74,6 +77,8 @@ pub enum Command {
     View(view::ViewArgs),
 }
 
+/// The binary's entry point: parses the arguments, runs the command, and prints an error as one
+/// `rrfit: error: ...` line with exit code 2 for bad input, 130 when interrupted, else 1.
 pub fn main() -> ExitCode {
     // Output piped into `head` and the like ends quietly, as for other command-line tools,
     // instead of a panic in println!.
@@ -100,6 +105,7 @@ pub fn main() -> ExitCode {
     }
 }
 
+/// Runs the parsed command; its errors are left to the caller (`main` prints and maps them).
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Scenes(a) => scenes::run(a),

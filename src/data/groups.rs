@@ -38,7 +38,9 @@ pub struct ThetaBins {
      edges within [0, 90] such as 0,15,30,45,60,75,90)"
 )]
 pub struct BinsError {
+    /// The specification as given (edges given as numbers are joined with commas).
     pub text: String,
+    /// What is wrong with it, worded to follow the text ("is not strictly ascending").
     pub why: String,
 }
 
@@ -105,6 +107,7 @@ impl ThetaBins {
         }
     }
 
+    /// The bin edges in degrees: at least two, strictly ascending, within [0, 90].
     pub fn edges(&self) -> &[f64] {
         &self.edges
     }
@@ -175,8 +178,11 @@ pub enum RangeKind {
 /// The incident angles a group covers.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct IncidenceRange {
+    /// Lower end in degrees: the smallest measured angle, or the bin's lower edge.
     pub lo_deg: f64,
+    /// Upper end in degrees: the largest measured angle, or the bin's upper edge.
     pub hi_deg: f64,
+    /// Measured angles or a bin, which decides whether `hi_deg` itself belongs to the range.
     pub kind: RangeKind,
 }
 
@@ -224,6 +230,7 @@ impl IncidenceRange {
 pub struct IncidenceGroup {
     /// "30" (a discrete angle, as the thesis' tables) or "10-20" (a bin).
     pub label: String,
+    /// The incident angles the group covers.
     pub range: IncidenceRange,
     /// The distinct incident angles of its points, ascending.
     pub theta_i_deg: Vec<f64>,

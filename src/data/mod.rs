@@ -104,8 +104,11 @@ pub struct SkippedRow {
 /// A loaded file with how it was laid out and what was skipped.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Loaded {
+    /// The validated rows (each row of a Mueller file already turned into five, one per channel).
     pub dataset: Dataset,
+    /// Which layout the header showed.
     pub layout: Layout,
+    /// The Mueller rows left out under [`LoadOptions::skip_bad`], in file order; empty otherwise.
     pub skipped: Vec<SkippedRow>,
 }
 
@@ -128,12 +131,19 @@ impl Loaded {
 /// One validated measurement row.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Row {
+    /// Free-text material label, never empty; a file may hold several materials.
     pub material: String,
+    /// Wavelength in micrometres, > 0.
     pub wavelength_um: f64,
+    /// The polarization channel (`polarization` column): incident state, then detected state.
     pub channel: Channel,
+    /// Incident polar angle in degrees, 0 <= theta_i < 90.
     pub theta_i_deg: f64,
+    /// Scatter polar angle in degrees, |theta_s| < 90; signed in-plane (> 0 on the specular side).
     pub theta_s_deg: f64,
+    /// Scatter azimuth in degrees from the forward in-plane direction; 0 for in-plane rows.
     pub phi_s_deg: f64,
+    /// Measured BRDF in sr^-1, > 0.
     pub brdf: f64,
     /// 1-based line number in the file (the header is line 1).
     pub line: u64,
@@ -144,14 +154,18 @@ pub struct Row {
 pub struct Dataset {
     /// The file path as given (or the label passed to [`parse_bytes`]).
     pub source: String,
+    /// The measurement rows (each row of a Mueller file gives five, one per channel).
     pub rows: Vec<Row>,
 }
 
 /// One row of a geometry file (`rrfit eval`): only the three angle columns, degrees.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GeometryRow {
+    /// Incident polar angle in degrees, 0 <= theta_i < 90.
     pub theta_i_deg: f64,
+    /// Scatter polar angle in degrees, |theta_s| < 90; signed in-plane (> 0 on the specular side).
     pub theta_s_deg: f64,
+    /// Scatter azimuth in degrees from the forward in-plane direction; 0 for in-plane rows.
     pub phi_s_deg: f64,
     /// 1-based line number in the file (the header is line 1).
     pub line: u64,
@@ -170,20 +184,31 @@ pub enum DataError {
     /// The file could not be read at all.
     #[error("cannot read {path}: {source}")]
     Io {
+        /// The path as given.
         path: String,
+        /// The operating system's error.
         source: std::io::Error,
     },
     /// The file's content is invalid at one line (and possibly one column).
     #[error("{file}:{line}: {}{message}", column_prefix(.column))]
     Invalid {
+        /// The file path as given (or the label passed to [`parse_bytes`]).
         file: String,
+        /// 1-based file line (the header is line 1).
         line: u64,
+        /// The column's name; None when the problem is the whole line (such as its column count).
         column: Option<String>,
+        /// What is wrong and what was expected.
         message: String,
     },
     /// The file is fine, but the requested scene is ambiguous or absent.
     #[error("{file}: {message}")]
-    Selection { file: String, message: String },
+    Selection {
+        /// The file path as given (or the label passed to [`parse_bytes`]).
+        file: String,
+        /// Why no single scene matches, with the choices the file offers.
+        message: String,
+    },
 }
 
 impl DataError {

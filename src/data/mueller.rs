@@ -48,10 +48,15 @@ pub const MUELLER_ELEMENT_TOL: f64 = 0.05;
 /// One row of a Mueller file, as stored (degrees, micrometres).
 #[derive(Clone, Debug, PartialEq)]
 pub struct MuellerRow {
+    /// `lambda`: wavelength in micrometres, > 0.
     pub wavelength_um: f64,
+    /// `thetai`: incident polar angle, |thetai| < 90; negative means the source at `phi + 180`.
     pub thetai_deg: f64,
+    /// `phi`: the source's azimuth in NIST's frame when thetai > 0 (0 in NIST's files).
     pub phi_deg: f64,
+    /// `thetar`: scatter polar angle, |thetar| < 90; negative means the azimuth `phir + 180`.
     pub thetar_deg: f64,
+    /// `phir`: scatter azimuth in NIST's frame (the specular direction at 0 in NIST's files).
     pub phir_deg: f64,
     /// The Mueller BRDF element f_r11 in sr^-1.
     pub f11: f64,
@@ -65,9 +70,21 @@ pub struct MuellerRow {
 #[derive(Clone, Debug, PartialEq)]
 pub enum Unphysical {
     /// |m_ij| > 1 + [`MUELLER_ELEMENT_TOL`]; `i`, `j` are 1-based.
-    Element { i: usize, j: usize, value: f64 },
+    Element {
+        /// Row of the element, 1..=4.
+        i: usize,
+        /// Column of the element, 1..=4.
+        j: usize,
+        /// The normalized element m_ij as read.
+        value: f64,
+    },
     /// A channel computed from the matrix is not positive.
-    Channel { channel: Channel, value: f64 },
+    Channel {
+        /// The channel that is not positive (the first found; f_r11 is checked first).
+        channel: Channel,
+        /// Its value in sr^-1.
+        value: f64,
+    },
 }
 
 impl Unphysical {

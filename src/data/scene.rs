@@ -11,7 +11,9 @@ use crate::model::{Channel, EvalPoint, Geometry, PointTerms};
 /// of it (after the earlier filters); `theta_i_deg: None` means every incident angle.
 #[derive(Clone, Debug, Default)]
 pub struct SceneSelector {
+    /// The material label (trimmed, matched exactly); None = the only one in the file.
     pub material: Option<String>,
+    /// Wavelength in micrometres (within [`super::WAVELENGTH_REL_TOL`]); None = the only one.
     pub wavelength_um: Option<f64>,
     /// Empty = "the only one in the file"; several = a joint scene holding all their points.
     pub channels: Vec<Channel>,
@@ -30,10 +32,15 @@ pub const OUT_OF_PLANE_SIN: f64 = 1e-9;
 /// One measurement of a scene.
 #[derive(Clone, Debug)]
 pub struct Point {
+    /// Incident polar angle in degrees, 0 <= theta_i < 90.
     pub theta_i_deg: f64,
+    /// Scatter polar angle in degrees, |theta_s| < 90; signed in-plane (> 0 on the specular side).
     pub theta_s_deg: f64,
+    /// Scatter azimuth in degrees from the forward in-plane direction; 0 for in-plane rows.
     pub phi_s_deg: f64,
+    /// Measured BRDF in sr^-1, > 0.
     pub brdf: f64,
+    /// The polarization channel this measurement belongs to.
     pub channel: Channel,
     /// 1-based line number in the file.
     pub line: u64,
@@ -66,12 +73,17 @@ impl Point {
 /// The points to fit: one material at one wavelength, in file order.
 #[derive(Clone, Debug)]
 pub struct Scene {
+    /// The data set's source: the file path as given, or the label it was parsed under.
     pub source: String,
+    /// The material label of every point.
     pub material: String,
+    /// Wavelength in micrometres (the value as in the file).
     pub wavelength_um: f64,
+    /// The selected channels, in the order asked for; several make a joint scene.
     pub channels: Vec<Channel>,
     /// Distinct incident angles of the points, ascending.
     pub theta_i_deg: Vec<f64>,
+    /// Whether the backscatter side (theta_s_deg <= 0) was dropped.
     pub truncate_backscatter: bool,
     /// How the incident angles form groups, as resolved for the whole selection (automatic
     /// bins already chosen), so that every subset groups alike.

@@ -36,8 +36,11 @@ const MAX_LABEL: usize = 60;
 /// The rows of one material, wavelength and channel.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SceneSummary {
+    /// The material label.
     pub material: String,
+    /// Wavelength in micrometres (the first of the rows within [`super::WAVELENGTH_REL_TOL`]).
     pub wavelength_um: f64,
+    /// The polarization channel of these rows.
     pub channel: Channel,
     /// Incident angles (ascending) with the number of points at each.
     pub theta_i_deg: Vec<(f64, usize)>,

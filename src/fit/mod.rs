@@ -39,7 +39,9 @@ use trace::Trace;
 /// reports its `label` is [`FitScope::ALL_LABEL`]).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum FitScope {
+    /// One incidence group's points.
     Group,
+    /// Every point of the scene, all incidence groups together.
     All,
 }
 
@@ -74,9 +76,14 @@ pub enum Weights {
 /// How a fit searches and refines.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FitOptions {
+    /// Candidates the search evaluates (rounded up to a power of two, at most 2^30).
     pub candidates: u64,
+    /// K: how many search candidates, spread over basins (`search::topk`), start a refinement.
     pub top_k: usize,
+    /// Seed of the search's scrambled Sobol sequence of candidates.
     pub seed: u64,
+    /// Settings of the Levenberg-Marquardt refinements; `strategy` limits the iterations of
+    /// the probes and sets those of the polish.
     pub lm: LmConfig,
     /// The weighting of 'all' and joint fits (the search ranks unweighted either way).
     pub weights: Weights,
@@ -112,7 +119,9 @@ impl Default for FitOptions {
 /// One correlation between two fitted parameters.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Correlation {
+    /// The first parameter's name (`PARAM_NAMES`).
     pub a: String,
+    /// The second parameter's name.
     pub b: String,
     /// NaN (null in JSON) where not defined.
     #[serde(deserialize_with = "crate::io::nonfinite::nan_f64")]
@@ -131,10 +140,14 @@ pub struct FitResult {
     pub theta_i_deg: Vec<f64>,
     /// The incidence group's range (None for 'all').
     pub theta_i_range: Option<IncidenceRange>,
+    /// The distinct channels of the fit's points, in channel order.
     #[serde(default)]
     pub channels: Vec<Channel>,
+    /// How many points the fit covers (all of them, also where the search ranked on a subset).
     #[serde(default)]
     pub n_points: usize,
+    /// The answer: the parameters of the lowest delta (the weighted one, when weighted) that
+    /// the refinements and the polish reached.
     pub params: Params,
     /// delta as defined: the unweighted mean over the points.
     #[serde(
@@ -159,6 +172,8 @@ pub struct FitResult {
     /// Parameters that the data do not determine, in words.
     #[serde(default)]
     pub warnings: Vec<String>,
+    /// Condition number of the column-equilibrated J^T W J at the answer (inf when singular, 1
+    /// with nothing estimated).
     #[serde(
         default = "crate::io::nonfinite::infinity",
         deserialize_with = "crate::io::nonfinite::f64"
@@ -167,14 +182,19 @@ pub struct FitResult {
     /// How many of the K refinements ended within 1 % of the best delta.
     #[serde(default)]
     pub basin_count: usize,
+    /// How many refinements ran: one per start, the search's top candidates.
     #[serde(default)]
     pub refinements: usize,
+    /// How many candidates the search evaluated (the count asked for, rounded up to a power of 2).
     #[serde(default)]
     pub candidates: u64,
+    /// The K asked for: how many of the search's candidates were to start a refinement.
     #[serde(default)]
     pub top_k: usize,
+    /// Why the refinement (or polish stage) that gave the answer stopped.
     #[serde(default)]
     pub stop_reason: StopReason,
+    /// Levenberg-Marquardt iterations of the refinement that gave the answer, its polish included.
     #[serde(default)]
     pub iterations: u64,
     /// The best delta of the search alone, before refinement.
@@ -183,6 +203,7 @@ pub struct FitResult {
         deserialize_with = "crate::io::nonfinite::f64"
     )]
     pub search_log_error: f64,
+    /// Wall-clock seconds of the fit, search to result (the scene's `setup_s` not included).
     #[serde(default = "crate::io::nonfinite::nan")]
     pub time_s: f64,
     /// Where time_s went.
@@ -253,16 +274,30 @@ pub struct PhaseTimes {
 /// Why a fit could not be made.
 #[derive(Debug, thiserror::Error)]
 pub enum FitError {
+    /// The search's GPU work failed.
     #[error(transparent)]
     Gpu(#[from] GpuError),
+    /// No refinement reached a finite delta: no start gives a finite, positive model at all points.
     #[error(
         "fit {label}: no candidate gives a finite, positive model at all {n_points} points (check the bounds and fixed parameters)"
     )]
-    NoFiniteStart { label: String, n_points: usize },
+    NoFiniteStart {
+        /// The fit's label (a group's, or "all").
+        label: String,
+        /// How many points the fit covers.
+        n_points: usize,
+    },
+    /// Every row of a cross-polarized fit lies in the plane of incidence, where the model's
+    /// cross-polarized factor vanishes and the data say nothing of the specular parameters.
     #[error(
         "fit {channel}: every {channel} row lies in the plane of incidence (phi_s = 0 or 180 deg), where the {model} model's cross-polarized factor is 0 (Q_sp = Q_ps = 0; Priest-Germer T_sp = T_ps = 0): the model is rho_d / pi alone and says nothing of rho_s, s, q, n or kappa; fit {channel} on out-of-plane rows (phi_s other than 0 and 180), or fit ss, pp or unpolarized (alone, or with {channel} in a joint fit --channels)"
     )]
-    CrossInPlane { channel: Channel, model: ModelKind },
+    CrossInPlane {
+        /// The scene's (first) channel: sp or ps.
+        channel: Channel,
+        /// The model, one whose cross-polarized factor vanishes in the plane (rr, Priest-Germer).
+        model: ModelKind,
+    },
 }
 
 /// The in-plane cross-polarized check: a scene of sp and/or ps only, every row in the plane of

@@ -25,13 +25,19 @@ pub enum FitMode {
 /// The fits of one scene.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SceneFits {
+    /// The material label of the scene's points.
     pub material: String,
+    /// Wavelength in micrometres.
     pub wavelength_um: f64,
+    /// The scene's channels, in the order asked for; several make a joint scene.
     pub channels: Vec<Channel>,
+    /// The channel-scale convention of the model fitted.
     pub convention: Convention,
+    /// Whether the backscatter side (theta_s_deg <= 0) was dropped.
     pub truncate_backscatter: bool,
     /// Seconds of set-up before the first fit (GPU pipeline builds), not in any fit's time_s.
     pub setup_s: f64,
+    /// The fits made: the incidence groups' in group order, then 'all'.
     pub fits: Vec<FitResult>,
     /// Fits not run: groups (or the whole scene) with too few points.
     pub skipped: Vec<SkippedFit>,
@@ -59,9 +65,11 @@ pub const MIN_POINTS_PER_FREE_PARAM: usize = 4;
 pub struct SkippedFit {
     /// The group's label, or "all".
     pub label: String,
+    /// How many points the fit would have covered.
     pub n_points: usize,
     /// The fewest points a fit of this space runs on.
     pub min_points: usize,
+    /// Why, in words: the point count against the minimum.
     pub reason: String,
 }
 

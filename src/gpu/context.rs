@@ -8,26 +8,51 @@ use std::sync::{Arc, Mutex};
 /// A GPU failure, with what the user can do about it.
 #[derive(Debug, Clone, thiserror::Error)]
 pub enum GpuError {
+    /// No adapter could be had; the string is appended to the message as it stands (it starts
+    /// with its own separator, e.g. ": ..." or " named like ...").
     #[error(
         "no GPU adapter found{0} (install a Vulkan driver, e.g. Debian's mesa-vulkan-drivers, or use --backend cpu)"
     )]
     NoAdapter(String),
+    /// The adapter was found, but opening a device on it (with the limits asked for) failed.
     #[error("cannot open the GPU device {adapter}: {message} (try --backend cpu)")]
-    Device { adapter: String, message: String },
+    Device {
+        /// The adapter's name, as wgpu reports it.
+        adapter: String,
+        /// wgpu's reason.
+        message: String,
+    },
+    /// A validation error caught by an error scope, or an uncaptured error recorded on the
+    /// device.
     #[error(
         "GPU validation error in {what}: {message} (this is a bug in rrfit; --backend cpu avoids it)"
     )]
-    Validation { what: String, message: String },
+    Validation {
+        /// The operation that was checked, e.g. "readback copy" or "staging buffer".
+        what: String,
+        /// wgpu's error text.
+        message: String,
+    },
+    /// An out-of-memory error caught by an error scope.
     #[error(
         "GPU out of memory in {what} (use fewer candidates, a smaller scene, or --backend cpu)"
     )]
-    OutOfMemory { what: String },
+    OutOfMemory {
+        /// The operation that ran out of memory.
+        what: String,
+    },
+    /// The device was lost (recorded by its callback) or a poll of it failed; the string says why.
     #[error("GPU device lost: {0} (try again, or use --backend cpu)")]
     DeviceLost(String),
+    /// A buffer the work needs exceeds the device's per-buffer limit, or the scene has no
+    /// points; the string says which.
     #[error("the scene is too big for this GPU: {0} (or use --backend cpu)")]
     TooBig(String),
+    /// Mapping a staging buffer for reading failed; the string is wgpu's reason.
     #[error("GPU readback failed: {0} (try --backend cpu)")]
     Readback(String),
+    /// [`AdapterPolicy::Hardware`] refused a software renderer; the string is its name and
+    /// backend.
     #[error(
         "the GPU adapter {0} is a software renderer, slower than the CPU twin (--backend gpu uses it all the same)"
     )]
@@ -52,9 +77,13 @@ pub fn is_software(info: &wgpu::AdapterInfo) -> bool {
 
 /// The device and what is known about it.
 pub struct GpuContext {
+    /// The logical device everything is created on.
     pub device: wgpu::Device,
+    /// The device's queue, for writes and submissions.
     pub queue: wgpu::Queue,
+    /// Name, backend and device type of the adapter the device was opened on.
     pub adapter_info: wgpu::AdapterInfo,
+    /// The limits the device was opened with (or, for a wrapped device, its own).
     pub limits: wgpu::Limits,
     lost: Arc<Mutex<Option<String>>>,
     uncaptured: Arc<Mutex<Vec<String>>>,

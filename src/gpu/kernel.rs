@@ -22,8 +22,11 @@ pub trait Specialization: Copy + Eq + Hash {
 /// (binding, writable), shared by the layout builder and the layout test.
 #[derive(Clone, Copy, Debug)]
 pub struct BindingTable {
+    /// Binding number of the config buffer.
     pub config: u32,
+    /// Size of the config struct in bytes, the binding's minimum size.
     pub config_size: u64,
+    /// The storage buffers as (binding, writable by the shader), with no minimum size.
     pub storage: &'static [(u32, bool)],
 }
 

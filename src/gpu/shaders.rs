@@ -39,20 +39,35 @@ pub fn compose(body: &str) -> String {
     out
 }
 
+/// The full source of the search shader (`search.wgsl` after the shared files).
 pub fn search_source() -> String {
     compose(PIPELINES[0].1)
 }
 
+/// The full source of the model evaluation shader (`evaluate.wgsl` after the shared files).
 pub fn evaluate_source() -> String {
     compose(PIPELINES[1].1)
 }
 
+/// Why naga rejected a composed module.
 #[derive(Debug, thiserror::Error)]
 pub enum ShaderError {
+    /// The WGSL does not parse.
     #[error("shader {name} does not parse: {message}")]
-    Parse { name: String, message: String },
+    Parse {
+        /// The name the module was validated under.
+        name: String,
+        /// naga's diagnostic, rendered against the composed source.
+        message: String,
+    },
+    /// The module parses but fails naga's validation.
     #[error("shader {name} does not validate: {message}")]
-    Validate { name: String, message: String },
+    Validate {
+        /// The name the module was validated under.
+        name: String,
+        /// naga's diagnostic, rendered against the composed source.
+        message: String,
+    },
 }
 
 /// Parses and validates a composed module with naga, returning the module and its info.

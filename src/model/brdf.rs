@@ -88,7 +88,9 @@ impl FromStr for ModelKind {
 /// The model and the channel convention together.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub struct ModelSpec {
+    /// Which model is fitted.
     pub kind: ModelKind,
+    /// Which channel scales c_s, c_d apply (MODEL.md).
     pub convention: Convention,
 }
 
@@ -159,6 +161,7 @@ pub struct ModelAt {
 }
 
 impl ModelAt {
+    /// Forms the parameter-only parts of `p` for `spec`; no incident angle is formed yet.
     pub fn new(spec: ModelSpec, p: &Params) -> Self {
         Self {
             spec,
@@ -217,15 +220,19 @@ impl ModelAt {
 /// ln f at one point and its parts (`ModelAt::parts`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LnFParts {
+    /// ln D(th), the slope distribution at the point's half-angle (thesis Eq. 28).
     pub ln_d: f64,
     /// ln(1 + u), u = tan^2 th / (2 s^2).
     pub ln_1p_u: f64,
+    /// `ln_index_term`: the index-dependent factor of the specular term, in log form.
     pub ln_index: f64,
     /// ln c_d, the channel's diffuse scale.
     pub ln_c_d: f64,
+    /// ln rho_s of the parameters.
     pub ln_rho_s: f64,
     /// 1 / (2 s^2): u = tan^2 th times this.
     pub u_per_tan2: f64,
+    /// ln f, the whole model (specular and diffuse terms) at the point.
     pub ln_f: f64,
 }
 

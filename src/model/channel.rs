@@ -9,14 +9,21 @@ use std::str::FromStr;
 )]
 #[serde(rename_all = "lowercase")]
 pub enum Channel {
+    /// s-polarized incident, s-polarized detected.
     Ss,
+    /// s-polarized incident, p-polarized detected.
     Sp,
+    /// p-polarized incident, s-polarized detected.
     Ps,
+    /// p-polarized incident, p-polarized detected.
     Pp,
+    /// Unpolarized source, polarization-insensitive detector: the four channels combined
+    /// (MODEL.md).
     Unpolarized,
 }
 
 impl Channel {
+    /// Every channel, in `code` order.
     pub const ALL: [Channel; 5] = [
         Channel::Ss,
         Channel::Sp,
@@ -48,10 +55,12 @@ impl Channel {
         }
     }
 
+    /// The channel of a shader code (`code`'s inverse); None for a code out of range.
     pub fn from_code(code: u32) -> Option<Channel> {
         Channel::ALL.get(code as usize).copied()
     }
 
+    /// Whether this is one of the four polarized channels (not `Unpolarized`).
     pub fn is_polarized(self) -> bool {
         self != Channel::Unpolarized
     }
@@ -94,6 +103,7 @@ pub enum Convention {
 }
 
 impl Convention {
+    /// The name on the command line and in JSON.
     pub fn name(self) -> &'static str {
         match self {
             Convention::Thesis => "thesis",
@@ -101,6 +111,7 @@ impl Convention {
         }
     }
 
+    /// Index used by the shaders; keep in sync with `shaders/shared/model.wgsl`.
     pub fn code(self) -> u32 {
         match self {
             Convention::Thesis => 0,

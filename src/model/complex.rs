@@ -4,11 +4,14 @@
 /// A complex number `re + i im`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct C64 {
+    /// The real part.
     pub re: f64,
+    /// The imaginary part.
     pub im: f64,
 }
 
 impl C64 {
+    /// `re + i im`.
     pub const fn new(re: f64, im: f64) -> Self {
         Self { re, im }
     }

@@ -117,7 +117,9 @@ pub fn ln_abs2_sum(a: C64, b: C64) -> f64 {
 /// f64: x_vac = k_p cos 2 beta - k_s (n~ -> 1) and x_cond = k_p - k_s (|eps| -> inf).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FacetLimits {
+    /// k_p cos 2 beta - k_s, the limit for n~ -> 1 (eps -> 1).
     pub x_vac: f64,
+    /// k_p - k_s, the limit for |eps| -> inf (a perfect conductor).
     pub x_cond: f64,
 }
 

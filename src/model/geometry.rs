@@ -10,12 +10,16 @@ use super::facet::{FacetCoefficients, FacetLimits, facet_coefficients};
 /// One incident/scattered direction pair, radians.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Geometry {
+    /// Incident polar angle theta_i from the surface normal, radians.
     pub theta_i: f64,
+    /// Scattered polar angle theta_s, radians; signed in plane (> 0 on the specular side).
     pub theta_s: f64,
+    /// Scattered azimuth phi_s from the forward in-plane direction, radians (0 in plane).
     pub phi_s: f64,
 }
 
 impl Geometry {
+    /// A geometry from its angles in radians.
     pub fn new(theta_i: f64, theta_s: f64, phi_s: f64) -> Self {
         Self {
             theta_i,
@@ -24,6 +28,7 @@ impl Geometry {
         }
     }
 
+    /// A geometry from its angles in degrees (stored in radians).
     pub fn from_degrees(theta_i_deg: f64, theta_s_deg: f64, phi_s_deg: f64) -> Self {
         Self::new(
             theta_i_deg.to_radians(),
@@ -37,11 +42,17 @@ impl Geometry {
 /// The GPU receives the same fields as f32 (`model::gpu::GpuPoint`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PointTerms {
+    /// cos theta_i.
     pub cos_ti: f64,
+    /// sin theta_i.
     pub sin_ti: f64,
+    /// cos theta_s.
     pub cos_ts: f64,
+    /// sin theta_s (negative for a signed in-plane theta_s < 0).
     pub sin_ts: f64,
+    /// cos phi_s.
     pub cos_ps: f64,
+    /// sin phi_s.
     pub sin_ps: f64,
     /// tan^2 th of the half vector, from its components (no tan of an angle near 90 degrees).
     pub tan2_th: f64,
@@ -61,6 +72,7 @@ pub struct PointTerms {
     pub x_pp_conductor: f64,
     /// 2 ln |cos ps| and 2 ln |sin ps|: the azimuth factors of Q_ss and of Q_sp, Q_ps.
     pub ln_cos2_ps: f64,
+    /// 2 ln |sin ps|: the azimuth factor of Q_sp and Q_ps (-inf in plane).
     pub ln_sin2_ps: f64,
     /// cos 2 td = w_i . w_s (the facet model's Fresnel r_p needs it; from cos td in f32 it
     /// would cancel near td = 45 degrees).
@@ -76,6 +88,7 @@ pub struct PointTerms {
 }
 
 impl PointTerms {
+    /// Forms every term of the point at `g`.
     pub fn new(g: Geometry) -> Self {
         let (sin_ti, cos_ti) = g.theta_i.sin_cos();
         let (sin_ts, cos_ts) = g.theta_s.sin_cos();

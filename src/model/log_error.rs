@@ -8,8 +8,11 @@ use super::params::Params;
 /// One data point ready for evaluation: its geometry terms, channel and ln of the measurement.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EvalPoint {
+    /// The parameter-free terms of the point's geometry.
     pub terms: PointTerms,
+    /// The polarization channel the point was measured in.
     pub channel: Channel,
+    /// ln x, the log of the measured BRDF value.
     pub ln_x: f64,
 }
 

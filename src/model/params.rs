@@ -8,10 +8,15 @@ pub const PARAM_NAMES: [&str; 6] = ["rho_d", "rho_s", "s", "q", "n", "kappa"];
 
 /// Index of each parameter in `Params::to_array`.
 pub const RHO_D: usize = 0;
+/// Index of rho_s.
 pub const RHO_S: usize = 1;
+/// Index of s.
 pub const S: usize = 2;
+/// Index of q.
 pub const Q: usize = 3;
+/// Index of n.
 pub const N: usize = 4;
+/// Index of kappa.
 pub const KAPPA: usize = 5;
 
 /// s = 0 is singular (MODEL.md): the default lower bound of s is this small positive floor.
@@ -20,19 +25,27 @@ pub const S_FLOOR: f64 = 1e-6;
 /// One parameter set of Eq. 27.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Params {
+    /// The diffuse (Lambertian) coefficient; thesis bounds [0, 1].
     pub rho_d: f64,
+    /// The specular scale; thesis bounds [0, 1000].
     pub rho_s: f64,
+    /// The Hyper-Cauchy width; thesis bounds (0, 10] (s = 0 is singular).
     pub s: f64,
+    /// The Hyper-Cauchy shape; thesis bounds [1.5, 10] (q = 3/2 is the Cauchy distribution).
     pub q: f64,
+    /// The real part of the complex index n~ = n + i kappa; thesis bounds [1, 100].
     pub n: f64,
+    /// The imaginary part (absorption) of the complex index; thesis bounds [0, 100].
     pub kappa: f64,
 }
 
 impl Params {
+    /// The six values in `PARAM_NAMES` order.
     pub fn to_array(&self) -> [f64; 6] {
         [self.rho_d, self.rho_s, self.s, self.q, self.n, self.kappa]
     }
 
+    /// A parameter set from six values in `PARAM_NAMES` order.
     pub fn from_array(a: [f64; 6]) -> Self {
         Self {
             rho_d: a[RHO_D],
@@ -58,29 +71,54 @@ impl fmt::Display for Params {
     }
 }
 
+/// Why a parameter, fixed-value or bounds setting was rejected.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ParamError {
+    /// A comma-separated part is not `name=value` (for bounds, `name=lo:hi`); the string is the
+    /// part.
     #[error(
         "'{0}' is not name=value (expected e.g. rho_d=0.05,rho_s=1,s=0.2,q=2,n=1.5,kappa=0.01)"
     )]
     Syntax(String),
+    /// A name that is none of `PARAM_NAMES`.
     #[error("unknown parameter '{0}' (expected one of rho_d, rho_s, s, q, n, kappa)")]
     Unknown(String),
+    /// A value that does not parse as a finite number.
     #[error("parameter {name}: '{text}' is not a finite number")]
-    NotANumber { name: String, text: String },
+    NotANumber {
+        /// The parameter it was given for.
+        name: String,
+        /// The text as given.
+        text: String,
+    },
+    /// The same parameter assigned twice in one setting.
     #[error("parameter {0} is given twice")]
     Duplicate(String),
+    /// A full parameter set lacks this parameter.
     #[error("parameter {0} is missing (all six are needed: rho_d, rho_s, s, q, n, kappa)")]
     Missing(String),
+    /// A value outside the parameter's bounds.
     #[error("parameter {name} = {value} is outside [{lo}, {hi}]")]
     OutOfBounds {
+        /// The parameter.
         name: String,
+        /// The value given.
         value: f64,
+        /// Its lower bound.
         lo: f64,
+        /// Its upper bound.
         hi: f64,
     },
+    /// Unusable bounds: lower not below upper, lower negative, s not above 0 or q not above 1.
     #[error("bounds of {name}: lower {lo} must be below upper {hi}, both finite")]
-    BadBounds { name: String, lo: f64, hi: f64 },
+    BadBounds {
+        /// The parameter.
+        name: String,
+        /// The lower bound given.
+        lo: f64,
+        /// The upper bound given.
+        hi: f64,
+    },
 }
 
 /// Parses `name=value` pairs separated by commas into (index, value), in input order.
@@ -109,6 +147,7 @@ pub fn parse_assignments(text: &str) -> Result<Vec<(usize, f64)>, ParamError> {
     Ok(out)
 }
 
+/// The index of a parameter name in `PARAM_NAMES`; None for an unknown name.
 pub fn param_index(name: &str) -> Option<usize> {
     PARAM_NAMES.iter().position(|n| *n == name)
 }
@@ -131,7 +170,9 @@ impl FromStr for Params {
 /// Bounds and fixed values: the space a search and a fit move in.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ParamSpace {
+    /// Lower bounds, in `PARAM_NAMES` order.
     pub lo: [f64; 6],
+    /// Upper bounds, in `PARAM_NAMES` order.
     pub hi: [f64; 6],
     /// `Some(v)`: the parameter is fixed at v and is not a search dimension.
     pub fixed: [Option<f64>; 6],
@@ -194,6 +235,7 @@ impl ParamSpace {
         Ok(self)
     }
 
+    /// Whether `v` lies within the bounds of parameter `i` (inclusive); OutOfBounds if not.
     pub fn check(&self, i: usize, v: f64) -> Result<(), ParamError> {
         if v < self.lo[i] || v > self.hi[i] {
             return Err(ParamError::OutOfBounds {
@@ -211,6 +253,7 @@ impl ParamSpace {
         (0..6).filter(|&i| self.fixed[i].is_none()).collect()
     }
 
+    /// `p` with fixed parameters set to their values and free ones clamped to their bounds.
     pub fn clamp(&self, p: Params) -> Params {
         let mut a = p.to_array();
         for (i, v) in a.iter_mut().enumerate() {

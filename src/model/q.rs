@@ -60,7 +60,9 @@ pub fn ln_q_all(em1: C64, pt: &PointTerms) -> [f64; 4] {
 /// (`ModelAt`). `need` as in `ln_q_some`: the factors of the other channels are NaN.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct IncidenceQ {
+    /// eps - 1 of the index these parts belong to.
     pub em1: C64,
+    /// cos ti of the incident angle they belong to (`ModelAt` compares it to reuse them).
     pub cos_ti: f64,
     a_i: C64,
     /// ln |cos ti + A_i|^2 (s-type denominator).

@@ -84,6 +84,8 @@ pub struct DerivativesAt {
 }
 
 impl DerivativesAt {
+    /// The parameters' parts of `spec` at `p`, formed once; the incident-angle parts are formed
+    /// on first use and kept while the incident angle repeats.
     pub fn new(spec: ModelSpec, p: &Params) -> Self {
         Self {
             spec,

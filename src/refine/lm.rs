@@ -93,15 +93,19 @@ pub enum StallReason {
 /// How the solver itself ended (argmin adds `MaxItersReached`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum LmTermination {
+    /// A convergence test passed, and which one.
     Converged(ConvergedBy),
+    /// The solver could not make progress, and why.
     Stalled(StallReason),
 }
 
 impl LmTermination {
+    /// Whether the solver converged (a stall is not a success).
     pub fn was_successful(self) -> bool {
         matches!(self, LmTermination::Converged(_))
     }
 
+    /// A one-line description, also the message of argmin's `SolverExit` for a stall.
     pub fn text(self) -> &'static str {
         match self {
             LmTermination::Converged(ConvergedBy::CostChange) => {

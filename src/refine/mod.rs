@@ -81,6 +81,8 @@ pub enum StopReason {
 /// The result of `refine`.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct LmOutcome {
+    /// The refined parameters: argmin's best (lowest-cost) point, or the clamped start when the
+    /// solver never ran.
     pub params: Params,
     /// delta = mean |ln x - ln f| (`rrfit::model::log_error`) at `params`; the weighted delta
     /// for a weighted problem (`FitProblem::delta`).
@@ -91,6 +93,7 @@ pub struct LmOutcome {
     pub iterations: u64,
     /// Residual evaluations (passes of the model over the points; Jacobians not counted).
     pub evaluations: u64,
+    /// Why the refinement stopped.
     pub stop: StopReason,
     /// (seconds since `refine` started, delta) at the start and after every accepted step.
     pub trace: Vec<(f64, f64)>,

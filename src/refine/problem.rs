@@ -82,13 +82,24 @@ pub enum Coord {
     /// u = x.
     Linear,
     /// u = ln(x - lo + offset).
-    Log { lo: f64, offset: f64 },
+    Log {
+        /// Lower bound of the parameter's box (finite), in its units.
+        lo: f64,
+        /// The offset c of `LOG_OFFSET`, in the parameter's units.
+        offset: f64,
+    },
     /// u = ln(x^2 - lo^2 + offset^2), for kappa (lo >= 0): the model is even in kappa, so it
     /// is smooth in kappa^2 with a nonzero derivative at kappa = 0.
-    SquaredLog { lo: f64, offset: f64 },
+    SquaredLog {
+        /// Lower bound of kappa's box (finite, >= 0).
+        lo: f64,
+        /// The offset c of `LOG_OFFSET` for kappa; it enters squared.
+        offset: f64,
+    },
 }
 
 impl Coord {
+    /// The internal coordinate u of physical value x.
     pub fn to_internal(self, x: f64) -> f64 {
         match self {
             Coord::Linear => x,
@@ -97,6 +108,8 @@ impl Coord {
         }
     }
 
+    /// The physical value x at internal coordinate u, the inverse of `to_internal` (`SquaredLog`
+    /// clamps x^2 at 0 before the square root).
     pub fn to_physical(self, u: f64) -> f64 {
         match self {
             Coord::Linear => u,
@@ -121,8 +134,11 @@ impl Coord {
 /// One fit: the model, the points, and the space (bounds, fixed values) it moves in.
 #[derive(Clone, Debug)]
 pub struct FitProblem {
+    /// The model and channel convention fitted.
     pub spec: ModelSpec,
+    /// The measured points (geometry terms, channel, ln x), one residual each.
     pub points: Vec<EvalPoint>,
+    /// Bounds and fixed values of the six parameters.
     pub space: ParamSpace,
     /// `Some(eps)`: the solver's residuals are `soft_l1(r_k, eps)`, so least squares minimizes
     /// a smoothed sum |r_k| (delta itself as eps -> 0); `None`: plain r_k.
@@ -177,6 +193,7 @@ pub fn weighted_delta_of_residuals(
 }
 
 impl FitProblem {
+    /// A plain least-squares problem: residuals r_k, no soft-L1 transform, no weights.
     pub fn new(spec: ModelSpec, points: Vec<EvalPoint>, space: ParamSpace) -> Self {
         Self {
             spec,

@@ -22,10 +22,13 @@ pub fn all_models() -> Vec<ModelKind> {
 /// Why a model list does not parse.
 #[derive(Debug, thiserror::Error, PartialEq, Eq)]
 pub enum ModelListError {
+    /// An item that names no model, with `ModelKind::from_str`'s message.
     #[error("{0}")]
     Unknown(String),
+    /// A model named twice (its name).
     #[error("model '{0}' is listed twice")]
     Repeated(String),
+    /// A list with no item.
     #[error("no model given (expected e.g. rr or rr,classic)")]
     Empty,
 }
@@ -81,13 +84,16 @@ impl fmt::Display for ModelList {
 /// One model's fits of a scene.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ModelRun {
+    /// The model and the channel convention the fits used.
     pub spec: ModelSpec,
+    /// The scene's fits (per group and 'all') with this model.
     pub fits: SceneFits,
 }
 
 /// One fit label ("20", a group label, "all") across the models.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct ComparisonRow {
+    /// The fit label the row matches in every run.
     pub label: String,
     /// delta per model, in the order of [`Comparison::models`] (None: no fit of this label).
     pub log_error: Vec<Option<f64>>,
@@ -101,6 +107,7 @@ pub struct ComparisonRow {
 /// The comparison of several models' fits of one scene.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Comparison {
+    /// The models compared, in the order of the runs (and of every row's per-model lists).
     pub models: Vec<ModelKind>,
     /// One row per fit label, in the order the runs hold them (the first run's first).
     pub rows: Vec<ComparisonRow>,

@@ -11,7 +11,9 @@ use super::tables::{Table, group_row_label};
 pub struct GroupFit {
     /// The group's label ("30", "10-20").
     pub label: String,
+    /// The incident angles the group covers, in degrees.
     pub range: IncidenceRange,
+    /// The fitted parameters.
     pub params: Params,
 }
 
@@ -36,9 +38,11 @@ impl GroupFit {
 /// The fits of one source channel, as read from a report.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SourceFits {
+    /// The channel the fits were made on.
     pub channel: Channel,
     /// The per-group fits, ascending.
     pub per_group: Vec<GroupFit>,
+    /// The parameters of the 'all' fit over every group (None when the report has none).
     pub all: Option<Params>,
 }
 

@@ -13,16 +13,22 @@ use super::cross::{GroupFit, SourceFits};
 /// `rrfit cross` read back. Fields absent from reports of earlier versions take their defaults.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Report {
+    /// The version of rrfit that wrote the report (empty when absent).
     #[serde(default)]
     pub rrfit_version: String,
+    /// The path of the data file the fits were made on, as given.
     pub data_file: String,
+    /// What was fitted: material, wavelength, channels, convention, model, grouping.
     pub scene: ReportScene,
     /// Seconds of set-up before the first fit.
     #[serde(default)]
     pub setup_s: f64,
+    /// The per-group and 'all' fits; a comparison report holds the other models' fits too.
     pub fits: Vec<ReportFit>,
+    /// Fits not run (groups, or the whole scene, with too few points), with why.
     #[serde(default)]
     pub skipped: Vec<SkippedFit>,
+    /// How the scene's incidences were grouped, where that needs saying (one line each).
     #[serde(default)]
     pub notes: Vec<String>,
 }
@@ -31,10 +37,15 @@ pub struct Report {
 /// `rrfit cross` groups the data as the fits did.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct ReportScene {
+    /// The material label.
     pub material: String,
+    /// Wavelength in micrometres.
     pub wavelength_um: f64,
+    /// The channels fitted: one, or several for a joint fit.
     pub channels: Vec<Channel>,
+    /// The channel scale convention of the fits.
     pub convention: Convention,
+    /// Whether rows with theta_s <= 0 (the backscatter side) were dropped (false when absent).
     #[serde(default)]
     pub truncate_backscatter: bool,
     /// Absent in reports written before it was recorded (the model was rr then).
@@ -48,6 +59,7 @@ pub struct ReportScene {
 /// One fit of a report: the fit's record and its model.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct ReportFit {
+    /// The fit's record, its fields written at the top level of the fit's JSON object.
     #[serde(flatten)]
     pub fit: FitResult,
     /// Absent in reports written before it was recorded: the scene's model.

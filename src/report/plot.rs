@@ -48,13 +48,28 @@ pub enum PlotError {
     Font(String),
     /// The temporary file in the target folder could not be created.
     #[error("cannot create a temporary file in {}: {message}", dir.display())]
-    TempFile { dir: PathBuf, message: String },
+    TempFile {
+        /// The target's folder, where the temporary file goes.
+        dir: PathBuf,
+        /// The system's error message.
+        message: String,
+    },
     /// Rendering or PNG encoding failed.
     #[error("cannot draw {}: {message}", path.display())]
-    Draw { path: PathBuf, message: String },
+    Draw {
+        /// The plot's target path.
+        path: PathBuf,
+        /// The renderer's or encoder's error message.
+        message: String,
+    },
     /// The finished image could not be moved onto the target path.
     #[error("cannot write {}: {message}", path.display())]
-    Persist { path: PathBuf, message: String },
+    Persist {
+        /// The plot's target path.
+        path: PathBuf,
+        /// The system's error message from the rename.
+        message: String,
+    },
 }
 
 /// Image size in pixels.

@@ -8,12 +8,16 @@ use crate::refine::StderrMethod;
 /// A table as rows of cells; rendered aligned for the terminal or as markdown.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Table {
+    /// The column headings.
     pub header: Vec<String>,
+    /// The rows, one cell per column.
     pub rows: Vec<Vec<String>>,
+    /// One-line notes printed below the table.
     pub notes: Vec<String>,
 }
 
 impl Table {
+    /// The table as aligned plain text (first column left, the others right), notes indented below.
     pub fn terminal(&self) -> String {
         let cols = self.header.len();
         let mut width = vec![0usize; cols];
@@ -47,6 +51,7 @@ impl Table {
         s
     }
 
+    /// The table in markdown, the notes as a bullet list below it.
     pub fn markdown(&self) -> String {
         let mut s = format!("| {} |\n", self.header.join(" | "));
         s.push_str(&format!("|{}\n", " --- |".repeat(self.header.len())));

@@ -63,7 +63,9 @@ pub const SCALE_IRLS_FLOOR: f64 = 0.1;
 pub struct ScaleFit {
     /// delta at the solved scale (+inf when the model is not finite and positive somewhere).
     pub delta: f64,
+    /// The solved diffuse scale rho_d, within its search range (its value when fixed).
     pub rho_d: f64,
+    /// The solved specular scale rho_s, within its search range (its value when fixed).
     pub rho_s: f64,
 }
 

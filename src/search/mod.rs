@@ -28,11 +28,14 @@ pub const TOPK_FROM_ALL_MAX: u64 = 1 << 20;
 /// What is searched: the model, the points and the parameter space.
 #[derive(Clone, Debug)]
 pub struct SearchProblem {
+    /// The model and channel convention searched.
     pub spec: ModelSpec,
+    /// The measured points (geometry terms, channel, ln x).
     pub points: Vec<EvalPoint>,
     /// `Some(c)`: every point is of channel c (the shader is specialized to it);
     /// `None`: each point's own channel (joint fits).
     pub channel: Option<Channel>,
+    /// Bounds and fixed values of the six parameters.
     pub space: ParamSpace,
 }
 
@@ -66,49 +69,72 @@ impl SearchProblem {
 /// best of each workgroup of 64 consecutive candidates, and every candidate when asked.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Scored {
+    /// delta at the solved scale (+inf when the model is not finite and positive somewhere).
     pub delta: f64,
+    /// The candidate's index (`SearchPlan::candidate` decodes it).
     pub index: u64,
+    /// The solved diffuse scale rho_d.
     pub rho_d: f64,
+    /// The solved specular scale rho_s.
     pub rho_s: f64,
 }
 
 /// A candidate of the top K.
 #[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct TopCandidate {
+    /// The candidate's index in the search's plan.
     pub index: u64,
+    /// The candidate's parameters, with its solved scale (rho_d, rho_s).
     pub params: Params,
+    /// delta at `params` as the search scored it (in f32 on the GPU).
     pub log_error: f64,
 }
 
 /// Where the time went, seconds.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct SearchTimes {
+    /// The whole `run`, from layout to the top K.
     pub total: f64,
+    /// Opening the GPU device and preparing the kernel (`GpuSearcher::open`), the same for every
+    /// run of one searcher; 0 on the CPU or on a context the caller opened.
     pub device: f64,
+    /// Getting the specialized pipelines, compiled on first use (0 on the CPU).
     pub pipeline: f64,
+    /// Dispatching the tables and the search chunks until the last finished (CPU: the evaluation).
     pub dispatch: f64,
+    /// Copying the results back from the GPU (0 on the CPU).
     pub readback: f64,
 }
 
 /// The outcome of a search.
 #[derive(Clone, Debug)]
 pub struct SearchOutput {
+    /// Which backend ran: "gpu" or "cpu".
     pub backend: &'static str,
+    /// The GPU adapter's name, or "CPU, f64, N threads".
     pub adapter: String,
+    /// The layout the candidates came from.
     pub plan: SearchPlan,
+    /// Up to K starts for the refinement, chosen by `topk::select`.
     pub top: Vec<TopCandidate>,
     /// Every candidate, when asked for.
     pub all: Option<Vec<Scored>>,
+    /// The best of each workgroup of 64 consecutive candidates, in candidate order.
     pub bests: Vec<Scored>,
+    /// Where the time went.
     pub times: SearchTimes,
     /// (seconds since the search started, best delta so far), one entry per chunk.
     pub trace: Vec<(f64, f64)>,
 }
 
+/// Settings of one search: how many candidates, how many starts to keep, the seed.
 #[derive(Clone, Copy, Debug)]
 pub struct SearchOptions {
+    /// At least this many candidates (rounded up to a power of two, at most 2^30).
     pub candidates: u64,
+    /// How many starts to keep (K).
     pub top_k: usize,
+    /// Seed of the scrambled sequences (folded to 32 bits by `SearchPlan::new`).
     pub seed: u64,
     /// Also return every candidate (tests, studies of the landscape).
     pub all: bool,
@@ -127,7 +153,9 @@ impl Default for SearchOptions {
 
 /// Which evaluator runs the search.
 pub enum Backend<'a> {
+    /// The search kernel on this searcher's GPU.
     Gpu(&'a GpuSearcher),
+    /// The CPU twin (f64, on rayon's threads).
     Cpu,
 }
 

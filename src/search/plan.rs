@@ -30,11 +30,26 @@ pub enum ParamMap {
     /// Constant: a fixed parameter, or a free one whose group has no bits.
     Fixed(f64),
     /// a + u b
-    Linear { a: f64, b: f64 },
+    Linear {
+        /// The value at u = 0: the lower bound.
+        a: f64,
+        /// The width of the range: the value at u = 1 minus a.
+        b: f64,
+    },
     /// exp(a + u b)
-    Log { a: f64, b: f64 },
+    Log {
+        /// ln of the value at u = 0, the lower end of the log-uniform range.
+        a: f64,
+        /// ln of the range's ratio: ln of the value at u = 1 minus a.
+        b: f64,
+    },
     /// rho_s or rho_d solved per candidate within [e^lo, e^hi] (ln bounds).
-    Solved { lo: f64, hi: f64 },
+    Solved {
+        /// ln of the lowest scale the solve may return.
+        lo: f64,
+        /// ln of the highest scale the solve may return.
+        hi: f64,
+    },
 }
 
 impl ParamMap {
@@ -60,6 +75,7 @@ impl ParamMap {
         }
     }
 
+    /// The map's code for the shader's `MAP_CODES`: 0 fixed, 1 linear, 2 log, 3 solved.
     pub fn code(self) -> u32 {
         match self {
             ParamMap::Fixed(_) => 0,
@@ -82,7 +98,9 @@ impl ParamMap {
 /// The layout of one search.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SearchPlan {
+    /// The parameter space the plan was laid out in.
     pub space: ParamSpace,
+    /// Seed of the scrambled sequences: the 64-bit seed folded, seed ^ (seed >> 32).
     pub seed: u32,
     /// Maps of the internal parameters [rho_d, rho_s, s, q, n - 1, kappa].
     pub maps: [ParamMap; 6],
@@ -95,7 +113,10 @@ pub struct SearchPlan {
 /// A candidate decoded from its index.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Candidate {
+    /// The candidate's index.
     pub index: u64,
+    /// Its physical parameters (n, not n - 1), a solved scale at the geometric middle of its
+    /// range (`TopCandidate` carries the solved one).
     pub params: Params,
     /// Unit coordinates of the six parameters (0.5 for constants): for basin distances.
     pub unit: [f64; 6],
@@ -148,10 +169,12 @@ impl SearchPlan {
         }
     }
 
+    /// The number of candidates, 2^(sum of `group_bits`).
     pub fn candidates(&self) -> u64 {
         1u64 << self.group_bits.iter().sum::<u32>()
     }
 
+    /// The number of samples of a group (2 to the power `group_bits[group]`).
     pub fn group_size(&self, group: usize) -> u32 {
         1u32 << self.group_bits[group]
     }
@@ -197,6 +220,7 @@ impl SearchPlan {
         (values, unit)
     }
 
+    /// Candidate c decoded: its physical parameters and unit coordinates.
     pub fn candidate(&self, c: u64) -> Candidate {
         let (mut v, unit) = self.internal(c);
         v[N] += 1.0;

@@ -42,8 +42,10 @@ use resume::{Checkpoint, Control, Missing, Unit, UnitKey, searched_on};
 /// Why a study cannot start (bad options); failures during a study are [`Failure`]s instead.
 #[derive(Debug, thiserror::Error)]
 pub enum StudyError {
+    /// A `--truncate-backscatter` entry names no material, or one that no file holds.
     #[error("--truncate-backscatter: {0}")]
     Truncation(String),
+    /// No channel to fit was given.
     #[error("--channels: no channel given")]
     NoChannels,
 }
@@ -52,7 +54,9 @@ pub enum StudyError {
 /// channel) in every channel, at every wavelength.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Truncation {
+    /// The material label, matched exactly.
     pub material: String,
+    /// The channel whose backscatter is dropped; None = every channel.
     pub channel: Option<Channel>,
 }
 
@@ -84,6 +88,7 @@ impl Truncation {
         Ok(out)
     }
 
+    /// Whether this entry drops the backscatter side of `material`'s `channel` data.
     pub fn applies(&self, material: &str, channel: Channel) -> bool {
         self.material == material && self.channel.is_none_or(|c| c == channel)
     }
@@ -106,8 +111,11 @@ pub struct StudyOptions {
     pub channels: Vec<Channel>,
     /// Model and convention of the single-channel fits and the cross terms.
     pub spec: ModelSpec,
+    /// Bounds and fixed values of every fit.
     pub space: ParamSpace,
+    /// How every fit searches and refines (the same options as `rrfit fit`).
     pub fit: FitOptions,
+    /// Where to drop the backscatter side (`--truncate-backscatter`); empty = nowhere.
     pub truncate: Vec<Truncation>,
     /// Also fit sp and ps each alone wherever a scene has out-of-plane rows of them (in plane
     /// Q_sp = Q_ps = 0 leaves nothing to fit); they stay out of the joint fit.
@@ -132,12 +140,15 @@ impl StudyOptions {
 /// Something of the study that failed; the rest went on.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Failure {
+    /// The data file as given.
     pub data_file: String,
     /// None when the whole file failed.
     pub material: Option<String>,
+    /// Wavelength in micrometres; None when the whole file failed.
     pub wavelength_um: Option<f64>,
     /// The fit ("ss", "ss+pp" for a joint fit) or step ("figures") that failed; None for a file.
     pub what: Option<String>,
+    /// The error's text.
     pub message: String,
     /// Whether the input is at fault (bad rows, a fit that cannot start) rather than the
     /// machine (GPU, disk).
@@ -149,7 +160,9 @@ pub struct Failure {
 pub struct Inputs {
     /// Every file as given, loaded or not.
     pub files: Vec<String>,
+    /// The files that loaded, in the order given.
     pub datasets: Vec<Dataset>,
+    /// One per file the loader rejected.
     pub failures: Vec<Failure>,
     /// One line per file whose non-physical Mueller rows were skipped.
     pub notes: Vec<String>,
@@ -188,8 +201,11 @@ pub fn load_inputs_with(paths: &[PathBuf], opts: &data::LoadOptions) -> Inputs {
 /// One scene and the fits it will run.
 #[derive(Clone, Debug)]
 pub struct ScenePlan {
+    /// The data file (its data set's source).
     pub data_file: String,
+    /// The scene's material label.
     pub material: String,
+    /// The scene's wavelength in micrometres.
     pub wavelength_um: f64,
     /// The data of every channel the fits or cross terms use, truncated where asked.
     pub data: BTreeMap<Channel, Scene>,
@@ -199,6 +215,8 @@ pub struct ScenePlan {
     pub joint: Option<Scene>,
     /// The space of the fits (which groups have enough points to be fitted).
     pub space: ParamSpace,
+    /// Channels left out of the fits or cross terms and a joint fit left out or narrowed, one
+    /// line each.
     pub notes: Vec<String>,
 }
 
@@ -224,13 +242,19 @@ impl ScenePlan {
 /// Every scene of the study, before fitting.
 #[derive(Clone, Debug)]
 pub struct StudyPlan {
+    /// Every data file as given, loaded or not.
     pub files: Vec<String>,
+    /// The scenes of every loaded file: files in the order given, materials in file order,
+    /// wavelengths ascending.
     pub scenes: Vec<ScenePlan>,
+    /// Files the loader rejected and channels or joint fits whose scene could not be selected.
     pub failures: Vec<Failure>,
+    /// Notes on the whole study (a truncation naming a material no loaded file holds).
     pub notes: Vec<String>,
 }
 
 impl StudyPlan {
+    /// Fits the plan runs over all scenes (the other models' fits of `--models` not counted).
     pub fn n_fits(&self) -> usize {
         self.scenes.iter().map(ScenePlan::n_fits).sum()
     }
@@ -439,7 +463,9 @@ fn plan_joint(
 /// One column of a cross-term table: parameters fitted on `source` applied to `target` data.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct CrossColumn {
+    /// The channel whose fits give the parameters.
     pub source: Channel,
+    /// The channel whose data they are applied to.
     pub target: Channel,
     /// delta of the source's per-group fit on each group of [`CrossTerms::groups`] (None: no
     /// fit or no target data in that group).
@@ -473,6 +499,7 @@ pub fn cross_label(source: Channel, target: Channel) -> String {
 /// The cross terms of a scene (thesis Tables 5-44).
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct CrossTerms {
+    /// The channel scale the deltas are computed in (that of the single-channel fits).
     pub convention: Convention,
     /// The incidence groups of the per-group fits (label, range), ascending.
     pub groups: Vec<(String, IncidenceRange)>,
@@ -483,6 +510,7 @@ pub struct CrossTerms {
 }
 
 impl CrossTerms {
+    /// The column of `source`'s parameters on `target`'s data, if the table has it.
     pub fn column(&self, source: Channel, target: Channel) -> Option<&CrossColumn> {
         self.columns
             .iter()
@@ -577,7 +605,9 @@ pub fn cross_terms(
 /// The joint fit of a scene, with the error of its 'all' parameters on each channel alone.
 #[derive(Clone, Debug)]
 pub struct JointFits {
+    /// The scene of the joint fit: the data of all its channels together.
     pub scene: Scene,
+    /// Its per-group and 'all' fits, in the Mueller-consistent convention.
     pub fits: SceneFits,
     /// (channel, delta of the joint 'all' parameters on that channel's data).
     pub all_by_channel: Vec<(Channel, f64)>,
@@ -586,8 +616,11 @@ pub struct JointFits {
 /// The results of one scene.
 #[derive(Clone, Debug)]
 pub struct SceneStudy {
+    /// The data file (its data set's source).
     pub data_file: String,
+    /// The scene's material label.
     pub material: String,
+    /// The scene's wavelength in micrometres.
     pub wavelength_um: f64,
     /// The data of every channel used (fits and cross-term targets).
     pub data: BTreeMap<Channel, Scene>,
@@ -595,8 +628,11 @@ pub struct SceneStudy {
     pub fitted: Vec<Channel>,
     /// The single-channel fits that succeeded, in the order asked.
     pub fits: Vec<SceneFits>,
+    /// The joint fit over the channels asked for; None when not planned, failed or not made.
     pub joint: Option<JointFits>,
+    /// The cross terms of the single-channel fits that succeeded.
     pub cross: CrossTerms,
+    /// The plan's notes on this scene ([`ScenePlan::notes`]).
     pub notes: Vec<String>,
     /// Where each unit's searches ran, by its name ("ss", "ss+pp", "ss (classic)"): the GPU
     /// adapter, or "CPU" (after a device loss, or with `--backend cpu`).
@@ -618,10 +654,15 @@ impl SceneStudy {
 /// A whole study.
 #[derive(Clone, Debug)]
 pub struct Study {
+    /// Every data file as given, loaded or not.
     pub files: Vec<String>,
+    /// The options the study ran with.
     pub options: StudyOptions,
+    /// The results of each scene, in the plan's order.
     pub scenes: Vec<SceneStudy>,
+    /// The files, selections and units that failed; the rest went on.
     pub failures: Vec<Failure>,
+    /// Notes on the whole study: the plan's ([`StudyPlan::notes`]) and any the caller adds.
     pub notes: Vec<String>,
     /// Where the searches ran: the GPU adapter's name, or "CPU".
     pub search_on: String,
@@ -662,6 +703,7 @@ impl Study {
         on.any(|b| Some(b) != first)
     }
 
+    /// Every fit made: per scene its single-channel fits, then its joint fit's.
     pub fn fit_results(&self) -> impl Iterator<Item = &FitResult> {
         self.scenes.iter().flat_map(|s| {
             s.fits
@@ -675,9 +717,19 @@ impl Study {
 /// What [`run_study`] reports as it goes.
 pub enum Progress<'a> {
     /// A fit finished.
-    Fit { scene: &'a str, fit: &'a FitResult },
+    Fit {
+        /// The unit's label ("NIST PTFE 0.351 um ss").
+        scene: &'a str,
+        /// The finished fit (or one taken from a resumed study's checkpoint).
+        fit: &'a FitResult,
+    },
     /// A fit of `scene` failed: `fits` planned fits will not run.
-    Skipped { scene: &'a str, fits: usize },
+    Skipped {
+        /// The failed unit's label ("NIST PTFE 0.351 um ss+pp").
+        scene: &'a str,
+        /// The unit's planned fits that will not run.
+        fits: usize,
+    },
 }
 
 /// Runs every fit of the plan on one backend (one GPU context for the whole study), then the

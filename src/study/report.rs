@@ -27,15 +27,20 @@ pub const FIGURES_DIR: &str = "figures";
 /// caller (loading the files, opening the GPU), and when the whole run started.
 #[derive(Clone, Debug)]
 pub struct Timing {
+    /// When the whole run started; the report's total run time counts from here.
     pub started: Instant,
+    /// (name, seconds) of each step, in the order the run-time paragraph lists them.
     pub steps: Vec<(String, f64)>,
 }
 
 /// What [`write_study`] wrote.
 #[derive(Clone, Debug)]
 pub struct Written {
+    /// The path of report.md in the output folder.
     pub report_md: PathBuf,
+    /// The path of report.json in the output folder.
     pub report_json: PathBuf,
+    /// Every PNG figure written, as paths under the output folder's `figures/`.
     pub figures: Vec<PathBuf>,
     /// Figures that could not be drawn (the rest were written).
     pub failures: Vec<Failure>,

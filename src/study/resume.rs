@@ -29,44 +29,70 @@ pub const LOSE_DEVICE_ENV: &str = "RRFIT_TEST_LOSE_DEVICE_AFTER";
 /// Why a study cannot be resumed.
 #[derive(Debug, thiserror::Error)]
 pub enum ResumeError {
+    /// The folder holds no resume file.
     #[error("--resume {dir}: no {STATE_FILE} there (it is written by `rrfit study --out DIR`)")]
-    Missing { dir: String },
+    Missing {
+        /// The folder given to `--resume`.
+        dir: String,
+    },
+    /// The resume file cannot be read, is not valid JSON of its layout, or is of another version.
     #[error("--resume {path}: not a resume file of this rrfit ({message})")]
-    Unreadable { path: String, message: String },
+    Unreadable {
+        /// The resume file's path.
+        path: String,
+        /// What is wrong with it (the I/O or JSON error, or its layout version).
+        message: String,
+    },
+    /// The saved fits are of another study (its fingerprint differs).
     #[error(
         "--resume {dir}: the saved fits are of other files or options; give the same files and \
          options as the interrupted study (or start afresh without --resume)"
     )]
-    Mismatch { dir: String },
+    Mismatch {
+        /// The folder given to `--resume`.
+        dir: String,
+    },
 }
 
 /// One unit of a study's fits.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct UnitKey {
+    /// The data file (its data set's source).
     pub data_file: String,
+    /// The scene's material label.
     pub material: String,
+    /// The scene's wavelength in micrometres.
     pub wavelength_um: f64,
+    /// The channels of the unit's scene: one, or several for the joint fit.
     pub channels: Vec<Channel>,
+    /// The model fitted.
     pub model: ModelKind,
 }
 
 /// A unit whose fits are done, and where its searches ran.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct FinishedUnit {
+    /// The unit's file, scene, channels and model.
     pub key: UnitKey,
+    /// Where its searches ran: the GPU adapter's name, or "CPU".
     pub search_on: String,
+    /// Its per-group and 'all' fits.
     pub fits: SceneFits,
 }
 
 /// The finished units of a study, with the fingerprint of its files and options.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct Checkpoint {
+    /// The resume file's layout version; a file of another version is not resumed from.
     pub version: u32,
+    /// The study's [`fingerprint()`]: a resumed study must have the same.
     pub fingerprint: String,
+    /// The finished units, in the order they finished.
     pub units: Vec<FinishedUnit>,
 }
 
 impl Checkpoint {
+    /// An empty checkpoint of the current layout for a study of `fingerprint`.
     pub fn new(fingerprint: String) -> Self {
         Self {
             version: STATE_VERSION,
@@ -75,6 +101,7 @@ impl Checkpoint {
         }
     }
 
+    /// The finished unit of `key`, if it was saved.
     pub fn find(&self, key: &UnitKey) -> Option<&FinishedUnit> {
         self.units.iter().find(|u| &u.key == key)
     }
@@ -143,8 +170,11 @@ pub fn fingerprint(
 /// A unit that an interrupted study did not fit.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Missing {
+    /// The data file (its data set's source).
     pub data_file: String,
+    /// The scene's material label.
     pub material: String,
+    /// The scene's wavelength in micrometres.
     pub wavelength_um: f64,
     /// "ss", "ss+pp" (the joint fit), "ss (classic)" (`--models`).
     pub what: String,
@@ -190,6 +220,7 @@ impl<'a> Control<'a> {
         }
     }
 
+    /// Whether a stop was asked for (the `stop` flag is set): no new unit starts.
     pub fn stopped(&self) -> bool {
         self.stop.is_some_and(|s| s.load(Ordering::SeqCst))
     }

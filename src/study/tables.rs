@@ -16,8 +16,11 @@ pub const COMPARISON_ANGLE_DEG: f64 = 60.0;
 /// A comparison across scenes: a title, its one-line summary, the table.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Comparison {
+    /// The heading ("'All' parameters of the ss fits across materials").
     pub title: String,
+    /// One line on what the table shows, in the thesis' manner.
     pub summary: String,
+    /// One row per scene that has the compared fits, with the table's notes.
     pub table: Table,
 }
 

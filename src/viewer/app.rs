@@ -25,6 +25,7 @@ pub struct ViewerOptions {
     pub file: Option<PathBuf>,
     /// A fit report to show; its data file is opened where FILE is left out.
     pub report: Option<PathBuf>,
+    /// The backend the fit settings start with (`--backend`).
     pub backend: BackendChoice,
     /// How a data file in NIST's Mueller layout is read.
     pub load: crate::data::LoadOptions,
@@ -51,6 +52,7 @@ pub struct FitStatus {
 
 /// The viewer: its state, the fit run under way and the GPU searcher.
 pub struct ViewerApp {
+    /// Everything the panels show and edit: data, scene, parameters, results.
     pub state: ViewerState,
     job: Option<FitJob>,
     /// What the run under way fills.
@@ -61,6 +63,7 @@ pub struct ViewerApp {
 }
 
 impl ViewerApp {
+    /// A viewer of `state`, with no run under way and no GPU searcher yet.
     pub fn new(state: ViewerState) -> Self {
         Self {
             state,
@@ -107,14 +110,18 @@ impl ViewerApp {
         self.gpu_note = note.into();
     }
 
+    /// Which device the GPU search runs on, or why the window's device is not used (empty until
+    /// either is known).
     pub fn gpu_note(&self) -> &str {
         &self.gpu_note
     }
 
+    /// Whether a run is under way on the worker thread.
     pub fn is_fitting(&self) -> bool {
         self.job.is_some()
     }
 
+    /// The run under way (progress, elapsed seconds, whether cancelling), or None when idle.
     pub fn fit_status(&self) -> Option<FitStatus> {
         self.job.as_ref().map(|j| FitStatus {
             progress: j.progress(),

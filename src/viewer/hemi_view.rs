@@ -26,7 +26,9 @@ pub enum PlotKind {
 /// curves) and the incidence group of the hemisphere view (an index into its groups).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct PlotChoice {
+    /// The plot picked in the window; None leaves it to the scene.
     pub kind: Option<PlotKind>,
+    /// The hemisphere view's incidence group, an index into its groups (clamped when shown).
     pub span: usize,
 }
 
@@ -35,7 +37,9 @@ pub struct PlotChoice {
 pub struct ColourLayer {
     /// The level (0 = the scale's low end, [`LEVELS`] - 1 its high end).
     pub level: usize,
+    /// The level's colour: the colour scale at the middle of the level.
     pub rgb: [u8; 3],
+    /// The markers' (x, y) plot positions, in degrees.
     pub points: Vec<[f64; 2]>,
 }
 
@@ -46,6 +50,8 @@ pub struct HemiView {
     pub groups: Vec<IncidenceGroup>,
     /// The group on show (index into `groups`, clamped).
     pub span: usize,
+    /// The group's directions in the scene's channel, with data and model (model NaN when the
+    /// residual source has no fit for the group).
     pub samples: Vec<PolarSample>,
     /// log10 range of the BRDF colour scale (data and model).
     pub log_range: Option<(f64, f64)>,
@@ -172,6 +178,7 @@ pub fn level_of(t: f64) -> usize {
     ((t.clamp(0.0, 1.0) * LEVELS as f64) as usize).min(LEVELS - 1)
 }
 
+/// The position on the colour scale, in [0, 1], of the middle of level `k`.
 pub fn level_centre(k: usize) -> f64 {
     (k as f64 + 0.5) / LEVELS as f64
 }

@@ -28,12 +28,17 @@ pub const PREFERRED_CHANNEL: Channel = Channel::Pp;
 /// How the Fit button fits: the model, which fits, and the search and refinement sizes.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FitSettings {
+    /// The model and the channel convention.
     pub spec: ModelSpec,
+    /// Per-angle fits, the 'all' fit, or both.
     pub mode: FitMode,
     /// The search evaluates 2^candidates_log2 candidates per fit.
     pub candidates_log2: u32,
+    /// How many of the best basins to keep and refine.
     pub top_k: usize,
+    /// Seed of the scrambled Sobol sequence.
     pub seed: u64,
+    /// Which evaluator runs the search.
     pub backend: BackendChoice,
 }
 
@@ -56,6 +61,7 @@ impl Default for FitSettings {
 }
 
 impl FitSettings {
+    /// The fit options of these settings: 2^candidates_log2 candidates (at most 2^24), top_k >= 1.
     pub fn options(&self) -> FitOptions {
         FitOptions {
             candidates: 1u64 << self.candidates_log2.min(*CANDIDATES_LOG2_RANGE.end()),
@@ -69,11 +75,14 @@ impl FitSettings {
 /// A loaded data file and its summary (one entry per material, wavelength and channel).
 #[derive(Clone, Debug)]
 pub struct LoadedData {
+    /// The file's rows.
     pub dataset: Dataset,
+    /// One entry per material, wavelength and channel (`Dataset::summary`).
     pub summary: Vec<SceneSummary>,
 }
 
 impl LoadedData {
+    /// The data with its summary, formed once.
     pub fn new(dataset: Dataset) -> Self {
         let summary = dataset.summary();
         Self { dataset, summary }
@@ -83,18 +92,23 @@ impl LoadedData {
 /// The scene picker: one material, wavelength and channel, some incidence groups.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Selection {
+    /// The material (None: none picked, e.g. nothing loaded).
     pub material: Option<String>,
+    /// The wavelength in micrometres (None: none picked).
     pub wavelength_um: Option<f64>,
+    /// The channel (None: none picked).
     pub channel: Option<Channel>,
     /// The incidence groups chosen, by the angle that selects each (`GroupChoice::angle_deg`),
     /// ascending.
     pub theta_i_deg: Vec<f64>,
+    /// Drop the backscatter side (theta_s <= 0) from the scene.
     pub truncate_backscatter: bool,
 }
 
 /// What the picker offers for the current selection.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Choices {
+    /// Every material of the data, in order of first appearance.
     pub materials: Vec<String>,
     /// The wavelengths of the selected material, ascending.
     pub wavelengths: Vec<f64>,
@@ -109,13 +123,16 @@ pub struct GroupChoice {
     pub label: String,
     /// The angle that selects the group (`IncidenceGroup::angle_deg`).
     pub angle_deg: f64,
+    /// The group's rows in the selected channel (before `truncate_backscatter`).
     pub n_points: usize,
 }
 
 /// The results on show: the fits of the last run, or those of a loaded report.
 #[derive(Clone, Debug)]
 pub struct FitRun {
+    /// The scene's fits (per group and 'all').
     pub fits: SceneFits,
+    /// The model and the channel convention the fits used.
     pub spec: ModelSpec,
     /// The data file the fits were made on, as written into reports.
     pub data_file: String,
@@ -155,23 +172,31 @@ impl FitRun {
 /// What the error panel shows.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ErrorReport {
+    /// What failed, in a few words (the panel's heading).
     pub title: String,
+    /// The error itself.
     pub message: String,
 }
 
 /// The tabs of the lower panel.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum Tab {
+    /// The parameter table and the diagnostics of the fits on show.
     #[default]
     Results,
+    /// The residuals ln x - ln f against theta_s.
     Residuals,
+    /// The best delta against run time of each fit on show.
     Trace,
+    /// Cross terms: parameters applied to the data of another channel.
     Cross,
 }
 
 impl Tab {
+    /// Every tab, in the order the panel shows them.
     pub const ALL: [Tab; 4] = [Tab::Results, Tab::Residuals, Tab::Trace, Tab::Cross];
 
+    /// The tab's heading.
     pub fn title(self) -> &'static str {
         match self {
             Tab::Results => "Results",
@@ -195,12 +220,14 @@ pub enum ResidualSource {
 }
 
 impl ResidualSource {
+    /// Every source, in the order the menu lists them.
     pub const ALL: [ResidualSource; 3] = [
         ResidualSource::Current,
         ResidualSource::PerAngle,
         ResidualSource::All,
     ];
 
+    /// The menu's text for the source.
     pub fn name(self) -> &'static str {
         match self {
             ResidualSource::Current => "current parameters",
@@ -234,16 +261,22 @@ impl Default for Show {
 /// The text of the file fields.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Paths {
+    /// The data file to open (set to the loaded file's path).
     pub data: String,
+    /// The parameter-set file to load or save ("params.json" at start).
     pub params: String,
+    /// The report to load or save ("report.json" at start).
     pub report: String,
+    /// The PNG export's file ("rrfit_view.png" at start).
     pub png: String,
 }
 
 /// The whole state of the viewer, apart from the window and the worker thread.
 #[derive(Debug)]
 pub struct ViewerState {
+    /// The loaded data file and its summary (None until one loads).
     pub data: Option<LoadedData>,
+    /// The picker's material, wavelength, channel and incidence groups.
     pub selection: Selection,
     /// The incidence groups of the selected material, wavelength and channel (formed once per
     /// selection, not per frame).
@@ -254,23 +287,31 @@ pub struct ViewerState {
     pub scene_error: Option<String>,
     /// Bumped whenever `scene` changes.
     pub scene_rev: u64,
+    /// The current parameters: the controls' values, drawn live (results set the unlocked ones).
     pub params: Params,
     /// Bounds of the controls and the fits (`fixed` is not used: see `locked`).
     pub bounds: ParamSpace,
     /// Locked parameters are fixed at their current value in the next fit.
     pub locked: [bool; 6],
+    /// How the Fit button fits.
     pub settings: FitSettings,
+    /// The fits on show (None before any run or report).
     pub results: Option<FitRun>,
     /// Bumped whenever `results` changes.
     pub results_rev: u64,
     /// The channel the cross-term view applies the current parameters to.
     pub cross_channel: Option<Channel>,
+    /// Whose residuals the residual plot and the hemisphere's model panel show.
     pub residual_source: ResidualSource,
+    /// Which curves the main plot shows.
     pub show: Show,
     /// The main plot: curves or hemisphere, and the hemisphere's incidence span.
     pub plot: PlotChoice,
+    /// The lower panel's tab on show.
     pub tab: Tab,
+    /// The text of the file fields.
     pub paths: Paths,
+    /// What the error panel shows (None: no error to show).
     pub error: Option<ErrorReport>,
     /// The last thing that went well, for the status line.
     pub notice: Option<String>,

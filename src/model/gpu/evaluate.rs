@@ -18,8 +18,11 @@ use crate::model::{Channel, EvalPoint, ModelSpec, Params};
 
 /// Binding numbers of `shaders/evaluate.wgsl`.
 pub const EVAL_BINDING_CONFIG: u32 = 0;
+/// The points, one `GpuPoint` each (read-only).
 pub const EVAL_BINDING_POINTS: u32 = 1;
+/// The parameter sets of the chunk, one `GpuEvalParams` each (read-only).
 pub const EVAL_BINDING_PARAMS: u32 = 2;
+/// The results, one `GpuEvalOut` per (parameter set, point) pair (written by the shader).
 pub const EVAL_BINDING_RESULTS: u32 = 3;
 
 /// The storage bindings and whether the shader writes them, in binding order.
@@ -38,7 +41,9 @@ pub const EVAL_BINDINGS: BindingTable = BindingTable {
 
 /// Override ids of `shaders/evaluate.wgsl` (the same ids as the search's).
 pub const EVAL_OVERRIDE_CHANNEL: &str = "0";
+/// Override id of `MODEL`, the `ModelKind::code`.
 pub const EVAL_OVERRIDE_MODEL: &str = "1";
+/// Override id of `CONVENTION`, the `Convention::code`.
 pub const EVAL_OVERRIDE_CONVENTION: &str = "2";
 
 /// Pairs per dispatch at most: 64 MiB of results, and far below 2^32 (the kernel's index).
@@ -49,9 +54,13 @@ pub const CHUNK_PAIRS: u64 = 1 << 22;
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct GpuEvalConfig {
+    /// Parameter sets in this chunk.
     pub n_params: u32,
+    /// Points per parameter set (every point of the call).
     pub n_points: u32,
+    /// Workgroups per row of the 2-D dispatch grid, for the shader to form its pair index.
     pub wg_x: u32,
+    /// Padding to 16 bytes; always 0.
     pub _pad: u32,
 }
 
@@ -59,17 +68,26 @@ pub struct GpuEvalConfig {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
 pub struct GpuEvalParams {
+    /// rho_d, the diffuse (Lambertian) coefficient.
     pub rho_d: f32,
+    /// rho_s, the specular scale.
     pub rho_s: f32,
+    /// s, the Hyper-Cauchy width.
     pub s: f32,
+    /// q, the Hyper-Cauchy shape.
     pub q: f32,
+    /// n - 1, formed in f64 so that an index n near 1 keeps its digits in f32.
     pub n_minus_1: f32,
+    /// kappa, the imaginary part (absorption) of the complex index.
     pub kappa: f32,
+    /// Padding to 32 bytes; always 0.
     pub _pad0: f32,
+    /// Padding to 32 bytes; always 0.
     pub _pad1: f32,
 }
 
 impl GpuEvalParams {
+    /// `p` in f32, with n - 1 formed before the conversion.
     pub fn new(p: &Params) -> Self {
         Self {
             rho_d: p.rho_d as f32,
@@ -95,14 +113,18 @@ pub struct GpuEvalOut {
     pub ln_q: f32,
     /// ln D (twin of `model::distribution::ln_d_point`).
     pub ln_d: f32,
+    /// Padding to 16 bytes.
     pub _pad: f32,
 }
 
 /// The override values of one evaluator pipeline.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct EvalSpecialization {
+    /// `Channel::code`, or `CHANNEL_PER_POINT` for each point's own channel.
     pub channel: u32,
+    /// `ModelKind::code`.
     pub model: u32,
+    /// `Convention::code`.
     pub convention: u32,
 }
 
@@ -152,6 +174,7 @@ impl<'c> Evaluator<'c> {
         self
     }
 
+    /// The context the evaluator borrows.
     pub fn context(&self) -> &GpuContext {
         self.ctx
     }

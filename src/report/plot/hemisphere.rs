@@ -61,9 +61,13 @@ const DIVERGING: [(u8, u8, u8); 11] = [
 /// forward direction (degrees), the measured BRDF and the model's.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PolarSample {
+    /// Polar scatter angle in degrees, >= 0: the radius (0 at the centre, 90 on the rim).
     pub theta_s_deg: f64,
+    /// Scatter azimuth in degrees from the forward direction: the angle (0 right, 90 up).
     pub phi_s_deg: f64,
+    /// The measured BRDF x in 1/sr.
     pub data: f64,
+    /// The model's BRDF f in 1/sr.
     pub model: f64,
 }
 
@@ -81,9 +85,11 @@ impl PolarSample {
 /// What a hemisphere figure shows.
 #[derive(Clone, Debug)]
 pub struct HemisphereFigure<'a> {
+    /// The figure's title, centred above the three panels.
     pub title: &'a str,
     /// Caption of the model panel, e.g. "model: 'all' fit".
     pub model_label: &'a str,
+    /// The directions drawn, each in all three panels.
     pub samples: &'a [PolarSample],
     /// The incident angles shown (lo, hi): the specular direction(s) are marked at phi_s = 0.
     pub theta_i_deg: (f64, f64),
@@ -92,8 +98,11 @@ pub struct HemisphereFigure<'a> {
 /// The three polar plots.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum HemiPanel {
+    /// The measured BRDF, on the log colour scale (left).
     Data,
+    /// The model's BRDF, on the data's log colour scale (middle).
     Model,
+    /// The residual ln x - ln f, on the diverging scale (right).
     Residual,
 }
 
@@ -102,6 +111,7 @@ pub enum HemiPanel {
 pub enum ColourBar {
     /// log10 BRDF of the data and model panels.
     Brdf,
+    /// The residual ln x - ln f of the residual panel, centred on 0.
     Residual,
 }
 

@@ -24,15 +24,23 @@ pub const CHUNK_CANDIDATES: u64 = 1 << 22;
 /// What a pipeline is specialized for: the values of the shader's override constants.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct Specialization {
+    /// Channel code (`Channel::code`), or `CHANNEL_PER_POINT` when each point has its own.
     pub channel: u32,
+    /// Model code (`ModelKind::code`).
     pub model: u32,
+    /// Channel convention code (`Convention::code`).
     pub convention: u32,
+    /// Whether the diffuse term is in the model (false when rho_d is fixed at 0).
     pub has_diffuse: bool,
+    /// Whether every candidate's result is written, not only each workgroup's best.
     pub write_all: bool,
+    /// `ParamMap::code` of each internal parameter, 2 bits each (parameter p at bit 2 p).
     pub map_codes: u32,
 }
 
 impl Specialization {
+    /// The specialization for `problem` laid out by `plan`; with `write_all`, every candidate's
+    /// result is written too.
     pub fn new(problem: &SearchProblem, plan: &SearchPlan, write_all: bool) -> Self {
         let mut map_codes = 0;
         for (p, m) in plan.maps.iter().enumerate() {
@@ -65,16 +73,23 @@ impl crate::gpu::Specialization for Specialization {
 
 /// The three pipelines of one specialization.
 pub struct SearchPipelines {
+    /// Fills T_index (entry point `index_table`).
     pub index_table: Arc<wgpu::ComputePipeline>,
+    /// Fills T_shape (entry point `shape_table`).
     pub shape_table: Arc<wgpu::ComputePipeline>,
+    /// Scores the candidates and keeps each workgroup's best (entry point `search`).
     pub search: Arc<wgpu::ComputePipeline>,
 }
 
 /// What a GPU search returns to `search::run`.
 pub struct GpuRun {
+    /// The best of each workgroup of 64 consecutive candidates, in candidate order.
     pub bests: Vec<Scored>,
+    /// Every candidate's result in index order; `None` unless `write_all`.
     pub all: Option<Vec<Scored>>,
+    /// Where the time went; `total` is left 0 for `search::run` to set.
     pub times: SearchTimes,
+    /// (seconds since `run` started, best delta so far) at the end of each dispatch chunk.
     pub trace: Vec<(f64, f64)>,
 }
 
@@ -159,6 +174,7 @@ impl GpuSearcher {
         })
     }
 
+    /// The GPU context the search runs on.
     pub fn context(&self) -> &GpuContext {
         &self.ctx
     }
