@@ -391,14 +391,25 @@ pub struct StabilityReport {
 }
 
 /// A value found while scanning: (error, parameter index, point index, cpu, gpu).
-type Hit = (f64, usize, usize, f64, f64);
+/// One compared value: its error, where it is (parameter set and point) and both values.
+#[derive(Clone, Copy, Debug)]
+struct Hit {
+    error: f64,
+    /// Index into `Grid::params`.
+    param: usize,
+    /// Index into `Grid::geometries`.
+    point: usize,
+    cpu: f64,
+    gpu: f64,
+}
 
+/// Keeps the `keep` largest errors of `v`, largest first.
 fn keep_worst(v: &mut Vec<Hit>, e: Hit, keep: usize) {
-    if v.len() >= keep && v.last().is_some_and(|w| w.0 >= e.0) {
+    if v.len() >= keep && v.last().is_some_and(|w| w.error >= e.error) {
         return;
     }
     v.push(e);
-    v.sort_by(|a, b| b.0.total_cmp(&a.0));
+    v.sort_by(|a, b| b.error.total_cmp(&a.error));
     v.truncate(keep);
 }
 
@@ -487,21 +498,11 @@ fn q_name(channel: Channel) -> &'static str {
 
 /// Evaluates `grid` for every channel on the GPU and in f64, and compares them.
 pub fn run(ev: &Evaluator<'_>, spec: ModelSpec, grid: &Grid) -> Result<StabilityReport, GpuError> {
-    let regions = regions();
-    let terms: Vec<PointTerms> = grid
-        .geometries
-        .iter()
-        .map(|g| PointTerms::new(Geometry::from_degrees(g[0], g[1], g[2])))
-        .collect();
-    let np = terms.len();
-    let mut total = Acc::new(regions.len());
-    let mut worst = Vec::new();
-    let mut region_worst: Vec<Option<Worst>> = vec![None; regions.len()];
-    let mut elsewhere_worst: Option<Worst> = None;
-    let mut max_rel = MaxRel::default();
-    let mut times = TimeSplit::default();
+    let run = Run::new(spec, grid);
+    let mut gathered = Gathered::new(run.regions.len());
     for channel in Channel::ALL {
-        let points: Vec<EvalPoint> = terms
+        let points: Vec<EvalPoint> = run
+            .terms
             .iter()
             .map(|&t| EvalPoint {
                 terms: t,
@@ -511,146 +512,256 @@ pub fn run(ev: &Evaluator<'_>, spec: ModelSpec, grid: &Grid) -> Result<Stability
             .collect();
         let t0 = Instant::now();
         let gpu: Vec<GpuEvalOut> = ev.evaluate(spec, Some(channel), &grid.params, &points)?;
-        times.gpu += t0.elapsed().as_secs_f64();
+        gathered.times.gpu += t0.elapsed().as_secs_f64();
         let t0 = Instant::now();
-        let acc = grid
+        let acc = run.gather(channel, &gpu);
+        gathered.times.cpu += t0.elapsed().as_secs_f64();
+        gathered.add(&run, channel, acc);
+    }
+    Ok(gathered.report(ev.context().adapter_name(), &run))
+}
+
+/// One parameter set of the grid, with its index and eps - 1.
+struct ParamSet<'p> {
+    index: usize,
+    params: &'p Params,
+    em1: C64,
+}
+
+/// What every channel's comparison shares: the model, the grid, the regions and the points'
+/// terms.
+struct Run<'g> {
+    spec: ModelSpec,
+    grid: &'g Grid,
+    regions: Vec<Region>,
+    terms: Vec<PointTerms>,
+}
+
+impl<'g> Run<'g> {
+    fn new(spec: ModelSpec, grid: &'g Grid) -> Self {
+        let terms = grid
+            .geometries
+            .iter()
+            .map(|g| PointTerms::new(Geometry::from_degrees(g[0], g[1], g[2])))
+            .collect();
+        Self {
+            spec,
+            grid,
+            regions: regions(),
+            terms,
+        }
+    }
+
+    /// Compares the GPU's values of one channel with the f64 reference, in parallel over the
+    /// parameter sets.
+    fn gather(&self, channel: Channel, gpu: &[GpuEvalOut]) -> Acc {
+        let np = self.terms.len();
+        let n_regions = self.regions.len();
+        self.grid
             .params
             .par_iter()
             .enumerate()
             .fold(
-                || Acc::new(regions.len()),
-                |mut acc, (k, p)| {
-                    let em1 = eps_minus_one(p.n - 1.0, p.kappa);
-                    for (pi, t) in terms.iter().enumerate() {
-                        let g = gpu[k * np + pi];
-                        let info = PairInfo::new(spec, p, t, grid.geometries[pi], channel);
-                        let c_ln_q = ln_polarization_factor(spec.kind, channel, em1, t);
-                        let (gf, gq, gd) = (g.ln_f as f64, g.ln_q as f64, g.ln_d as f64);
-                        let (ef, ff) = compare(info.ln_f, gf, |c, g| (g - c).abs());
-                        let (eq, fq) = compare(c_ln_q, gq, |c, g| (g - c).exp_m1().abs());
-                        let (ed, fd) =
-                            compare(info.ln_d, gd, |c, g| (g - c).abs() / c.abs().max(1.0));
-                        let flag = |i: usize| (ff[i] || fq[i] || fd[i]) as u64;
-                        let s = Stats {
-                            values: 1,
-                            nonfinite_unexpected: flag(0),
-                            nonfinite_expected: flag(1),
-                            nonfinite_mismatch: flag(2),
-                            max_abs_err_ln_f: ef.unwrap_or(0.0),
-                            max_scaled_err_ln_f: ef.map_or(0.0, |e| e / info.ln_f.abs().max(1.0)),
-                            max_rel_err_q: eq.unwrap_or(0.0),
-                            max_rel_err_ln_d: ed.unwrap_or(0.0),
-                        };
-                        acc.all.merge(&s);
-                        let mut any = false;
-                        for (r, slot) in regions.iter().zip(acc.regions.iter_mut()) {
-                            if (r.test)(&info) {
-                                slot.0.merge(&s);
-                                if let Some(e) = ef {
-                                    keep_worst(&mut slot.1, (e, k, pi, info.ln_f, gf), 1);
-                                }
-                                any = true;
-                            }
-                        }
-                        if !any {
-                            acc.elsewhere.merge(&s);
-                            if let Some(e) = ef {
-                                keep_worst(&mut acc.elsewhere_worst, (e, k, pi, info.ln_f, gf), 1);
-                            }
-                        }
-                        if let Some(e) = ef {
-                            keep_worst(&mut acc.worst_ln_f, (e, k, pi, info.ln_f, gf), WORST_KEPT);
-                        }
-                        if let Some(e) = eq {
-                            keep_worst(&mut acc.worst_q, (e, k, pi, c_ln_q, gq), 1);
-                        }
-                        if let Some(e) = ed {
-                            keep_worst(&mut acc.worst_ln_d, (e, k, pi, info.ln_d, gd), 1);
-                        }
+                || Acc::new(n_regions),
+                |mut acc, (k, params)| {
+                    let set = ParamSet {
+                        index: k,
+                        params,
+                        em1: eps_minus_one(params.n - 1.0, params.kappa),
+                    };
+                    for (pi, t) in self.terms.iter().enumerate() {
+                        self.add_pair(&mut acc, channel, &set, pi, t, gpu[k * np + pi]);
                     }
                     acc
                 },
             )
-            .reduce(|| Acc::new(regions.len()), Acc::merge);
-        times.cpu += t0.elapsed().as_secs_f64();
+            .reduce(|| Acc::new(n_regions), Acc::merge)
+    }
 
-        let describe = |quantity: &'static str, (error, k, pi, cpu, gpu): Hit| {
-            let p = &grid.params[k];
-            let g = grid.geometries[pi];
-            let info = PairInfo::new(spec, p, &terms[pi], g, channel);
-            Worst {
-                quantity,
-                error,
-                channel,
-                params: *p,
-                theta_i_deg: g[0],
-                theta_s_deg: g[1],
-                phi_s_deg: g[2],
-                cpu,
-                gpu,
-                regions: regions
-                    .iter()
-                    .filter(|r| (r.test)(&info))
-                    .map(|r| r.name)
-                    .collect(),
-            }
+    /// Adds one (parameter set, point) pair to `acc`: its statistics, its regions and the
+    /// worst values seen.
+    fn add_pair(
+        &self,
+        acc: &mut Acc,
+        channel: Channel,
+        set: &ParamSet<'_>,
+        pi: usize,
+        t: &PointTerms,
+        g: GpuEvalOut,
+    ) {
+        let (k, p, em1) = (set.index, set.params, set.em1);
+        let spec = self.spec;
+        let info = PairInfo::new(spec, p, t, self.grid.geometries[pi], channel);
+        let c_ln_q = ln_polarization_factor(spec.kind, channel, em1, t);
+        let (gf, gq, gd) = (g.ln_f as f64, g.ln_q as f64, g.ln_d as f64);
+        let (ef, ff) = compare(info.ln_f, gf, |c, g| (g - c).abs());
+        let (eq, fq) = compare(c_ln_q, gq, |c, g| (g - c).exp_m1().abs());
+        let (ed, fd) = compare(info.ln_d, gd, |c, g| (g - c).abs() / c.abs().max(1.0));
+        let flag = |i: usize| (ff[i] || fq[i] || fd[i]) as u64;
+        let s = Stats {
+            values: 1,
+            nonfinite_unexpected: flag(0),
+            nonfinite_expected: flag(1),
+            nonfinite_mismatch: flag(2),
+            max_abs_err_ln_f: ef.unwrap_or(0.0),
+            max_scaled_err_ln_f: ef.map_or(0.0, |e| e / info.ln_f.abs().max(1.0)),
+            max_rel_err_q: eq.unwrap_or(0.0),
+            max_rel_err_ln_d: ed.unwrap_or(0.0),
         };
-        let q_max = acc.worst_q.first().map_or(0.0, |h| h.0);
-        match channel {
-            Channel::Ss => max_rel.q_ss = q_max,
-            Channel::Sp => max_rel.q_sp = q_max,
-            Channel::Ps => max_rel.q_ps = q_max,
-            Channel::Pp => max_rel.q_pp = q_max,
-            Channel::Unpolarized => max_rel.q_unp = q_max,
+        let hit = |error, cpu, gpu| Hit {
+            error,
+            param: k,
+            point: pi,
+            cpu,
+            gpu,
+        };
+        acc.all.merge(&s);
+        let mut any = false;
+        for (r, slot) in self.regions.iter().zip(acc.regions.iter_mut()) {
+            if (r.test)(&info) {
+                slot.0.merge(&s);
+                if let Some(e) = ef {
+                    keep_worst(&mut slot.1, hit(e, info.ln_f, gf), 1);
+                }
+                any = true;
+            }
         }
+        if !any {
+            acc.elsewhere.merge(&s);
+            if let Some(e) = ef {
+                keep_worst(&mut acc.elsewhere_worst, hit(e, info.ln_f, gf), 1);
+            }
+        }
+        if let Some(e) = ef {
+            keep_worst(&mut acc.worst_ln_f, hit(e, info.ln_f, gf), WORST_KEPT);
+        }
+        if let Some(e) = eq {
+            keep_worst(&mut acc.worst_q, hit(e, c_ln_q, gq), 1);
+        }
+        if let Some(e) = ed {
+            keep_worst(&mut acc.worst_ln_d, hit(e, info.ln_d, gd), 1);
+        }
+    }
+
+    /// A hit of `channel` described for the report: the parameters, the geometry and its
+    /// regions.
+    fn describe(&self, quantity: &'static str, channel: Channel, h: Hit) -> Worst {
+        let p = &self.grid.params[h.param];
+        let g = self.grid.geometries[h.point];
+        let info = PairInfo::new(self.spec, p, &self.terms[h.point], g, channel);
+        Worst {
+            quantity,
+            error: h.error,
+            channel,
+            params: *p,
+            theta_i_deg: g[0],
+            theta_s_deg: g[1],
+            phi_s_deg: g[2],
+            cpu: h.cpu,
+            gpu: h.gpu,
+            regions: self
+                .regions
+                .iter()
+                .filter(|r| (r.test)(&info))
+                .map(|r| r.name)
+                .collect(),
+        }
+    }
+}
+
+/// What the channels add up to: the totals, the worst values described, the largest relative
+/// error of each channel's polarization factor and the time split.
+struct Gathered {
+    total: Acc,
+    worst: Vec<Worst>,
+    region_worst: Vec<Option<Worst>>,
+    elsewhere_worst: Option<Worst>,
+    max_rel: MaxRel,
+    times: TimeSplit,
+}
+
+impl Gathered {
+    fn new(n_regions: usize) -> Self {
+        Self {
+            total: Acc::new(n_regions),
+            worst: Vec::new(),
+            region_worst: vec![None; n_regions],
+            elsewhere_worst: None,
+            max_rel: MaxRel::default(),
+            times: TimeSplit::default(),
+        }
+    }
+
+    /// Adds one channel's comparison.
+    fn add(&mut self, run: &Run<'_>, channel: Channel, acc: Acc) {
+        let describe = |quantity, h| run.describe(quantity, channel, h);
+        let q_max = acc.worst_q.first().map_or(0.0, |h| h.error);
+        match channel {
+            Channel::Ss => self.max_rel.q_ss = q_max,
+            Channel::Sp => self.max_rel.q_sp = q_max,
+            Channel::Ps => self.max_rel.q_ps = q_max,
+            Channel::Pp => self.max_rel.q_pp = q_max,
+            Channel::Unpolarized => self.max_rel.q_unp = q_max,
+        }
+        let worst = &mut self.worst;
         worst.extend(acc.worst_ln_f.iter().map(|&h| describe("ln_f", h)));
         worst.extend(acc.worst_q.iter().map(|&h| describe(q_name(channel), h)));
         worst.extend(acc.worst_ln_d.iter().map(|&h| describe("ln_d", h)));
-        for (slot, (_, hits)) in region_worst.iter_mut().zip(&acc.regions) {
+        for (slot, (_, hits)) in self.region_worst.iter_mut().zip(&acc.regions) {
             if let Some(&h) = hits.first()
-                && slot.as_ref().is_none_or(|w| h.0 > w.error)
+                && slot.as_ref().is_none_or(|w| h.error > w.error)
             {
                 *slot = Some(describe("ln_f", h));
             }
         }
         if let Some(&h) = acc.elsewhere_worst.first()
-            && elsewhere_worst.as_ref().is_none_or(|w| h.0 > w.error)
+            && self
+                .elsewhere_worst
+                .as_ref()
+                .is_none_or(|w| h.error > w.error)
         {
-            elsewhere_worst = Some(describe("ln_f", h));
+            self.elsewhere_worst = Some(describe("ln_f", h));
         }
-        total = total.merge(acc);
+        let total = std::mem::take(&mut self.total);
+        self.total = total.merge(acc);
     }
-    max_rel.ln_d = total.worst_ln_d.first().map_or(0.0, |h| h.0);
-    Ok(StabilityReport {
-        adapter: ev.context().adapter_name(),
-        model: spec,
-        parameter_sets: grid.params.len(),
-        geometries: grid.geometries.len(),
-        channels: Channel::ALL.to_vec(),
-        values: total.all.values,
-        nonfinite_unexpected: total.all.nonfinite_unexpected,
-        nonfinite_expected: total.all.nonfinite_expected,
-        nonfinite_mismatch: total.all.nonfinite_mismatch,
-        max_abs_err_ln_f: total.all.max_abs_err_ln_f,
-        max_scaled_err_ln_f: total.all.max_scaled_err_ln_f,
-        max_rel_err: max_rel,
-        worst: order_worst(worst),
-        regions: regions
-            .iter()
-            .zip(total.regions)
-            .zip(region_worst)
-            .map(|((r, (stats, _)), worst)| RegionReport {
-                name: r.name,
-                condition: r.condition,
-                handling: r.handling,
-                stats,
-                worst,
-            })
-            .collect(),
-        elsewhere: total.elsewhere,
-        elsewhere_worst,
-        time_s: times,
-    })
+
+    /// The report of all channels.
+    fn report(mut self, adapter: String, run: &Run<'_>) -> StabilityReport {
+        self.max_rel.ln_d = self.total.worst_ln_d.first().map_or(0.0, |h| h.error);
+        let all = &self.total.all;
+        StabilityReport {
+            adapter,
+            model: run.spec,
+            parameter_sets: run.grid.params.len(),
+            geometries: run.grid.geometries.len(),
+            channels: Channel::ALL.to_vec(),
+            values: all.values,
+            nonfinite_unexpected: all.nonfinite_unexpected,
+            nonfinite_expected: all.nonfinite_expected,
+            nonfinite_mismatch: all.nonfinite_mismatch,
+            max_abs_err_ln_f: all.max_abs_err_ln_f,
+            max_scaled_err_ln_f: all.max_scaled_err_ln_f,
+            max_rel_err: self.max_rel,
+            worst: order_worst(self.worst),
+            regions: run
+                .regions
+                .iter()
+                .zip(self.total.regions)
+                .zip(self.region_worst)
+                .map(|((r, (stats, _)), worst)| RegionReport {
+                    name: r.name,
+                    condition: r.condition,
+                    handling: r.handling,
+                    stats,
+                    worst,
+                })
+                .collect(),
+            elsewhere: self.total.elsewhere,
+            elsewhere_worst: self.elsewhere_worst,
+            time_s: self.times,
+        }
+    }
 }
 
 /// The `WORST_KEPT` worst ln f values over all channels, then the single worst of each other
