@@ -18,7 +18,7 @@ use crate::report::plot::{PlotError, Series, fit_plot};
 use crate::report::tables::{diagnostics_table, parameter_table};
 
 use super::tables::{comparisons, cross_terms_table};
-use super::{CrossColumn, Failure, SceneStudy, Study, StudyOptions, short};
+use super::{CrossColumn, Failure, JointFits, SceneStudy, Study, StudyOptions, short};
 
 /// The figures' folder inside the output folder.
 pub const FIGURES_DIR: &str = "figures";
@@ -91,10 +91,14 @@ pub fn write_study(dir: &Path, study: &Study, timing: &Timing) -> Result<Written
     steps.push(("figures".into(), figures_s));
     let total_s = timing.started.elapsed().as_secs_f64();
 
-    let md = markdown(study, &scene_figs, &failures, &steps, total_s);
+    let times = RunTimes {
+        steps: &steps,
+        total_s,
+    };
+    let md = markdown(study, &scene_figs, &failures, times);
     let report_md = dir.join("report.md");
     write_atomic(&report_md, md.as_bytes())?;
-    let js = json_report(study, &scene_figs, &failures, &steps, total_s);
+    let js = json_report(study, &scene_figs, &failures, times);
     let text = serde_json::to_string_pretty(&js).map_err(|e| WriteError {
         path: dir.join("report.json").display().to_string(),
         message: e.to_string(),
@@ -232,7 +236,7 @@ fn mean(v: &[f64]) -> Option<f64> {
 }
 
 /// The run-time paragraph: total, steps, time per fit.
-fn run_time_text(study: &Study, steps: &[(String, f64)], total_s: f64) -> String {
+fn run_time_text(study: &Study, run: RunTimes) -> String {
     let fits: Vec<&FitResult> = study.fit_results().collect();
     let times: Vec<f64> = fits.iter().map(|f| f.time_s).collect();
     let per_angle: Vec<f64> = fits
@@ -245,12 +249,13 @@ fn run_time_text(study: &Study, steps: &[(String, f64)], total_s: f64) -> String
         .filter(|f| f.is_all())
         .map(|f| f.time_s)
         .collect();
-    let steps = steps
+    let steps = run
+        .steps
         .iter()
         .map(|(n, t)| format!("{n} {t:.2} s"))
         .collect::<Vec<_>>()
         .join(", ");
-    let mut s = format!("Run time: {total_s:.1} s in total ({steps}).");
+    let mut s = format!("Run time: {:.1} s in total ({steps}).", run.total_s);
     if let Some(m) = mean(&times) {
         let lo = times.iter().copied().fold(f64::INFINITY, f64::min);
         let hi = times.iter().copied().fold(0.0, f64::max);
@@ -311,16 +316,60 @@ fn fits_section(md: &mut String, sf: &SceneFits, figs: &[PathBuf], what: &str) {
     links(md, figs);
 }
 
+/// The step times and total that the run-time paragraph and report.json's "time" give.
+#[derive(Clone, Copy, Debug)]
+struct RunTimes<'a> {
+    /// (name, seconds) of each step, in the order they are listed.
+    steps: &'a [(String, f64)],
+    /// Seconds from the start of the run to the report.
+    total_s: f64,
+}
+
+/// One scene with its index in the study (for `--models`) and its figures.
+#[derive(Clone, Copy, Debug)]
+struct SceneReport<'a> {
+    /// The scene's index in `study.scenes` (and in `study.models`).
+    index: usize,
+    scene: &'a SceneStudy,
+    figs: &'a SceneFigures,
+}
+
+/// Each scene of the study paired with its figures, in the study's order.
+fn scene_reports<'a>(
+    study: &'a Study,
+    figs: &'a [SceneFigures],
+) -> impl Iterator<Item = SceneReport<'a>> {
+    study
+        .scenes
+        .iter()
+        .zip(figs)
+        .enumerate()
+        .map(|(index, (scene, figs))| SceneReport { index, scene, figs })
+}
+
+/// report.md: the run's summary, failures and notes, the comparisons across materials, then
+/// one section per scene.
 fn markdown(
     study: &Study,
     figs: &[SceneFigures],
     figure_failures: &[Failure],
-    steps: &[(String, f64)],
-    total_s: f64,
+    times: RunTimes,
 ) -> String {
-    let o = &study.options;
     let mut md = String::from("# rrfit study\n\n");
     incomplete_section(&mut md, study);
+    summary_section(&mut md, study, times);
+    let failures: Vec<&Failure> = study.failures.iter().chain(figure_failures).collect();
+    failures_section(&mut md, &failures);
+    notes_section(&mut md, &study.notes);
+    comparisons_section(&mut md, study);
+    for r in scene_reports(study, figs) {
+        scene_section(&mut md, study, r);
+    }
+    md
+}
+
+/// The paragraphs under the title: data files, options, backscatter, materials, run time.
+fn summary_section(md: &mut String, study: &Study, times: RunTimes) {
     let files = study
         .files
         .iter()
@@ -328,8 +377,27 @@ fn markdown(
         .collect::<Vec<_>>()
         .join(", ");
     md.push_str(&format!("Data: {files}.\n\n"));
-    let chs = o.channels.iter().map(|c| c.name()).collect::<Vec<_>>();
+    md.push_str(&options_text(study));
+    md.push_str(&backscatter_text(&study.options));
     md.push_str(&format!(
+        "{} {}; a material at one wavelength counts as one material, as in the thesis \
+         (PNT 65 LWIR and PNT 65 MWIR are two).\n\n",
+        study.scenes.len(),
+        if study.scenes.len() == 1 {
+            "material"
+        } else {
+            "materials"
+        }
+    ));
+    md.push_str(&run_time_text(study, times));
+    md.push_str("\n\n");
+}
+
+/// The options paragraph: model, conventions, channels, the search and where it ran.
+fn options_text(study: &Study) -> String {
+    let o = &study.options;
+    let chs = o.channels.iter().map(|c| c.name()).collect::<Vec<_>>();
+    format!(
         "Model {}; single-channel fits and cross terms in the {} convention{}. Channels \
          fitted: {}, each alone{}; per-angle and 'all' fits. Each fit: {} candidates \
          (seed {}), Levenberg-Marquardt from the top {}; search on {}.\n\n",
@@ -350,59 +418,59 @@ fn markdown(
         o.fit.seed,
         o.fit.top_k,
         study.search_on
-    ));
+    )
+}
+
+/// Which fits drop backscatter (`--truncate-backscatter`), or that every fit keeps it.
+fn backscatter_text(o: &StudyOptions) -> String {
     if o.truncate.is_empty() {
-        md.push_str("Backscatter kept in every fit (no `--truncate-backscatter`).\n\n");
-    } else {
+        return "Backscatter kept in every fit (no `--truncate-backscatter`).\n\n".into();
+    }
+    format!(
+        "Backscatter (theta_s <= 0) dropped for: {}.\n\n",
+        o.truncate
+            .iter()
+            .map(|t| format!("`{t}`"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    )
+}
+
+/// The table of what failed (files, fits, figures); nothing when all went well.
+fn failures_section(md: &mut String, failures: &[&Failure]) {
+    if failures.is_empty() {
+        return;
+    }
+    md.push_str(&format!("## Failures ({})\n\n", failures.len()));
+    md.push_str("The rest of the study went on without these.\n\n");
+    md.push_str("| file | material | λ (um) | fit | error |\n| --- | --- | --- | --- | --- |\n");
+    for f in failures {
         md.push_str(&format!(
-            "Backscatter (theta_s <= 0) dropped for: {}.\n\n",
-            o.truncate
-                .iter()
-                .map(|t| format!("`{t}`"))
-                .collect::<Vec<_>>()
-                .join(", ")
+            "| `{}` | {} | {} | {} | {} |\n",
+            f.data_file,
+            f.material.as_deref().map_or("-".into(), md_escape),
+            f.wavelength_um.map_or("-".into(), |w| w.to_string()),
+            f.what.as_deref().unwrap_or("whole file"),
+            md_escape(&f.message)
         ));
     }
-    md.push_str(&format!(
-        "{} {}; a material at one wavelength counts as one material, as in the thesis \
-         (PNT 65 LWIR and PNT 65 MWIR are two).\n\n",
-        study.scenes.len(),
-        if study.scenes.len() == 1 {
-            "material"
-        } else {
-            "materials"
-        }
-    ));
-    md.push_str(&run_time_text(study, steps, total_s));
-    md.push_str("\n\n");
+    md.push('\n');
+}
 
-    let failures: Vec<&Failure> = study.failures.iter().chain(figure_failures).collect();
-    if !failures.is_empty() {
-        md.push_str(&format!("## Failures ({})\n\n", failures.len()));
-        md.push_str("The rest of the study went on without these.\n\n");
-        md.push_str(
-            "| file | material | λ (um) | fit | error |\n| --- | --- | --- | --- | --- |\n",
-        );
-        for f in failures {
-            md.push_str(&format!(
-                "| `{}` | {} | {} | {} | {} |\n",
-                f.data_file,
-                f.material.as_deref().map_or("-".into(), md_escape),
-                f.wavelength_um.map_or("-".into(), |w| w.to_string()),
-                f.what.as_deref().unwrap_or("whole file"),
-                md_escape(&f.message)
-            ));
-        }
-        md.push('\n');
+/// The study's notes as a list; nothing when it has none.
+fn notes_section(md: &mut String, notes: &[String]) {
+    if notes.is_empty() {
+        return;
     }
-    if !study.notes.is_empty() {
-        md.push_str("## Notes\n\n");
-        for n in &study.notes {
-            md.push_str(&format!("- {n}\n"));
-        }
-        md.push('\n');
+    md.push_str("## Notes\n\n");
+    for n in notes {
+        md.push_str(&format!("- {n}\n"));
     }
+    md.push('\n');
+}
 
+/// The comparison tables across materials, each under its title and summary.
+fn comparisons_section(md: &mut String, study: &Study) {
     md.push_str("## Comparison across materials\n\n");
     let comps = comparisons(study);
     if comps.is_empty() {
@@ -413,92 +481,118 @@ fn markdown(
         md.push_str(&c.table.markdown());
         md.push('\n');
     }
+}
 
-    for (i, (s, f)) in study.scenes.iter().zip(figs).enumerate() {
-        md.push_str(&format!(
-            "## {}, {} um\n\nData: `{}`; channels with data: {}.\n\n",
-            md_escape(&s.material),
-            s.wavelength_um,
-            s.data_file,
-            s.data
-                .iter()
-                .map(|(c, sc)| {
-                    let mut t = format!("{c} (theta_i {})", group_list(sc));
-                    if sc.truncate_backscatter {
-                        t.push_str(", theta_s > 0 only");
-                    }
-                    t
-                })
-                .collect::<Vec<_>>()
-                .join(", ")
-        ));
-        for n in &s.notes {
-            md.push_str(&format!("- {n}\n"));
-        }
-        if !s.notes.is_empty() {
-            md.push('\n');
-        }
-        if study.mixed_backends() {
-            let on: Vec<String> = s
-                .search_on
-                .iter()
-                .map(|(w, b)| format!("{w} on {b}"))
-                .collect();
-            md.push_str(&format!("Searches: {}.\n\n", on.join(", ")));
-        }
-        for sf in &s.fits {
-            let Some(&c) = sf.channels.first() else {
-                continue;
-            };
-            md.push_str(&format!("### {c} parameters\n\n"));
-            let ps = f
-                .channels
-                .iter()
-                .find(|(x, _)| *x == c)
-                .map(|(_, p)| p.as_slice())
-                .unwrap_or_default();
-            fits_section(&mut md, sf, ps, &format!("{} {c} fits", s.label()));
-        }
-        if !s.cross.columns.is_empty() {
-            md.push_str("### Cross terms\n\n");
-            md.push_str(&cross_terms_table(&s.cross).markdown());
-            md.push('\n');
-            for (caption, p) in &f.cross {
-                image(&mut md, &format!("{}: {caption}", s.label()), p);
-            }
-        }
-        if let Some(j) = &s.joint {
-            let names = j
-                .fits
-                .channels
-                .iter()
-                .map(|c| c.name())
-                .collect::<Vec<_>>()
-                .join("+");
-            md.push_str(&format!(
-                "### Joint fit {names} (Mueller-consistent convention)\n\n"
-            ));
-            let per: Vec<String> = j
-                .all_by_channel
-                .iter()
-                .map(|(c, d)| format!("{c} {d:.4}"))
-                .collect();
-            if !per.is_empty() {
-                md.push_str(&format!(
-                    "The 'all' parameters on each channel alone: {}.\n\n",
-                    per.join(", ")
-                ));
-            }
-            fits_section(
-                &mut md,
-                &j.fits,
-                &f.joint,
-                &format!("{} joint fit", s.label()),
-            );
-        }
-        other_models_section(&mut md, study, i);
+/// One scene: its data and notes, each channel's fits, the cross terms, the joint fit and
+/// the other models' fits.
+fn scene_section(md: &mut String, study: &Study, r: SceneReport) {
+    scene_intro(md, study, r.scene);
+    channel_fits_sections(md, r);
+    cross_terms_section(md, r);
+    if let Some(j) = &r.scene.joint {
+        joint_section(md, r, j);
     }
-    md
+    other_models_section(md, study, r.index);
+}
+
+/// The scene's heading, its channels with data, its notes and, where the study's searches
+/// ran on more than one backend, where this scene's ran.
+fn scene_intro(md: &mut String, study: &Study, s: &SceneStudy) {
+    md.push_str(&format!(
+        "## {}, {} um\n\nData: `{}`; channels with data: {}.\n\n",
+        md_escape(&s.material),
+        s.wavelength_um,
+        s.data_file,
+        channels_with_data_text(s)
+    ));
+    for n in &s.notes {
+        md.push_str(&format!("- {n}\n"));
+    }
+    if !s.notes.is_empty() {
+        md.push('\n');
+    }
+    if study.mixed_backends() {
+        let on: Vec<String> = s
+            .search_on
+            .iter()
+            .map(|(w, b)| format!("{w} on {b}"))
+            .collect();
+        md.push_str(&format!("Searches: {}.\n\n", on.join(", ")));
+    }
+}
+
+/// "ss (theta_i 20, 40), theta_s > 0 only, pp (theta_i 20, 40)": each channel with data, its
+/// incidence groups and whether its backscatter is dropped.
+fn channels_with_data_text(s: &SceneStudy) -> String {
+    s.data
+        .iter()
+        .map(|(c, sc)| {
+            let mut t = format!("{c} (theta_i {})", group_list(sc));
+            if sc.truncate_backscatter {
+                t.push_str(", theta_s > 0 only");
+            }
+            t
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Per single-channel fit of the scene: its tables and its figures.
+fn channel_fits_sections(md: &mut String, r: SceneReport) {
+    for sf in &r.scene.fits {
+        let Some(&c) = sf.channels.first() else {
+            continue;
+        };
+        md.push_str(&format!("### {c} parameters\n\n"));
+        let ps = r
+            .figs
+            .channels
+            .iter()
+            .find(|(x, _)| *x == c)
+            .map(|(_, p)| p.as_slice())
+            .unwrap_or_default();
+        fits_section(md, sf, ps, &format!("{} {c} fits", r.scene.label()));
+    }
+}
+
+/// The scene's cross-terms table and plots; nothing when it has no cross terms.
+fn cross_terms_section(md: &mut String, r: SceneReport) {
+    if r.scene.cross.columns.is_empty() {
+        return;
+    }
+    md.push_str("### Cross terms\n\n");
+    md.push_str(&cross_terms_table(&r.scene.cross).markdown());
+    md.push('\n');
+    for (caption, p) in &r.figs.cross {
+        image(md, &format!("{}: {caption}", r.scene.label()), p);
+    }
+}
+
+/// The scene's joint fit: the 'all' error on each channel alone, its tables and figures.
+fn joint_section(md: &mut String, r: SceneReport, j: &JointFits) {
+    let names = j
+        .fits
+        .channels
+        .iter()
+        .map(|c| c.name())
+        .collect::<Vec<_>>()
+        .join("+");
+    md.push_str(&format!(
+        "### Joint fit {names} (Mueller-consistent convention)\n\n"
+    ));
+    let per: Vec<String> = j
+        .all_by_channel
+        .iter()
+        .map(|(c, d)| format!("{c} {d:.4}"))
+        .collect();
+    if !per.is_empty() {
+        md.push_str(&format!(
+            "The 'all' parameters on each channel alone: {}.\n\n",
+            per.join(", ")
+        ));
+    }
+    let what = format!("{} joint fit", r.scene.label());
+    fits_section(md, &j.fits, &r.figs.joint, &what);
 }
 
 /// An interrupted study's warning and the list of what it did not fit.
@@ -566,93 +660,23 @@ fn other_models_section(md: &mut String, study: &Study, i: usize) {
     }
 }
 
+/// report.json: the study's options and run time, the comparisons, each scene's reports and
+/// the failures.
 fn json_report(
     study: &Study,
     figs: &[SceneFigures],
     figure_failures: &[Failure],
-    steps: &[(String, f64)],
-    total_s: f64,
+    times: RunTimes,
 ) -> Value {
     let o = &study.options;
-    let scenes: Vec<Value> = study
-        .scenes
-        .iter()
-        .zip(figs)
-        .enumerate()
-        .map(|(i, (s, f))| {
-            let channels: serde_json::Map<String, Value> = s
-                .fits
-                .iter()
-                .filter_map(|sf| {
-                    let c = sf.channels.first()?;
-                    let grouping = &s.data.get(c)?.grouping;
-                    let doc = report_json(&s.data_file, o.spec, grouping, sf);
-                    let on = s.search_on.get(c.name());
-                    Some((c.name().to_string(), with_search_on(doc, on)))
-                })
-                .collect();
-            let joint = s.joint.as_ref().map(|j| {
-                let doc = report_json(&s.data_file, o.joint_spec(), &j.scene.grouping, &j.fits);
-                let names: Vec<&str> = j.scene.channels.iter().map(|c| c.name()).collect();
-                with_search_on(doc, s.search_on.get(&names.join("+")))
-            });
-            let joint_by_channel: serde_json::Map<String, Value> = s
-                .joint
-                .iter()
-                .flat_map(|j| j.all_by_channel.iter())
-                .map(|(c, d)| (c.name().to_string(), json!(d)))
-                .collect();
-            let mut paths: Vec<String> = f
-                .channels
-                .iter()
-                .flat_map(|(_, p)| p.iter())
-                .chain(&f.joint)
-                .chain(f.cross.iter().map(|(_, p)| p))
-                .map(|p| p.display().to_string())
-                .collect();
-            paths.sort();
-            // With `--models`: the other models' single-channel reports, by model and channel.
-            let mut models = serde_json::Map::new();
-            for (m, sf) in study.models.scene(i) {
-                let spec = ModelSpec {
-                    kind: *m,
-                    convention: o.spec.convention,
-                };
-                if let (Some(c), Value::Object(by)) = (
-                    sf.channels.first(),
-                    models.entry(m.name()).or_insert_with(|| json!({})),
-                ) {
-                    let grouping = s
-                        .data
-                        .get(c)
-                        .map(|d| d.grouping.clone())
-                        .unwrap_or_default();
-                    let doc = report_json(&s.data_file, spec, &grouping, sf);
-                    let on = s.search_on.get(&format!("{c} ({m})"));
-                    by.insert(c.name().into(), with_search_on(doc, on));
-                }
-            }
-            json!({
-                "models": models,
-                "data_file": s.data_file,
-                "material": s.material,
-                "wavelength_um": s.wavelength_um,
-                "channels": channels,
-                "joint": joint,
-                "joint_all_log_error_by_channel": joint_by_channel,
-                "cross_terms": s.cross,
-                "notes": s.notes,
-                "figures": paths,
-            })
-        })
+    let scenes: Vec<Value> = scene_reports(study, figs)
+        .map(|r| scene_json(study, r))
         .collect();
     let failures: Vec<&Failure> = study.failures.iter().chain(figure_failures).collect();
     let comparisons: Vec<Value> = comparisons(study)
         .iter()
         .map(|c| json!({"title": c.title, "summary": c.summary}))
         .collect();
-    let fits: Vec<&FitResult> = study.fit_results().collect();
-    let times: Vec<f64> = fits.iter().map(|f| f.time_s).collect();
     json!({
         "rrfit_version": env!("CARGO_PKG_VERSION"),
         "command": "study",
@@ -669,18 +693,117 @@ fn json_report(
         "complete": study.complete(),
         "missing": study.missing,
         "truncate_backscatter": o.truncate.iter().map(|t| t.to_string()).collect::<Vec<_>>(),
-        "time": {
-            "total_s": total_s,
-            "steps_s": steps.iter().map(|(n, t)| (n.clone(), json!(t))).collect::<serde_json::Map<_, _>>(),
-            "n_fits": fits.len(),
-            "fit_time_s": study.fit_time_s,
-            "mean_fit_s": mean(&times),
-        },
+        "time": time_json(study, times),
         "comparisons": comparisons,
         "scenes": scenes,
         "failures": failures,
         "notes": study.notes,
     })
+}
+
+/// report.json's "time": the total and the steps, the number of fits and their times.
+fn time_json(study: &Study, times: RunTimes) -> Value {
+    let fits: Vec<&FitResult> = study.fit_results().collect();
+    let fit_times: Vec<f64> = fits.iter().map(|f| f.time_s).collect();
+    json!({
+        "total_s": times.total_s,
+        "steps_s": times.steps.iter().map(|(n, t)| (n.clone(), json!(t))).collect::<serde_json::Map<_, _>>(),
+        "n_fits": fits.len(),
+        "fit_time_s": study.fit_time_s,
+        "mean_fit_s": mean(&fit_times),
+    })
+}
+
+/// One scene in report.json: its single-channel, joint and other models' reports, the cross
+/// terms, its notes and its figures.
+fn scene_json(study: &Study, r: SceneReport) -> Value {
+    let o = &study.options;
+    let s = r.scene;
+    json!({
+        "models": other_models_json(study, r),
+        "data_file": s.data_file,
+        "material": s.material,
+        "wavelength_um": s.wavelength_um,
+        "channels": channels_json(s, o.spec),
+        "joint": joint_json(s, o.joint_spec()),
+        "joint_all_log_error_by_channel": joint_by_channel_json(s),
+        "cross_terms": s.cross,
+        "notes": s.notes,
+        "figures": figure_paths(r.figs),
+    })
+}
+
+/// Each single-channel fit's report (as `rrfit fit --json`), by channel name.
+fn channels_json(s: &SceneStudy, spec: ModelSpec) -> serde_json::Map<String, Value> {
+    s.fits
+        .iter()
+        .filter_map(|sf| {
+            let c = sf.channels.first()?;
+            let grouping = &s.data.get(c)?.grouping;
+            let doc = report_json(&s.data_file, spec, grouping, sf);
+            let on = s.search_on.get(c.name());
+            Some((c.name().to_string(), with_search_on(doc, on)))
+        })
+        .collect()
+}
+
+/// The joint fit's report, in the joint (Mueller-consistent) spec; None without a joint fit.
+fn joint_json(s: &SceneStudy, joint_spec: ModelSpec) -> Option<Value> {
+    s.joint.as_ref().map(|j| {
+        let doc = report_json(&s.data_file, joint_spec, &j.scene.grouping, &j.fits);
+        let names: Vec<&str> = j.scene.channels.iter().map(|c| c.name()).collect();
+        with_search_on(doc, s.search_on.get(&names.join("+")))
+    })
+}
+
+/// The joint 'all' parameters' error on each channel alone, by channel name.
+fn joint_by_channel_json(s: &SceneStudy) -> serde_json::Map<String, Value> {
+    s.joint
+        .iter()
+        .flat_map(|j| j.all_by_channel.iter())
+        .map(|(c, d)| (c.name().to_string(), json!(d)))
+        .collect()
+}
+
+/// Every figure of the scene as a path under the output folder, sorted.
+fn figure_paths(f: &SceneFigures) -> Vec<String> {
+    let mut paths: Vec<String> = f
+        .channels
+        .iter()
+        .flat_map(|(_, p)| p.iter())
+        .chain(&f.joint)
+        .chain(f.cross.iter().map(|(_, p)| p))
+        .map(|p| p.display().to_string())
+        .collect();
+    paths.sort();
+    paths
+}
+
+/// With `--models`: the other models' single-channel reports, by model and channel. A model
+/// gets its (possibly empty) object even when a fit has no channel.
+fn other_models_json(study: &Study, r: SceneReport) -> serde_json::Map<String, Value> {
+    let s = r.scene;
+    let mut models = serde_json::Map::new();
+    for (m, sf) in study.models.scene(r.index) {
+        let spec = ModelSpec {
+            kind: *m,
+            convention: study.options.spec.convention,
+        };
+        if let (Some(c), Value::Object(by)) = (
+            sf.channels.first(),
+            models.entry(m.name()).or_insert_with(|| json!({})),
+        ) {
+            let grouping = s
+                .data
+                .get(c)
+                .map(|d| d.grouping.clone())
+                .unwrap_or_default();
+            let doc = report_json(&s.data_file, spec, &grouping, sf);
+            let on = s.search_on.get(&format!("{c} ({m})"));
+            by.insert(c.name().into(), with_search_on(doc, on));
+        }
+    }
+    models
 }
 
 /// "ss, pp" and, where the study adds them, "(and sp, ps where the data hold them out of
