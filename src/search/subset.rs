@@ -1,8 +1,10 @@
 //! The coarse subset of a scene's points on which the search ranks candidates and the
 //! Levenberg-Marquardt probes rank starts: every point near the specular direction (where a
 //! narrow lobe lives, so a lobe narrower than the sampling is never dropped) and every
-//! `COARSE_STRIDE`-th of the others (where the model varies slowly with the angles).
-//! Continuations, the polish and every reported delta use all the points.
+//! `COARSE_STRIDE`-th of the others (where the model varies slowly with the angles). On a
+//! large scene both parts are thinned further, evenly, so that the subset holds at most
+//! `COARSE_MAX_POINTS`: the search's and the probes' cost stays bounded however many points the
+//! scene has. Continuations, the polish and every reported delta use all the points.
 
 use crate::model::EvalPoint;
 
@@ -13,6 +15,9 @@ pub const COARSE_STRIDE: usize = 3;
 /// Points whose half vector is tilted less than this from the surface normal are all kept:
 /// tan^2 of 5 degrees (|theta_s - theta_i| < 10 degrees in the plane of incidence).
 pub const COARSE_LOBE_TAN2: f64 = 0.007_654_266;
+/// The most points of a subset; half of them are for the specular neighbourhood where it has
+/// that many.
+pub const COARSE_MAX_POINTS: usize = 8192;
 
 /// The indices of the coarse subset, in the points' order; `None` when every point is kept
 /// (too few points for a subset to save anything).
@@ -20,17 +25,99 @@ pub fn coarse_subset(points: &[EvalPoint]) -> Option<Vec<usize>> {
     if points.len() < COARSE_MIN_POINTS {
         return None;
     }
-    let mut keep = Vec::with_capacity(points.len() / COARSE_STRIDE + 32);
-    let mut away = 0usize;
-    for (k, p) in points.iter().enumerate() {
-        if p.terms.tan2_th <= COARSE_LOBE_TAN2 {
-            keep.push(k);
+    let (lobe, away): (Vec<usize>, Vec<usize>) =
+        (0..points.len()).partition(|&k| points[k].terms.tan2_th <= COARSE_LOBE_TAN2);
+    let away: Vec<usize> = away.into_iter().step_by(COARSE_STRIDE).collect();
+    let keep = if lobe.len() + away.len() <= COARSE_MAX_POINTS {
+        merge(lobe, away)
+    } else {
+        let lobe_budget = lobe.len().min(COARSE_MAX_POINTS / 2);
+        let away_budget = COARSE_MAX_POINTS - lobe_budget;
+        merge(thin(lobe, lobe_budget), thin(away, away_budget))
+    };
+    (keep.len() < points.len()).then_some(keep)
+}
+
+/// At most `budget` of `ix`, evenly spaced (every ceil(len / budget)-th).
+fn thin(ix: Vec<usize>, budget: usize) -> Vec<usize> {
+    let stride = ix.len().div_ceil(budget.max(1)).max(1);
+    ix.into_iter().step_by(stride).collect()
+}
+
+/// Two ascending index lists as one, ascending.
+fn merge(a: Vec<usize>, b: Vec<usize>) -> Vec<usize> {
+    let mut out = Vec::with_capacity(a.len() + b.len());
+    let (mut i, mut j) = (0, 0);
+    while i < a.len() && j < b.len() {
+        if a[i] < b[j] {
+            out.push(a[i]);
+            i += 1;
         } else {
-            if away.is_multiple_of(COARSE_STRIDE) {
-                keep.push(k);
-            }
-            away += 1;
+            out.push(b[j]);
+            j += 1;
         }
     }
-    (keep.len() < points.len()).then_some(keep)
+    out.extend_from_slice(&a[i..]);
+    out.extend_from_slice(&b[j..]);
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{Channel, Geometry, PointTerms};
+
+    /// In-plane points of one incidence, theta_s from -89 to 89 degrees in `n` steps.
+    fn scene(theta_i: f64, n: usize) -> Vec<EvalPoint> {
+        (0..n)
+            .map(|k| {
+                let ts = -89.0 + 178.0 * k as f64 / (n - 1) as f64;
+                EvalPoint {
+                    terms: PointTerms::new(Geometry::from_degrees(theta_i, ts, 0.0)),
+                    channel: Channel::Pp,
+                    ln_x: 0.0,
+                }
+            })
+            .collect()
+    }
+
+    fn in_lobe(p: &EvalPoint) -> bool {
+        p.terms.tan2_th <= COARSE_LOBE_TAN2
+    }
+
+    #[test]
+    fn a_small_scene_keeps_its_whole_lobe_and_every_third_other_point() {
+        let pts = scene(30.0, 600);
+        let keep = coarse_subset(&pts).expect("a subset");
+        let lobe = pts.iter().filter(|p| in_lobe(p)).count();
+        let away = pts.len() - lobe;
+        assert_eq!(keep.iter().filter(|&&k| in_lobe(&pts[k])).count(), lobe);
+        assert_eq!(keep.len(), lobe + away.div_ceil(COARSE_STRIDE));
+        assert!(keep.windows(2).all(|w| w[0] < w[1]));
+    }
+
+    #[test]
+    fn a_large_scene_is_bounded_with_half_for_the_lobe() {
+        let pts: Vec<EvalPoint> = [10.0, 30.0, 50.0, 70.0]
+            .iter()
+            .flat_map(|&t| scene(t, 40_000))
+            .collect();
+        let keep = coarse_subset(&pts).expect("a subset");
+        assert!(keep.len() <= COARSE_MAX_POINTS, "{}", keep.len());
+        assert!(keep.len() > COARSE_MAX_POINTS * 9 / 10, "{}", keep.len());
+        let lobe = keep.iter().filter(|&&k| in_lobe(&pts[k])).count();
+        assert!(
+            lobe > COARSE_MAX_POINTS * 2 / 5 && lobe <= COARSE_MAX_POINTS / 2,
+            "{lobe}"
+        );
+        assert!(keep.windows(2).all(|w| w[0] < w[1]));
+        // Every incidence keeps its share of the lobe.
+        for g in 0..4 {
+            let n = keep
+                .iter()
+                .filter(|&&k| k / 40_000 == g && in_lobe(&pts[k]))
+                .count();
+            assert!(n > lobe / 5, "group {g}: {n} of {lobe}");
+        }
+    }
 }
