@@ -719,6 +719,149 @@ fn selection_of_materials_and_missing_channels() {
     );
 }
 
+/// Every way a selection can fail, with its message word for word, and the results of the
+/// paths beside them (trimmed material, an empty angle list, channel order, file order).
+#[test]
+fn selection_errors_word_for_word() {
+    let text = file(&[
+        "a,0.5,ss,20,10,0,0.1",
+        "a,0.5,ss,20,-10,0,0.1",
+        "a,0.5,pp,40,10,0,0.1",
+        "a,0.7,ss,20,10,0,0.1",
+        "b,0.5,sp,20,-10,0,0.1",
+    ]);
+    let ds = parse_bytes(&text, "two.csv").unwrap();
+    let a = |wavelength_um: Option<f64>, channels: Vec<Channel>| SceneSelector {
+        material: Some("a".into()),
+        wavelength_um,
+        channels,
+        ..Default::default()
+    };
+    let cases: Vec<(SceneSelector, &str)> = vec![
+        (
+            SceneSelector::default(),
+            "the file holds 2 materials ('a', 'b'): choose one with --material",
+        ),
+        (
+            SceneSelector {
+                material: Some("c".into()),
+                ..Default::default()
+            },
+            "no rows for material 'c'; the file holds 2 materials ('a', 'b'): choose one with \
+             --material",
+        ),
+        (
+            a(None, vec![]),
+            "the file holds 2 wavelengths (0.5, 0.7 um) for material 'a': choose one with \
+             --wavelength",
+        ),
+        (
+            a(Some(0.6), vec![]),
+            "no rows at wavelength 0.6 um for material 'a'; the file holds 2 wavelengths \
+             (0.5, 0.7 um): choose one with --wavelength",
+        ),
+        (
+            a(Some(0.5), vec![]),
+            "the file holds 2 polarizations (ss, pp) for material 'a' at 0.5 um: choose one or \
+             more with --polarization",
+        ),
+        (
+            a(Some(0.5), vec![Channel::Ss, Channel::Sp]),
+            "no rows with polarization sp for material 'a' at 0.5 um; the file holds 2 \
+             polarizations (ss, pp): choose from these with --polarization",
+        ),
+        (
+            SceneSelector {
+                theta_i_deg: Some(vec![20.0, 30.0]),
+                ..a(Some(0.5), vec![Channel::Ss])
+            },
+            "no rows at incident angle theta_i = 30 deg (ss for material 'a' at 0.5 um); the \
+             file holds theta_i = 20 deg: choose from these",
+        ),
+        (
+            SceneSelector {
+                theta_i_deg: Some(vec![50.0]),
+                grouping: GroupRule::Bins(ThetaBins::parse("0,30").unwrap()),
+                ..a(Some(0.5), vec![Channel::Ss, Channel::Pp])
+            },
+            "no incidence group holds theta_i = 50 deg (ss, pp for material 'a' at 0.5 um); the \
+             groups are bins between theta_i = 0, 30 deg: choose an angle inside them",
+        ),
+        (
+            SceneSelector {
+                material: Some("b".into()),
+                truncate_backscatter: true,
+                ..Default::default()
+            },
+            "the selection (sp for material 'b' at 0.5 um) holds no points: dropping the \
+             backscatter side (theta_s_deg <= 0) removed all 1; select without truncation or \
+             choose other incident angles",
+        ),
+    ];
+    for (sel, want) in &cases {
+        assert_eq!(selection_error(&ds, sel), format!("two.csv: {want}"));
+    }
+
+    // One material: no material phrase, and the singular.
+    let one = parse_bytes(
+        &file(&["m,0.5,ss,20,10,0,0.1", "m,0.5,pp,20,10,0,0.1"]),
+        "one.csv",
+    );
+    let one = one.unwrap();
+    let msg = selection_error(
+        &one,
+        &SceneSelector {
+            material: Some("z".into()),
+            ..Default::default()
+        },
+    );
+    assert_eq!(
+        msg,
+        "one.csv: no rows for material 'z'; the file holds 1 material ('m'): choose one with \
+         --material"
+    );
+    let msg = selection_error(&one, &SceneSelector::default());
+    assert_eq!(
+        msg,
+        "one.csv: the file holds 2 polarizations (ss, pp) at 0.5 um: choose one or more with \
+         --polarization"
+    );
+    let empty = Dataset {
+        source: "empty.csv".into(),
+        rows: Vec::new(),
+    };
+    assert_eq!(
+        selection_error(&empty, &SceneSelector::default()),
+        "empty.csv: the data set holds no rows; load a file with at least one measurement"
+    );
+
+    // The paths that succeed: the label trimmed, no angles = every angle, channels in the
+    // order asked for (repeats dropped), points in file order.
+    let scene = ds
+        .select(&SceneSelector {
+            material: Some(" a ".into()),
+            wavelength_um: Some(0.5),
+            channels: vec![Channel::Pp, Channel::Ss, Channel::Pp],
+            theta_i_deg: Some(Vec::new()),
+            ..Default::default()
+        })
+        .unwrap();
+    assert_eq!(scene.material, "a");
+    assert_eq!(scene.channels, vec![Channel::Pp, Channel::Ss]);
+    assert_eq!(scene.theta_i_deg, vec![20.0, 40.0]);
+    let lines: Vec<u64> = scene.points.iter().map(|p| p.line).collect();
+    assert_eq!(lines, vec![2, 3, 4]);
+    assert!(matches!(scene.grouping, GroupRule::Discrete));
+    assert!(scene.grouping_note.is_none());
+    let b = ds
+        .select(&SceneSelector {
+            material: Some("b".into()),
+            ..Default::default()
+        })
+        .unwrap();
+    assert_eq!(b.label(), "b 0.5 um sp theta_i 20");
+}
+
 // ----- summary ------------------------------------------------------------------------------
 
 #[test]

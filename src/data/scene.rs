@@ -252,168 +252,29 @@ impl Dataset {
     /// Picks a scene; see [`SceneSelector`]. Errors are [`DataError::Selection`] and list the
     /// available choices.
     pub fn select(&self, sel: &SceneSelector) -> Result<Scene, DataError> {
-        let err = |message: String| DataError::Selection {
+        self.scene_for(sel).map_err(|message| DataError::Selection {
             file: self.source.clone(),
             message,
-        };
+        })
+    }
+
+    /// The steps of [`Dataset::select`] in order: material, wavelength, channels, incident
+    /// angles, backscatter; each narrows the rows of the one before.
+    fn scene_for(&self, sel: &SceneSelector) -> Result<Scene, String> {
         if self.rows.is_empty() {
-            return Err(err(
+            return Err(
                 "the data set holds no rows; load a file with at least one measurement".into(),
-            ));
+            );
         }
         let all_materials = self.materials();
-        let several_materials = all_materials.len() > 1;
-
-        // Material.
-        let material = match &sel.material {
-            Some(m) => {
-                let m = m.trim();
-                match all_materials.iter().find(|x| x.as_str() == m) {
-                    Some(x) => x.clone(),
-                    None => {
-                        return Err(err(format!(
-                            "no rows for material '{m}'; the file holds {} ({}): choose one \
-                             with --material",
-                            plural(all_materials.len(), "material", "materials"),
-                            quoted_list(&all_materials)
-                        )));
-                    }
-                }
-            }
-            None => match all_materials.as_slice() {
-                [only] => only.clone(),
-                _ => {
-                    return Err(err(format!(
-                        "the file holds {} ({}): choose one with --material",
-                        plural(all_materials.len(), "material", "materials"),
-                        quoted_list(&all_materials)
-                    )));
-                }
-            },
-        };
-        let rows: Vec<&Row> = self
-            .rows
-            .iter()
-            .filter(|r| r.material == material)
-            .collect();
-        let for_material = if several_materials {
-            format!(" for material '{material}'")
-        } else {
-            String::new()
-        };
-
-        // Wavelength.
-        let wavelengths = distinct_sorted(rows.iter().map(|r| r.wavelength_um), same_wavelength);
-        let wavelength_um = match sel.wavelength_um {
-            Some(w) => match wavelengths.iter().copied().find(|&x| same_wavelength(x, w)) {
-                Some(x) => x,
-                None => {
-                    return Err(err(format!(
-                        "no rows at wavelength {} um{for_material}; the file holds {} ({} um): \
-                         choose one with --wavelength",
-                        fmt_num(w),
-                        plural(wavelengths.len(), "wavelength", "wavelengths"),
-                        join_nums(&wavelengths)
-                    )));
-                }
-            },
-            None => match wavelengths.as_slice() {
-                [only] => *only,
-                _ => {
-                    return Err(err(format!(
-                        "the file holds {} ({} um){for_material}: choose one with --wavelength",
-                        plural(wavelengths.len(), "wavelength", "wavelengths"),
-                        join_nums(&wavelengths)
-                    )));
-                }
-            },
-        };
-        let rows: Vec<&Row> = rows
-            .into_iter()
-            .filter(|r| same_wavelength(r.wavelength_um, wavelength_um))
-            .collect();
-        let at = format!("{for_material} at {} um", fmt_num(wavelength_um));
-
-        // Channels.
-        let mut available: Vec<Channel> = rows.iter().map(|r| r.channel).collect();
-        available.sort();
-        available.dedup();
-        let channels: Vec<Channel> = if sel.channels.is_empty() {
-            match available.as_slice() {
-                [only] => vec![*only],
-                _ => {
-                    return Err(err(format!(
-                        "the file holds {} ({}){at}: choose one or more with --polarization",
-                        plural(available.len(), "polarization", "polarizations"),
-                        channel_list(&available)
-                    )));
-                }
-            }
-        } else {
-            let mut chosen: Vec<Channel> = Vec::new();
-            for &c in &sel.channels {
-                if !available.contains(&c) {
-                    return Err(err(format!(
-                        "no rows with polarization {c}{at}; the file holds {} ({}): choose from \
-                         these with --polarization",
-                        plural(available.len(), "polarization", "polarizations"),
-                        channel_list(&available)
-                    )));
-                }
-                if !chosen.contains(&c) {
-                    chosen.push(c);
-                }
-            }
-            chosen
-        };
-        let rows: Vec<&Row> = rows
-            .into_iter()
-            .filter(|r| channels.contains(&r.channel))
-            .collect();
-
-        // Incident angles: the grouping is resolved on every incidence of the selection, then
-        // an angle asked for selects the group holding it.
-        let angles = distinct_sorted(rows.iter().map(|r| r.theta_i_deg), same_angle);
-        let (grouping, grouping_note) = resolve_rule(&sel.grouping, &angles);
-        let rows: Vec<&Row> = match &sel.theta_i_deg {
-            Some(wanted) if !wanted.is_empty() => selected_rows(&grouping, rows, &angles, wanted)
-                .map_err(|t| {
-                err(match &grouping {
-                    GroupRule::Discrete => format!(
-                        "no rows at incident angle theta_i = {} deg ({}{at}); the file holds \
-                             theta_i = {} deg: choose from these",
-                        fmt_num(t),
-                        channel_list(&channels),
-                        join_nums(&angles)
-                    ),
-                    GroupRule::Bins(b) => format!(
-                        "no incidence group holds theta_i = {} deg ({}{at}); the groups are \
-                             bins between theta_i = {} deg: choose an angle inside them",
-                        fmt_num(t),
-                        channel_list(&channels),
-                        join_nums(b.edges())
-                    ),
-                })
-            })?,
-            _ => rows,
-        };
-
-        // Backscatter truncation.
-        let before = rows.len();
-        let points: Vec<Point> = rows
-            .into_iter()
-            .filter(|r| !sel.truncate_backscatter || r.theta_s_deg > 0.0)
-            .map(Point::from_row)
-            .collect();
-        if points.is_empty() {
-            return Err(err(format!(
-                "the selection ({}{at}) holds no points: dropping the backscatter side \
-                 (theta_s_deg <= 0) removed all {before}; select without truncation or choose \
-                 other incident angles",
-                channel_list(&channels)
-            )));
-        }
-
+        let material = choose_material(&all_materials, sel.material.as_deref())?;
+        let left = Narrowed::of_material(self, &material, all_materials.len() > 1);
+        let wavelength_um = left.choose_wavelength(sel.wavelength_um)?;
+        let left = left.at_wavelength(wavelength_um);
+        let channels = left.choose_channels(&sel.channels)?;
+        let left = left.in_channels(&channels);
+        let incidence = left.at_incidences(&sel.grouping, sel.theta_i_deg.as_deref(), &channels)?;
+        let points = incidence.left.points(sel.truncate_backscatter, &channels)?;
         Ok(Scene {
             source: self.source.clone(),
             material,
@@ -421,9 +282,228 @@ impl Dataset {
             channels,
             theta_i_deg: incident_angles(&points),
             truncate_backscatter: sel.truncate_backscatter,
-            grouping,
-            grouping_note,
+            grouping: incidence.grouping,
+            grouping_note: incidence.grouping_note,
             points,
         })
+    }
+}
+
+/// The material asked for (trimmed, matched exactly), or the file's only one; the message
+/// lists the file's materials otherwise.
+fn choose_material(all: &[String], wanted: Option<&str>) -> Result<String, String> {
+    let holds = || {
+        format!(
+            "the file holds {} ({}): choose one with --material",
+            plural(all.len(), "material", "materials"),
+            quoted_list(all)
+        )
+    };
+    match wanted {
+        Some(m) => {
+            let m = m.trim();
+            match all.iter().find(|x| x.as_str() == m) {
+                Some(x) => Ok(x.clone()),
+                None => Err(format!("no rows for material '{m}'; {}", holds())),
+            }
+        }
+        None => match all {
+            [only] => Ok(only.clone()),
+            _ => Err(holds()),
+        },
+    }
+}
+
+/// The rows left by the selection steps so far, and the phrase that names those steps in
+/// messages (" for material 'a'" when the file holds several, then " at 0.5 um").
+struct Narrowed<'a> {
+    rows: Vec<&'a Row>,
+    context: String,
+}
+
+/// The rows at the incident angles asked for, with the grouping resolved on every incidence
+/// of the selection (before the angles narrow it), so that every subset groups alike.
+struct Incidences<'a> {
+    left: Narrowed<'a>,
+    grouping: GroupRule,
+    grouping_note: Option<String>,
+}
+
+impl<'a> Narrowed<'a> {
+    /// The rows of one material; messages name it only when the file holds several.
+    fn of_material(ds: &'a Dataset, material: &str, several_materials: bool) -> Self {
+        Narrowed {
+            rows: ds.rows.iter().filter(|r| r.material == material).collect(),
+            context: if several_materials {
+                format!(" for material '{material}'")
+            } else {
+                String::new()
+            },
+        }
+    }
+
+    /// The wavelength asked for (within the tolerance; the file's value is kept), or the only
+    /// one; the message lists the wavelengths otherwise.
+    fn choose_wavelength(&self, wanted: Option<f64>) -> Result<f64, String> {
+        let for_material = &self.context;
+        let wavelengths =
+            distinct_sorted(self.rows.iter().map(|r| r.wavelength_um), same_wavelength);
+        match wanted {
+            Some(w) => match wavelengths.iter().copied().find(|&x| same_wavelength(x, w)) {
+                Some(x) => Ok(x),
+                None => Err(format!(
+                    "no rows at wavelength {} um{for_material}; the file holds {} ({} um): \
+                     choose one with --wavelength",
+                    fmt_num(w),
+                    plural(wavelengths.len(), "wavelength", "wavelengths"),
+                    join_nums(&wavelengths)
+                )),
+            },
+            None => match wavelengths.as_slice() {
+                [only] => Ok(*only),
+                _ => Err(format!(
+                    "the file holds {} ({} um){for_material}: choose one with --wavelength",
+                    plural(wavelengths.len(), "wavelength", "wavelengths"),
+                    join_nums(&wavelengths)
+                )),
+            },
+        }
+    }
+
+    /// The rows at the chosen wavelength; messages from here on say " at {wavelength} um".
+    fn at_wavelength(self, wavelength_um: f64) -> Self {
+        Narrowed {
+            rows: self
+                .rows
+                .into_iter()
+                .filter(|r| same_wavelength(r.wavelength_um, wavelength_um))
+                .collect(),
+            context: format!("{} at {} um", self.context, fmt_num(wavelength_um)),
+        }
+    }
+
+    /// The channels asked for, in that order without repeats, or the only one present; the
+    /// message lists the channels present otherwise.
+    fn choose_channels(&self, wanted: &[Channel]) -> Result<Vec<Channel>, String> {
+        let at = &self.context;
+        let mut available: Vec<Channel> = self.rows.iter().map(|r| r.channel).collect();
+        available.sort();
+        available.dedup();
+        let count = plural(available.len(), "polarization", "polarizations");
+        if wanted.is_empty() {
+            return match available.as_slice() {
+                [only] => Ok(vec![*only]),
+                _ => Err(format!(
+                    "the file holds {count} ({}){at}: choose one or more with --polarization",
+                    channel_list(&available)
+                )),
+            };
+        }
+        let mut chosen: Vec<Channel> = Vec::new();
+        for &c in wanted {
+            if !available.contains(&c) {
+                return Err(format!(
+                    "no rows with polarization {c}{at}; the file holds {count} ({}): choose \
+                     from these with --polarization",
+                    channel_list(&available)
+                ));
+            }
+            if !chosen.contains(&c) {
+                chosen.push(c);
+            }
+        }
+        Ok(chosen)
+    }
+
+    /// The rows of the chosen channels.
+    fn in_channels(self, channels: &[Channel]) -> Self {
+        Narrowed {
+            rows: self
+                .rows
+                .into_iter()
+                .filter(|r| channels.contains(&r.channel))
+                .collect(),
+            context: self.context,
+        }
+    }
+
+    /// The rows of the incidence groups holding the angles asked for (`None` or empty: all),
+    /// the groups formed by `rule` on every incident angle of these rows.
+    fn at_incidences(
+        self,
+        rule: &GroupRule,
+        wanted: Option<&[f64]>,
+        channels: &[Channel],
+    ) -> Result<Incidences<'a>, String> {
+        let angles = distinct_sorted(self.rows.iter().map(|r| r.theta_i_deg), same_angle);
+        let (grouping, grouping_note) = resolve_rule(rule, &angles);
+        let rows = match wanted {
+            Some(wanted) if !wanted.is_empty() => {
+                selected_rows(&grouping, self.rows, &angles, wanted)
+                    .map_err(|t| no_group_message(&grouping, t, channels, &self.context, &angles))?
+            }
+            _ => self.rows,
+        };
+        Ok(Incidences {
+            left: Narrowed {
+                rows,
+                context: self.context,
+            },
+            grouping,
+            grouping_note,
+        })
+    }
+
+    /// The points of the rows, the backscatter side (theta_s_deg <= 0) dropped when asked;
+    /// an error when that leaves none, since a fit needs points.
+    fn points(
+        self,
+        truncate_backscatter: bool,
+        channels: &[Channel],
+    ) -> Result<Vec<Point>, String> {
+        let before = self.rows.len();
+        let points: Vec<Point> = self
+            .rows
+            .into_iter()
+            .filter(|r| !truncate_backscatter || r.theta_s_deg > 0.0)
+            .map(Point::from_row)
+            .collect();
+        if points.is_empty() {
+            return Err(format!(
+                "the selection ({}{}) holds no points: dropping the backscatter side \
+                 (theta_s_deg <= 0) removed all {before}; select without truncation or choose \
+                 other incident angles",
+                channel_list(channels),
+                self.context
+            ));
+        }
+        Ok(points)
+    }
+}
+
+/// Why no incidence group holds the angle `t` asked for: the file's angles (discrete
+/// grouping) or the bin edges, with the channels and `at` naming the selection.
+fn no_group_message(
+    grouping: &GroupRule,
+    t: f64,
+    channels: &[Channel],
+    at: &str,
+    angles: &[f64],
+) -> String {
+    match grouping {
+        GroupRule::Discrete => format!(
+            "no rows at incident angle theta_i = {} deg ({}{at}); the file holds theta_i = {} \
+             deg: choose from these",
+            fmt_num(t),
+            channel_list(channels),
+            join_nums(angles)
+        ),
+        GroupRule::Bins(b) => format!(
+            "no incidence group holds theta_i = {} deg ({}{at}); the groups are bins between \
+             theta_i = {} deg: choose an angle inside them",
+            fmt_num(t),
+            channel_list(channels),
+            join_nums(b.edges())
+        ),
     }
 }
