@@ -563,3 +563,42 @@ fn the_full_fit_is_never_worse_than_the_specular_only_fit() {
         );
     }
 }
+
+/// A large scene's continuations run on its coarse subset (`Strategy::large_scene_points`):
+/// the answer is as good as with continuations on all the points, and its delta is that of
+/// all the points.
+#[test]
+fn a_large_scene_continued_on_its_subset_reaches_the_same_delta() {
+    let ds = synthetic(vec![Channel::Pp], Convention::Thesis, 0.05);
+    let scene = ds.select(&SceneSelector::default()).expect("one scene");
+    let points = scene.eval_points();
+    let fit_all = |large_scene_points: usize| {
+        let mut opts = FitOptions::default();
+        opts.strategy.large_scene_points = large_scene_points;
+        let sf = fit_scene(
+            &Backend::Cpu,
+            &scene,
+            ModelSpec::default(),
+            &ParamSpace::default(),
+            FitMode::All,
+            &opts,
+            &mut |_| {},
+        )
+        .expect("fit");
+        sf.all_fit().expect("'all' fit").clone()
+    };
+    let full = fit_all(usize::MAX);
+    let on_subset = fit_all(points.len() - 1);
+    let recomputed = rrfit::model::log_error(ModelSpec::default(), &on_subset.params, &points);
+    assert!(
+        (on_subset.log_error - recomputed).abs() <= 1e-12 * recomputed,
+        "reported {} but all the points give {recomputed}",
+        on_subset.log_error
+    );
+    assert!(
+        on_subset.log_error <= SUBSET_FACTOR * full.log_error,
+        "on the subset {} against {}",
+        on_subset.log_error,
+        full.log_error
+    );
+}

@@ -17,6 +17,8 @@ pub(super) struct Problems {
     pub coarse: Option<FitProblem>,
     /// A small scene (`Strategy::is_small`).
     pub small: bool,
+    /// A large scene (`Strategy::is_large`) with a coarse subset: the continuations run on it.
+    pub large: bool,
 }
 
 impl Problems {
@@ -32,6 +34,7 @@ impl Problems {
         s: &Strategy,
     ) -> Self {
         let small = s.is_small(fp.points.len());
+        let large = s.is_large(fp.points.len()) && coarse.is_some();
         let refine_eps =
             (!small && search_best.is_finite()).then(|| (s.refine_eps * search_best).max(1e-12));
         let refine = FitProblem {
@@ -46,6 +49,7 @@ impl Problems {
             refine,
             coarse,
             small,
+            large,
         }
     }
 }
@@ -71,7 +75,8 @@ pub(super) fn probe(
 }
 
 /// Continues the chosen probes to convergence (in parallel), each in place with its probe's
-/// iterations, evaluations and trace before its own.
+/// iterations, evaluations and trace before its own; on a large scene on the coarse subset,
+/// re-scored on all points.
 pub(super) fn continue_probes(
     p: &Problems,
     outcomes: &mut [LmOutcome],
@@ -88,7 +93,10 @@ pub(super) fn continue_probes(
                 geodesic: s.continue_geodesic && !p.small,
                 ..*lm
             };
-            let mut c = refine::refine(&p.refine, o.params, &rest);
+            let mut c = match (&p.coarse, p.large) {
+                (Some(cfp), true) => on_all_points(&p.fp, refine::refine(cfp, o.params, &rest)),
+                _ => refine::refine(&p.refine, o.params, &rest),
+            };
             c.iterations += o.iterations;
             c.evaluations += o.evaluations;
             let offset = o.trace.last().map_or(0.0, |p| p.0);

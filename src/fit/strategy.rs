@@ -22,6 +22,9 @@ pub struct Strategy {
     /// Scenes of fewer points are small: least-squares refinement without the geodesic
     /// acceleration, and polishes from the specular-only face too.
     pub small_scene_points: usize,
+    /// Scenes of more points are large: their continuations run on the coarse subset too (the
+    /// polish and every reported delta still use all the points).
+    pub large_scene_points: usize,
     /// On small scenes, how many polish starts also polish from the specular-only face.
     pub small_scene_face_starts: usize,
     /// How many of the best refinement ends are polished towards the least delta.
@@ -48,6 +51,7 @@ impl Default for Strategy {
             continue_geodesic: true,
             refine_eps: 0.1,
             small_scene_points: 64,
+            large_scene_points: 65_536,
             small_scene_face_starts: 2,
             polish_starts: 2,
             polish_same_delta: 1e-7,
@@ -62,5 +66,10 @@ impl Strategy {
     /// Whether a fit of `n_points` is a small scene.
     pub fn is_small(&self, n_points: usize) -> bool {
         n_points < self.small_scene_points
+    }
+
+    /// Whether a fit of `n_points` is a large scene.
+    pub fn is_large(&self, n_points: usize) -> bool {
+        n_points > self.large_scene_points
     }
 }
