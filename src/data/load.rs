@@ -54,7 +54,7 @@ pub fn parse_bytes_with(
     let mut duplicates = Duplicates::default();
     while let Some(rec) = reader.next_record()? {
         let row = parse_row(&rec, source)?;
-        duplicates.check(&row, source)?;
+        duplicates.check(&rows, &row, source)?;
         rows.push(row);
     }
     if rows.is_empty() {
@@ -70,31 +70,43 @@ pub fn parse_bytes_with(
     })
 }
 
-/// The first line of each measurement seen so far, for the duplicate check.
+/// The measurements seen so far, for the duplicate check: each row's key by its 64-bit hash,
+/// pointing at the row (16 bytes a row instead of a copy of the key); rows whose hashes collide
+/// with a different key keep their whole key.
 #[derive(Default)]
 pub(super) struct Duplicates {
-    seen: HashMap<RowKey, u64>,
+    by_hash: HashMap<u64, usize>,
+    collided: HashMap<RowKey, u64>,
 }
 
 impl Duplicates {
-    /// An error when `row` repeats a measurement already seen.
-    pub(super) fn check(&mut self, row: &Row, source: &str) -> Result<(), DataError> {
+    /// An error when `row` repeats a measurement of `rows` (the rows checked before it).
+    pub(super) fn check(&mut self, rows: &[Row], row: &Row, source: &str) -> Result<(), DataError> {
         let key = RowKey::of(row);
-        if let Some(&first) = self.seen.get(&key) {
-            return Err(DataError::Invalid {
-                file: source.to_string(),
-                line: row.line,
-                column: None,
-                message: format!(
-                    "duplicate row: line {first} and line {} have the same material, \
-                     wavelength_um, polarization, theta_i_deg, theta_s_deg and phi_s_deg; \
-                     each measurement must appear once (remove one of lines {first} and {})",
-                    row.line, row.line
-                ),
-            });
-        }
-        self.seen.insert(key, row.line);
-        Ok(())
+        let hash = key.hash64();
+        let first = match self.by_hash.get(&hash) {
+            None => {
+                self.by_hash.insert(hash, rows.len());
+                return Ok(());
+            }
+            Some(&i) if RowKey::of(&rows[i]) == key => Some(rows[i].line),
+            Some(_) => self.collided.get(&key).copied(),
+        };
+        let Some(first) = first else {
+            self.collided.insert(key, row.line);
+            return Ok(());
+        };
+        Err(DataError::Invalid {
+            file: source.to_string(),
+            line: row.line,
+            column: None,
+            message: format!(
+                "duplicate row: line {first} and line {} have the same material, \
+                 wavelength_um, polarization, theta_i_deg, theta_s_deg and phi_s_deg; \
+                 each measurement must appear once (remove one of lines {first} and {})",
+                row.line, row.line
+            ),
+        })
     }
 }
 
@@ -222,6 +234,13 @@ struct RowKey {
 }
 
 impl RowKey {
+    /// The key's 64-bit hash (SipHash with fixed keys: the same in every run).
+    fn hash64(&self) -> u64 {
+        let mut h = std::collections::hash_map::DefaultHasher::new();
+        std::hash::Hash::hash(self, &mut h);
+        std::hash::Hasher::finish(&h)
+    }
+
     fn of(r: &Row) -> Self {
         let bits = |x: f64| (x + 0.0).to_bits();
         RowKey {
@@ -684,5 +703,52 @@ impl<'a> Records<'a> {
             }
             i += 1;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(theta_s_deg: f64, line: u64) -> Row {
+        Row {
+            material: "paint".into(),
+            wavelength_um: 0.633,
+            channel: Channel::Pp,
+            theta_i_deg: 30.0,
+            theta_s_deg,
+            phi_s_deg: 0.0,
+            brdf: 0.1,
+            line,
+        }
+    }
+
+    /// Runs `check` over `rows` in order, as the loaders do; the first error's message.
+    fn first_error(dups: &mut Duplicates, rows: &[Row]) -> Option<String> {
+        for (i, r) in rows.iter().enumerate() {
+            if let Err(e) = dups.check(&rows[..i], r, "t.csv") {
+                return Some(e.to_string());
+            }
+        }
+        None
+    }
+
+    #[test]
+    fn a_repeated_measurement_is_reported_with_both_lines() {
+        let rows = [row(10.0, 2), row(20.0, 3), row(-0.0, 4), row(0.0, 5)];
+        let e = first_error(&mut Duplicates::default(), &rows).expect("a duplicate");
+        assert!(e.contains("line 4 and line 5"), "{e}");
+        let distinct = [row(10.0, 2), row(20.0, 3)];
+        assert_eq!(first_error(&mut Duplicates::default(), &distinct), None);
+    }
+
+    #[test]
+    fn rows_whose_hashes_collide_are_told_apart_by_their_keys() {
+        // Row 0 stands in the hash slot of row 1's key: a collision of two different keys.
+        let rows = [row(10.0, 2), row(20.0, 3), row(20.0, 4)];
+        let mut dups = Duplicates::default();
+        dups.by_hash.insert(RowKey::of(&rows[1]).hash64(), 0);
+        let e = first_error(&mut dups, &rows).expect("the repeat of the colliding row");
+        assert!(e.contains("line 3 and line 4"), "{e}");
     }
 }

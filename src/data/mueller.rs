@@ -379,7 +379,7 @@ pub(super) fn parse_rows(
                 brdf,
                 line: m.line,
             };
-            duplicates.check(&row, source)?;
+            duplicates.check(&rows, &row, source)?;
             rows.push(row);
         }
     }
