@@ -220,31 +220,25 @@ impl LevenbergMarquardt {
     /// along v = D^-1/2 z by finite differences (h = GEODESIC_H), then a = -(J_s^T J_s +
     /// lambda I)^-1 J_s^T r_vv. `None` where it is not finite, or 2 |a| > GEODESIC_ALPHA |z|
     /// (the second-order term would not be small).
-    #[allow(clippy::too_many_arguments)]
     fn acceleration<O>(
         &self,
         problem: &mut Problem<O>,
-        u: &DVector<f64>,
-        r: &DVector<f64>,
-        js: &DMatrix<f64>,
-        solver: &StepSolver,
+        at: &Linearized,
         z: &DVector<f64>,
-        moving: &[usize],
-        d: &[f64],
     ) -> Result<Option<DVector<f64>>, Error>
     where
         O: Operator<Param = DVector<f64>, Output = DVector<f64>>,
     {
-        let mut uh = u.clone();
-        for (c, &i) in moving.iter().enumerate() {
-            uh[i] = u[i] + GEODESIC_H * z[c] / d[i];
+        let mut uh = at.u.clone();
+        for (c, &i) in at.moving.iter().enumerate() {
+            uh[i] = at.u[i] + GEODESIC_H * z[c] / at.d[i];
         }
         let r_h = problem.apply(&uh)?;
-        let r_vv = ((&r_h - r) / GEODESIC_H - js * z) * (2.0 / GEODESIC_H);
+        let r_vv = ((&r_h - &at.r) / GEODESIC_H - &at.js * z) * (2.0 / GEODESIC_H);
         if !r_vv.iter().all(|x| x.is_finite()) {
             return Ok(None);
         }
-        let a = solver.solve(&js.tr_mul(&r_vv), self.lambda);
+        let a = at.solver.solve(&at.js.tr_mul(&r_vv), self.lambda);
         Ok(
             (a.iter().all(|x| x.is_finite()) && 2.0 * a.norm() <= GEODESIC_ALPHA * z.norm())
                 .then_some(a),
@@ -298,6 +292,111 @@ impl LevenbergMarquardt {
         self.lambda
     }
 
+    /// Marquardt scaling: raises the running maximum of diag(J^T J) and returns the column
+    /// scales, its square roots floored so no column is undamped.
+    fn scaling(&mut self, j: &DMatrix<f64>) -> Vec<f64> {
+        for (i, c) in j.column_iter().enumerate() {
+            self.scale[i] = self.scale[i].max(c.norm_squared());
+        }
+        let max_scale = self.scale.max();
+        let floor = if max_scale > 0.0 {
+            max_scale * f64::EPSILON
+        } else {
+            1.0
+        };
+        self.scale.iter().map(|s| s.max(floor).sqrt()).collect()
+    }
+
+    /// The point the step of the current damping reaches (geodesic acceleration added where
+    /// on), clamped to the bounds, and its cost.
+    fn trial<O>(&self, problem: &mut Problem<O>, at: &Linearized) -> Result<Trial, Error>
+    where
+        O: Operator<Param = DVector<f64>, Output = DVector<f64>>,
+    {
+        let u = &at.u;
+        let mut z = at.solver.step(self.lambda);
+        if self.geodesic
+            && let Some(a) = self.acceleration(problem, at, &z)?
+        {
+            z += a * 0.5;
+        }
+        let mut point = u.clone();
+        for (c, &i) in at.moving.iter().enumerate() {
+            point[i] = (u[i] + z[c] / at.d[i]).clamp(at.lo[i], at.hi[i]);
+        }
+        let step = &point - u;
+        let small = step.norm() <= self.xtol * (u.norm() + self.xtol);
+        // L(0) - L(step) = -g.step - 0.5 |J step|^2, for the projected step.
+        let predicted = -at.g.dot(&step) - 0.5 * (&at.j * &step).norm_squared();
+        let residuals = problem.apply(&point)?;
+        let cost = 0.5 * residuals.norm_squared();
+        Ok(Trial {
+            point,
+            residuals,
+            cost,
+            predicted,
+            small,
+        })
+    }
+
+    /// Takes a trial that lowered the cost: updates the damping from the gain ratio, and
+    /// stops on a non-finite Jacobian, a zero cost, a small cost change or a small step.
+    fn accept<O>(
+        &mut self,
+        problem: &mut Problem<O>,
+        state: LmState,
+        trial: Trial,
+        cost: f64,
+        trials: u64,
+    ) -> Result<(LmState, Option<KV>), Error>
+    where
+        O: Jacobian<Param = DVector<f64>, Jacobian = DMatrix<f64>>,
+    {
+        let Trial {
+            point,
+            residuals,
+            cost: cost_trial,
+            predicted,
+            small,
+        } = trial;
+        let rho = if predicted > 0.0 {
+            (cost - cost_trial) / predicted
+        } else {
+            0.5
+        };
+        self.lambda =
+            (self.lambda * (1.0 / 3.0f64).max(1.0 - (2.0 * rho - 1.0).powi(3))).max(LAMBDA_MIN);
+        self.nu = 2.0;
+        let j_trial = problem.jacobian(&point)?;
+        let kv = kv!(
+            "accepted" => true;
+            "lambda" => self.lambda;
+            "rho" => rho;
+            "trials" => trials;
+        );
+        if !all_finite(&j_trial) {
+            // Keep the better point (its cost is finite) and stop there.
+            self.termination = Some(LmTermination::Stalled(StallReason::NonFiniteJacobian));
+            let next = state.param(point).residuals(residuals).cost(cost_trial);
+            return Ok((next, Some(kv)));
+        }
+        let g_trial = j_trial.tr_mul(&residuals);
+        if cost_trial == 0.0 {
+            self.termination = Some(LmTermination::Converged(ConvergedBy::ZeroCost));
+        } else if cost - cost_trial <= self.ftol * cost && predicted.abs() <= self.ftol * cost {
+            self.termination = Some(LmTermination::Converged(ConvergedBy::CostChange));
+        } else if small {
+            self.termination = Some(LmTermination::Converged(ConvergedBy::Step));
+        }
+        let next = state
+            .param(point)
+            .residuals(residuals)
+            .cost(cost_trial)
+            .jacobian(j_trial)
+            .gradient(g_trial);
+        Ok((next, Some(kv)))
+    }
+
     fn bounds(&self, n: usize) -> (DVector<f64>, DVector<f64>) {
         (
             self.lower
@@ -331,6 +430,44 @@ impl LevenbergMarquardt {
 }
 
 /// A coordinate on a bound whose descent direction -g leaves the box.
+/// The current point of one iteration, linearized: what its trial steps share.
+struct Linearized {
+    u: DVector<f64>,
+    r: DVector<f64>,
+    j: DMatrix<f64>,
+    /// J^T r.
+    g: DVector<f64>,
+    lo: DVector<f64>,
+    hi: DVector<f64>,
+    /// Column scales.
+    d: Vec<f64>,
+    /// The parameters not held at a bound.
+    moving: Vec<usize>,
+    /// The moving columns of J, scaled.
+    js: DMatrix<f64>,
+    solver: StepSolver,
+}
+
+/// One trial step: where it lands, its residuals and cost.
+struct Trial {
+    point: DVector<f64>,
+    residuals: DVector<f64>,
+    cost: f64,
+    /// L(0) - L(step), the decrease the linear model predicts.
+    predicted: f64,
+    /// Within xtol of the current point.
+    small: bool,
+}
+
+/// The columns of J of the moving parameters, each divided by its scale.
+fn scaled_columns(j: &DMatrix<f64>, moving: &[usize], d: &[f64]) -> DMatrix<f64> {
+    let mut js = DMatrix::zeros(j.nrows(), moving.len());
+    for (c, &i) in moving.iter().enumerate() {
+        js.set_column(c, &(j.column(i) / d[i]));
+    }
+    js
+}
+
 fn is_held(u: f64, g: f64, lo: f64, hi: f64) -> bool {
     (u <= lo && g > 0.0) || (u >= hi && g < 0.0)
 }
@@ -498,105 +635,39 @@ where
         let j = state.get_jacobian().ok_or_else(missing)?.clone();
         let g = state.get_gradient().ok_or_else(missing)?.clone();
         let cost = state.get_cost();
-        let n = u.len();
-        let (lo, hi) = self.bounds(n);
-
-        // Marquardt scaling, a running maximum of diag(J^T J), floored so no column is undamped.
-        for (i, c) in j.column_iter().enumerate() {
-            self.scale[i] = self.scale[i].max(c.norm_squared());
-        }
-        let max_scale = self.scale.max();
-        let floor = if max_scale > 0.0 {
-            max_scale * f64::EPSILON
-        } else {
-            1.0
-        };
-        let d: Vec<f64> = self.scale.iter().map(|s| s.max(floor).sqrt()).collect();
-
-        let moving: Vec<usize> = (0..n)
+        let (lo, hi) = self.bounds(u.len());
+        let d = self.scaling(&j);
+        let moving: Vec<usize> = (0..u.len())
             .filter(|&i| !is_held(u[i], g[i], lo[i], hi[i]))
             .collect();
         if moving.is_empty() {
             self.termination = Some(LmTermination::Converged(ConvergedBy::Gradient));
             return Ok((state, Some(kv!("accepted" => false;))));
         }
-        let mut js = DMatrix::zeros(j.nrows(), moving.len());
-        for (c, &i) in moving.iter().enumerate() {
-            js.set_column(c, &(j.column(i) / d[i]));
-        }
-        let solver = StepSolver::new(&js, &r);
-        let u_norm = u.norm();
+        let js = scaled_columns(&j, &moving, &d);
+        let at = Linearized {
+            solver: StepSolver::new(&js, &r),
+            u,
+            r,
+            j,
+            g,
+            lo,
+            hi,
+            d,
+            moving,
+            js,
+        };
 
         let mut trials: u64 = 0;
         loop {
             trials += 1;
-            let mut z = solver.step(self.lambda);
-            if self.geodesic
-                && let Some(a) =
-                    self.acceleration(problem, &u, &r, &js, &solver, &z, &moving, &d)?
-            {
-                z += a * 0.5;
+            let trial = self.trial(problem, &at)?;
+            if trial.cost.is_finite() && trial.cost < cost {
+                return self.accept(problem, state, trial, cost, trials);
             }
-            let mut trial = u.clone();
-            for (c, &i) in moving.iter().enumerate() {
-                trial[i] = (u[i] + z[c] / d[i]).clamp(lo[i], hi[i]);
-            }
-            let step = &trial - &u;
-            let step_norm = step.norm();
-            let small = step_norm <= self.xtol * (u_norm + self.xtol);
-            // L(0) - L(step) = -g.step - 0.5 |J step|^2, for the projected step.
-            let predicted = -g.dot(&step) - 0.5 * (&j * &step).norm_squared();
-            let r_trial = problem.apply(&trial)?;
-            let cost_trial = 0.5 * r_trial.norm_squared();
-
-            if cost_trial.is_finite() && cost_trial < cost {
-                let rho = if predicted > 0.0 {
-                    (cost - cost_trial) / predicted
-                } else {
-                    0.5
-                };
-                self.lambda = (self.lambda * (1.0 / 3.0f64).max(1.0 - (2.0 * rho - 1.0).powi(3)))
-                    .max(LAMBDA_MIN);
-                self.nu = 2.0;
-                let j_trial = problem.jacobian(&trial)?;
-                let kv = kv!(
-                    "accepted" => true;
-                    "lambda" => self.lambda;
-                    "rho" => rho;
-                    "trials" => trials;
-                );
-                if !all_finite(&j_trial) {
-                    // Keep the better point (its cost is finite) and stop there.
-                    self.termination = Some(LmTermination::Stalled(StallReason::NonFiniteJacobian));
-                    return Ok((
-                        state.param(trial).residuals(r_trial).cost(cost_trial),
-                        Some(kv),
-                    ));
-                }
-                let g_trial = j_trial.tr_mul(&r_trial);
-                if cost_trial == 0.0 {
-                    self.termination = Some(LmTermination::Converged(ConvergedBy::ZeroCost));
-                } else if cost - cost_trial <= self.ftol * cost
-                    && predicted.abs() <= self.ftol * cost
-                {
-                    self.termination = Some(LmTermination::Converged(ConvergedBy::CostChange));
-                } else if small {
-                    self.termination = Some(LmTermination::Converged(ConvergedBy::Step));
-                }
-                return Ok((
-                    state
-                        .param(trial)
-                        .residuals(r_trial)
-                        .cost(cost_trial)
-                        .jacobian(j_trial)
-                        .gradient(g_trial),
-                    Some(kv),
-                ));
-            }
-
             // Rejected: a step this small that does not lower the cost means the point is a
             // minimum to within xtol; otherwise raise the damping and try again.
-            if small {
+            if trial.small {
                 self.termination = Some(LmTermination::Converged(ConvergedBy::Step));
                 return Ok((state, Some(kv!("accepted" => false; "trials" => trials;))));
             }

@@ -29,7 +29,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use crate::data::IncidenceRange;
-use crate::data::{self, Dataset, Scene, SceneSelector, same_wavelength};
+use crate::data::{self, Dataset, Scene, SceneSelector, SceneSummary, same_wavelength};
 use crate::fit::{FitMode, FitOptions, FitResult, SceneFits, planned_fits};
 use crate::model::{Channel, Convention, ModelSpec, ParamSpace, log_error};
 use crate::report::cross::{
@@ -272,121 +272,21 @@ pub fn plan_study(inputs: &Inputs, opts: &StudyOptions) -> Result<StudyPlan, Stu
     if opts.channels.is_empty() {
         return Err(StudyError::NoChannels);
     }
-    let mut notes = Vec::new();
+    let notes = truncation_notes(inputs, opts)?;
     let mut failures = inputs.failures.clone();
-    let all_materials: Vec<String> = inputs
-        .datasets
-        .iter()
-        .flat_map(Dataset::materials)
-        .collect();
-    for t in &opts.truncate {
-        if !all_materials.contains(&t.material) {
-            let msg = format!(
-                "no file holds material '{}' (materials: {})",
-                t.material,
-                all_materials
-                    .iter()
-                    .map(|m| format!("'{m}'"))
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            );
-            if inputs.failures.is_empty() {
-                return Err(StudyError::Truncation(msg));
-            }
-            notes.push(format!("--truncate-backscatter {t}: {msg}; ignored"));
-        }
-    }
-    // Every channel a fit or a cross term needs: the fitted ones and their targets.
-    let mut wanted: Vec<Channel> = opts.channels.clone();
-    for &c in &opts.channels {
-        for t in targets(c) {
-            if !wanted.contains(&t) {
-                wanted.push(t);
-            }
-        }
-    }
+    let wanted = wanted_channels(&opts.channels);
     let mut scenes = Vec::new();
     for ds in &inputs.datasets {
         let summary = ds.summary();
         for material in ds.materials() {
-            let mut wavelengths: Vec<f64> = Vec::new();
-            for s in summary.iter().filter(|s| s.material == material) {
-                if !wavelengths
-                    .iter()
-                    .any(|&w| same_wavelength(w, s.wavelength_um))
-                {
-                    wavelengths.push(s.wavelength_um);
-                }
-            }
-            for wl in wavelengths {
-                let available: Vec<Channel> = summary
-                    .iter()
-                    .filter(|s| s.material == material && same_wavelength(s.wavelength_um, wl))
-                    .map(|s| s.channel)
-                    .collect();
-                let mut plan = ScenePlan {
-                    data_file: ds.source.clone(),
-                    material: material.clone(),
+            for wl in material_wavelengths(&summary, &material) {
+                let key = SceneKey {
+                    ds,
+                    summary: &summary,
+                    material: &material,
                     wavelength_um: wl,
-                    data: BTreeMap::new(),
-                    fitted: Vec::new(),
-                    joint: None,
-                    space: opts.space.clone(),
-                    notes: Vec::new(),
                 };
-                for &c in &wanted {
-                    let asked = opts.channels.contains(&c);
-                    if !available.contains(&c) {
-                        if asked {
-                            plan.notes.push(format!("no {c} rows: {c} is not fitted"));
-                        }
-                        continue;
-                    }
-                    let sel = SceneSelector {
-                        material: Some(material.clone()),
-                        wavelength_um: Some(wl),
-                        channels: vec![c],
-                        theta_i_deg: None,
-                        truncate_backscatter: opts.truncated(&material, c),
-                        ..Default::default()
-                    };
-                    match ds.select(&sel) {
-                        // A cross-term target only where it can take cross terms (sp and ps
-                        // out of plane).
-                        Ok(scene) if !asked && !usable_target(c, &scene) => {}
-                        Ok(scene) => {
-                            plan.data.insert(c, scene);
-                        }
-                        Err(e) if asked => failures.push(Failure {
-                            data_file: ds.source.clone(),
-                            material: Some(material.clone()),
-                            wavelength_um: Some(wl),
-                            what: Some(c.name().to_string()),
-                            message: e.to_string(),
-                            input: true,
-                        }),
-                        Err(e) => plan
-                            .notes
-                            .push(format!("{c} data left out of the cross terms: {e}")),
-                    }
-                }
-                plan.fitted = opts
-                    .channels
-                    .iter()
-                    .copied()
-                    .filter(|c| plan.data.contains_key(c))
-                    .collect();
-                if opts.cross_out_of_plane {
-                    for c in [Channel::Sp, Channel::Ps] {
-                        if plan.data.contains_key(&c) && !plan.fitted.contains(&c) {
-                            plan.fitted.push(c);
-                        }
-                    }
-                }
-                if opts.channels.len() > 1 {
-                    plan.joint = plan_joint(ds, &mut plan, opts, &mut failures);
-                }
-                scenes.push(plan);
+                scenes.push(plan_scene(key, &wanted, opts, &mut failures));
             }
         }
     }
@@ -396,6 +296,172 @@ pub fn plan_study(inputs: &Inputs, opts: &StudyOptions) -> Result<StudyPlan, Stu
         failures,
         notes,
     })
+}
+
+/// A truncation naming a material that no file holds: an error when every file loaded, a note
+/// otherwise.
+fn truncation_notes(inputs: &Inputs, opts: &StudyOptions) -> Result<Vec<String>, StudyError> {
+    let all_materials: Vec<String> = inputs
+        .datasets
+        .iter()
+        .flat_map(Dataset::materials)
+        .collect();
+    let mut notes = Vec::new();
+    for t in &opts.truncate {
+        if all_materials.contains(&t.material) {
+            continue;
+        }
+        let listed: Vec<String> = all_materials.iter().map(|m| format!("'{m}'")).collect();
+        let msg = format!(
+            "no file holds material '{}' (materials: {})",
+            t.material,
+            listed.join(", ")
+        );
+        if inputs.failures.is_empty() {
+            return Err(StudyError::Truncation(msg));
+        }
+        notes.push(format!("--truncate-backscatter {t}: {msg}; ignored"));
+    }
+    Ok(notes)
+}
+
+/// Every channel a fit or a cross term needs: the fitted ones and their targets.
+fn wanted_channels(channels: &[Channel]) -> Vec<Channel> {
+    let mut wanted: Vec<Channel> = channels.to_vec();
+    for &c in channels {
+        for t in targets(c) {
+            if !wanted.contains(&t) {
+                wanted.push(t);
+            }
+        }
+    }
+    wanted
+}
+
+/// The wavelengths of one material, in the summary's (ascending) order.
+fn material_wavelengths(summary: &[SceneSummary], material: &str) -> Vec<f64> {
+    let mut wavelengths: Vec<f64> = Vec::new();
+    for s in summary.iter().filter(|s| s.material == material) {
+        if !wavelengths
+            .iter()
+            .any(|&w| same_wavelength(w, s.wavelength_um))
+        {
+            wavelengths.push(s.wavelength_um);
+        }
+    }
+    wavelengths
+}
+
+/// One material at one wavelength of one file.
+#[derive(Clone, Copy)]
+struct SceneKey<'a> {
+    ds: &'a Dataset,
+    summary: &'a [SceneSummary],
+    material: &'a str,
+    wavelength_um: f64,
+}
+
+impl SceneKey<'_> {
+    /// The channels the file holds for this material and wavelength.
+    fn available(&self) -> Vec<Channel> {
+        self.summary
+            .iter()
+            .filter(|s| {
+                s.material == self.material && same_wavelength(s.wavelength_um, self.wavelength_um)
+            })
+            .map(|s| s.channel)
+            .collect()
+    }
+
+    fn failure(&self, c: Channel, message: String) -> Failure {
+        Failure {
+            data_file: self.ds.source.clone(),
+            material: Some(self.material.to_string()),
+            wavelength_um: Some(self.wavelength_um),
+            what: Some(c.name().to_string()),
+            message,
+            input: true,
+        }
+    }
+}
+
+/// The scene plan of one material and wavelength: its channels' data, the fitted channels and
+/// the joint fit.
+fn plan_scene(
+    key: SceneKey,
+    wanted: &[Channel],
+    opts: &StudyOptions,
+    failures: &mut Vec<Failure>,
+) -> ScenePlan {
+    let mut plan = ScenePlan {
+        data_file: key.ds.source.clone(),
+        material: key.material.to_string(),
+        wavelength_um: key.wavelength_um,
+        data: BTreeMap::new(),
+        fitted: Vec::new(),
+        joint: None,
+        space: opts.space.clone(),
+        notes: Vec::new(),
+    };
+    let available = key.available();
+    for &c in wanted {
+        let asked = opts.channels.contains(&c);
+        if !available.contains(&c) {
+            if asked {
+                plan.notes.push(format!("no {c} rows: {c} is not fitted"));
+            }
+            continue;
+        }
+        add_channel(key, c, asked, opts, &mut plan, failures);
+    }
+    plan.fitted = opts
+        .channels
+        .iter()
+        .copied()
+        .filter(|c| plan.data.contains_key(c))
+        .collect();
+    if opts.cross_out_of_plane {
+        for c in [Channel::Sp, Channel::Ps] {
+            if plan.data.contains_key(&c) && !plan.fitted.contains(&c) {
+                plan.fitted.push(c);
+            }
+        }
+    }
+    if opts.channels.len() > 1 {
+        plan.joint = plan_joint(key.ds, &mut plan, opts, failures);
+    }
+    plan
+}
+
+/// Selects one channel's scene into the plan: a failure where it was asked for, a note where it
+/// was only a cross-term target.
+fn add_channel(
+    key: SceneKey,
+    c: Channel,
+    asked: bool,
+    opts: &StudyOptions,
+    plan: &mut ScenePlan,
+    failures: &mut Vec<Failure>,
+) {
+    let sel = SceneSelector {
+        material: Some(key.material.to_string()),
+        wavelength_um: Some(key.wavelength_um),
+        channels: vec![c],
+        theta_i_deg: None,
+        truncate_backscatter: opts.truncated(key.material, c),
+        ..Default::default()
+    };
+    match key.ds.select(&sel) {
+        // A cross-term target only where it can take cross terms (sp and ps out of plane).
+        Ok(scene) if !asked && !usable_target(c, &scene) => {}
+        Ok(scene) => {
+            plan.data.insert(c, scene);
+        }
+        Err(e) if asked => failures.push(key.failure(c, e.to_string())),
+        Err(e) => plan
+            .notes
+            .push(format!("{c} data left out of the cross terms: {e}")),
+    }
 }
 
 fn plan_joint(
