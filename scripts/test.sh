@@ -5,11 +5,13 @@
 #    mesa-vulkan-drivers), so the GPU code has an adapter even on a machine without a GPU.
 # 2. Makes sure rustfmt and clippy are installed (rustup components).
 # 3. Logs the Vulkan adapter, then runs, stopping at the first failure:
-#    cargo fmt --check, cargo clippy --all-targets -- -D warnings, the same for the headless
-#    build (--no-default-features) and the Python module (python/), cargo test (the doctests,
-#    then all targets), runs the library examples (examples/*.rs), installs the Python package
-#    into a virtual environment (target/python-venv) with `pip install .`, and runs its tests
-#    (pytest, python/tests) and its example (examples/python/fit_nist.py).
+#    cargo fmt --check, cargo test (the doctests, then all targets), runs the library examples
+#    (examples/*.rs), installs the Python package into a virtual environment
+#    (target/python-venv) with `pip install .`, builds the headless CLI (--no-default-features),
+#    and runs the Python tests (pytest, python/tests) and example (examples/python/fit_nist.py).
+#    Every build of the workspace's crates runs clippy's lints with -D warnings (the same as
+#    `cargo clippy --all-targets -- -D warnings`, for the headless build and the Python module
+#    too).
 #
 # RRFIT_REQUIRE_GPU (set to 1 by CI, see .ci/run) is passed through to the tests unchanged: with
 # it, tests that need a GPU adapter fail instead of being skipped when none is found. Without
@@ -146,21 +148,26 @@ log "RRFIT_REQUIRE_GPU=${RRFIT_REQUIRE_GPU:-} WGPU_BACKEND=${WGPU_BACKEND:-} WGP
 log "cargo fmt --all --check"
 cargo fmt --all --check
 
-log "cargo clippy --all-targets -- -D warnings"
-cargo clippy --all-targets -- -D warnings
-
-# The headless build (no viewer, no GUI toolkit) must stay one too.
-log "cargo clippy --no-default-features -- -D warnings"
-cargo clippy --no-default-features -- -D warnings
-log "cargo clippy -p rrfit-python -- -D warnings"
-cargo clippy -p rrfit-python -- -D warnings
+# Clippy's lints (-D warnings) run inside the builds below: clippy-driver compiles the
+# workspace's own crates, as `cargo clippy` has it do, but with code generation, so the
+# dependencies are compiled once for the tests instead of a second time in check mode.
+# RUSTC_WORKSPACE_WRAPPER wraps workspace members only; the dependencies' builds are the same
+# as without it (bench/README.md, "Build").
+clippy_driver="$(rustup which clippy-driver 2>/dev/null || command -v clippy-driver || true)"
+if [ -z "$clippy_driver" ]; then
+    echo "error: clippy-driver not found (rustup component add clippy)" >&2
+    exit 1
+fi
+export RUSTC_WORKSPACE_WRAPPER="$clippy_driver"
+# The arguments `cargo clippy -- -D warnings` passes to clippy-driver, in its own encoding.
+export CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings__CLIPPY_HACKERY__"
 
 # Doctests first: their "running 0 tests" (while there are none) must not be the last word.
-log "cargo test --doc"
+log "cargo test --doc (with clippy -D warnings)"
 tests_ran=1
 cargo test --doc
 
-log "cargo test --all-targets"
+log "cargo test --all-targets (with clippy -D warnings on every target)"
 cargo test --all-targets
 
 # The library examples, on the test profile's build above (their output is checked for rows).
@@ -199,9 +206,12 @@ python_venv() {
     "$venv/bin/pip" install -q -r python/requirements-test.txt
 }
 
-log "Python package: pip install . (dev profile: the dependencies of the build above)"
+log "Python package: pip install . (dev profile, with clippy -D warnings on the module and the headless library)"
 python_venv
 MATURIN_PEP517_ARGS="--profile dev" target/python-venv/bin/pip install -q --force-reinstall --no-deps .
+# The headless CLI (no viewer) must stay one too: linted on the dependencies just built.
+log "cargo build --profile dev --no-default-features --bins (with clippy -D warnings)"
+cargo build -q --profile dev --no-default-features --bins
 log "pytest python/tests"
 RRFIT_BIN=target/debug/rrfit target/python-venv/bin/python -m pytest -q python/tests
 log "example: examples/python/fit_nist.py"
