@@ -206,12 +206,14 @@ python_venv() {
     "$venv/bin/pip" install -q -r python/requirements-test.txt
 }
 
-log "Python package: pip install . (dev profile, with clippy -D warnings on the module and the headless library)"
+log "Python package: pip install . (with clippy -D warnings on the module and the headless library)"
 python_venv
-MATURIN_PEP517_ARGS="--profile dev" target/python-venv/bin/pip install -q --force-reinstall --no-deps .
-# The headless CLI (no viewer) must stay one too: linted on the dependencies just built.
-log "cargo build --profile dev --no-default-features --bins (with clippy -D warnings)"
-cargo build -q --profile dev --no-default-features --bins
+MATURIN_PEP517_ARGS="--profile python-test" \
+    target/python-venv/bin/pip install -q --force-reinstall --no-deps .
+# The headless CLI (no viewer): built beside the module, so that its dependencies' features are
+# the module's and it reuses the build above.
+log "cargo build --no-default-features -p rrfit -p rrfit-python (with clippy -D warnings)"
+cargo build -q --profile python-test --no-default-features -p rrfit -p rrfit-python --lib --bins
 log "pytest python/tests"
 RRFIT_BIN=target/debug/rrfit target/python-venv/bin/python -m pytest -q python/tests
 log "example: examples/python/fit_nist.py"
