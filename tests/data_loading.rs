@@ -84,7 +84,7 @@ fn nist_has_four_wavelengths_and_five_channels() {
     assert_eq!(ds.wavelengths(), vec![0.351, 0.532, 0.633, 1.064]);
     assert_eq!(ds.channels(), Channel::ALL.to_vec());
     let first = &ds.rows[0];
-    assert_eq!(first.material, "NIST PTFE");
+    assert_eq!(&*first.material, "NIST PTFE");
     assert_eq!(first.wavelength_um, 0.351);
     assert_eq!(first.channel, Channel::Pp);
     assert_eq!(first.theta_i_deg, 0.001);
@@ -129,7 +129,7 @@ fn tolerates_crlf_bom_whitespace_and_blank_lines() {
     let ds = parse_bytes(text.as_bytes(), "t.csv").unwrap();
     assert_eq!(ds.rows.len(), 2);
     let r = &ds.rows[0];
-    assert_eq!(r.material, "m");
+    assert_eq!(&*r.material, "m");
     assert_eq!(r.channel, Channel::Ss);
     assert_eq!(r.line, 2);
     assert_eq!(ds.rows[1].line, 4);
@@ -147,7 +147,7 @@ fn line_numbers_count_blank_lines_with_crlf() {
 #[test]
 fn quoted_material_with_comma_is_fine() {
     let ds = parse_bytes(&file(&["\"paint, white\",0.5,ss,20,10,0,0.1"]), "t.csv").unwrap();
-    assert_eq!(ds.rows[0].material, "paint, white");
+    assert_eq!(&*ds.rows[0].material, "paint, white");
 }
 
 #[test]

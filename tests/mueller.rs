@@ -235,7 +235,7 @@ fn raw_ptfe_reproduces_the_hemisphere_file() {
             (r.theta_s_deg, r.phi_s_deg)
         };
         (
-            r.material.clone(),
+            r.material.to_string(),
             r.wavelength_um.to_bits(),
             r.channel,
             r.theta_i_deg.to_bits(),

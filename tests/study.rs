@@ -267,7 +267,7 @@ fn study_of_several_materials_matches_single_fits_and_reports_a_bad_file() {
             rows: ds
                 .rows
                 .iter()
-                .filter(|r| r.material == material)
+                .filter(|r| *r.material == *material)
                 .cloned()
                 .collect(),
         };

@@ -172,7 +172,7 @@ impl PyData {
     fn columns<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let rows = &self.dataset.rows;
         let d = PyDict::new(py);
-        let material: Vec<&str> = rows.iter().map(|r| r.material.as_str()).collect();
+        let material: Vec<&str> = rows.iter().map(|r| &*r.material).collect();
         d.set_item("material", material)?;
         set_numbers(&d, "wavelength_um", rows.iter().map(|r| r.wavelength_um))?;
         let channel: Vec<&str> = rows.iter().map(|r| r.channel.name()).collect();

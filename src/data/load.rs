@@ -5,14 +5,16 @@
 //! checked line by line, since the csv crate swallows the rest of the file into one field after
 //! an unterminated quote.
 
-use std::collections::HashMap;
+use std::collections::HashSet;
 use std::path::Path;
+use std::sync::Arc;
 
+use hashbrown::HashTable;
+
+use super::chunks::{Chunks, Input};
 use super::mueller::{self, MUELLER_COLUMNS, is_mueller_header};
 use super::{COLUMNS, DataError, Dataset, GeometryRow, HEADER, Layout, LoadOptions, Loaded, Row};
 use crate::model::Channel;
-
-const BOM: &[u8] = b"\xEF\xBB\xBF";
 
 /// Reads and validates a data file in our layout or NIST's Mueller layout (detected by the
 /// header; the material of a Mueller file is its name). `Dataset::source` is the path as given.
@@ -24,11 +26,11 @@ pub fn load_file(path: &Path) -> Result<Dataset, DataError> {
 /// physical).
 pub fn load_file_with(path: &Path, opts: &LoadOptions) -> Result<Loaded, DataError> {
     let source = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|e| DataError::Io {
+    let file = std::fs::File::open(path).map_err(|e| DataError::Io {
         path: source.clone(),
         source: e,
     })?;
-    parse_bytes_with(&bytes, &source, opts)
+    parse_records(Records::new(Input::Reader(Box::new(file)), &source), opts)
 }
 
 /// Validates a data file held in memory; `source` names it in messages.
@@ -42,7 +44,12 @@ pub fn parse_bytes_with(
     source: &str,
     opts: &LoadOptions,
 ) -> Result<Loaded, DataError> {
-    let mut reader = Records::new(bytes, source);
+    parse_records(Records::new(Input::Slice(bytes), source), opts)
+}
+
+/// Validates the records of a data file in either layout.
+fn parse_records(mut reader: Records<'_>, opts: &LoadOptions) -> Result<Loaded, DataError> {
+    let source = reader.source;
     let header = reader.header()?;
     if is_mueller_header(&header.names()) {
         return mueller::parse_rows(&mut reader, header.line, source, opts);
@@ -52,8 +59,9 @@ pub fn parse_bytes_with(
 
     let mut rows: Vec<Row> = Vec::new();
     let mut duplicates = Duplicates::default();
+    let mut labels = Labels::default();
     while let Some(rec) = reader.next_record()? {
-        let row = parse_row(&rec, source)?;
+        let row = parse_row(&rec, source, &mut labels)?;
         duplicates.check(&rows, &row, source)?;
         rows.push(row);
     }
@@ -70,43 +78,58 @@ pub fn parse_bytes_with(
     })
 }
 
-/// The measurements seen so far, for the duplicate check: each row's key by its 64-bit hash,
-/// pointing at the row (16 bytes a row instead of a copy of the key); rows whose hashes collide
-/// with a different key keep their whole key.
-#[derive(Default)]
+/// The measurements seen so far, for the duplicate check: each row's index in a table hashed by
+/// the row's key (4 bytes a row; on a hash match the key is read back from the row).
 pub(super) struct Duplicates {
-    by_hash: HashMap<u64, usize>,
-    collided: HashMap<RowKey, u64>,
+    seen: HashTable<u32>,
+    hash: fn(&RowKey) -> u64,
+}
+
+impl Default for Duplicates {
+    fn default() -> Self {
+        Duplicates {
+            seen: HashTable::new(),
+            hash: RowKey::hash64,
+        }
+    }
 }
 
 impl Duplicates {
-    /// An error when `row` repeats a measurement of `rows` (the rows checked before it).
+    /// An error when `row` repeats a measurement of `rows` (the rows checked before it, `row`
+    /// to be pushed next).
     pub(super) fn check(&mut self, rows: &[Row], row: &Row, source: &str) -> Result<(), DataError> {
         let key = RowKey::of(row);
-        let hash = key.hash64();
-        let first = match self.by_hash.get(&hash) {
-            None => {
-                self.by_hash.insert(hash, rows.len());
-                return Ok(());
-            }
-            Some(&i) if RowKey::of(&rows[i]) == key => Some(rows[i].line),
-            Some(_) => self.collided.get(&key).copied(),
+        let hash = (self.hash)(&key);
+        let at = |i: &u32| &rows[*i as usize];
+        if let Some(first) = self.seen.find(hash, |i| RowKey::of(at(i)) == key) {
+            let first = at(first).line;
+            return Err(DataError::Invalid {
+                file: source.to_string(),
+                line: row.line,
+                column: None,
+                message: format!(
+                    "duplicate row: line {first} and line {} have the same material, \
+                     wavelength_um, polarization, theta_i_deg, theta_s_deg and phi_s_deg; \
+                     each measurement must appear once (remove one of lines {first} and {})",
+                    row.line, row.line
+                ),
+            });
+        }
+        let Ok(index) = u32::try_from(rows.len()) else {
+            return Err(DataError::Invalid {
+                file: source.to_string(),
+                line: row.line,
+                column: None,
+                message: format!(
+                    "more than {} rows; split the file (by material or wavelength)",
+                    u32::MAX
+                ),
+            });
         };
-        let Some(first) = first else {
-            self.collided.insert(key, row.line);
-            return Ok(());
-        };
-        Err(DataError::Invalid {
-            file: source.to_string(),
-            line: row.line,
-            column: None,
-            message: format!(
-                "duplicate row: line {first} and line {} have the same material, \
-                 wavelength_um, polarization, theta_i_deg, theta_s_deg and phi_s_deg; \
-                 each measurement must appear once (remove one of lines {first} and {})",
-                row.line, row.line
-            ),
-        })
+        let hash_of = self.hash;
+        self.seen
+            .insert_unique(hash, index, |i| hash_of(&RowKey::of(at(i))));
+        Ok(())
     }
 }
 
@@ -124,7 +147,7 @@ pub fn load_geometry_file(path: &Path) -> Result<Vec<GeometryRow>, DataError> {
 /// position; other columns are ignored), validated like data rows.
 pub fn parse_geometry_bytes(bytes: &[u8], source: &str) -> Result<Vec<GeometryRow>, DataError> {
     const NEEDED: [&str; 3] = ["theta_i_deg", "theta_s_deg", "phi_s_deg"];
-    let mut reader = Records::new(bytes, source);
+    let mut reader = Records::new(Input::Slice(bytes), source);
     let header = reader.header()?;
     let names = header.names();
     if is_mueller_header(&names) {
@@ -222,10 +245,25 @@ pub fn parse_geometry_bytes(bytes: &[u8], source: &str) -> Result<Vec<GeometryRo
     Ok(out)
 }
 
+/// The material labels seen so far: the rows of one material share one label.
+#[derive(Default)]
+struct Labels(HashSet<Arc<str>>);
+
+impl Labels {
+    fn get(&mut self, text: &str) -> Arc<str> {
+        if let Some(label) = self.0.get(text) {
+            return label.clone();
+        }
+        let label: Arc<str> = text.into();
+        self.0.insert(label.clone());
+        label
+    }
+}
+
 /// Identity of a measurement, for the duplicate check (`-0` is folded into `0`).
 #[derive(PartialEq, Eq, Hash)]
 struct RowKey {
-    material: String,
+    material: Arc<str>,
     wavelength: u64,
     channel: Channel,
     theta_i: u64,
@@ -341,7 +379,7 @@ fn check_header(header: &Rec, source: &str) -> Result<(), DataError> {
     Ok(())
 }
 
-fn parse_row(rec: &Rec, source: &str) -> Result<Row, DataError> {
+fn parse_row(rec: &Rec, source: &str, labels: &mut Labels) -> Result<Row, DataError> {
     let line = rec.line;
     if rec.fields.len() != COLUMNS.len() {
         let n = rec.fields.len();
@@ -419,7 +457,7 @@ fn parse_row(rec: &Rec, source: &str) -> Result<Row, DataError> {
     }
 
     Ok(Row {
-        material: material.to_string(),
+        material: labels.get(material),
         wavelength_um,
         channel,
         theta_i_deg,
@@ -523,50 +561,85 @@ impl Rec {
     }
 }
 
-/// Record reader over the file's bytes (BOM stripped), with true line numbers and quote checks.
+/// Record reader over a file's chunks (BOM stripped), with true line numbers and quote checks.
 pub(super) struct Records<'a> {
-    data: &'a [u8],
-    source: &'a str,
-    reader: csv::Reader<&'a [u8]>,
+    pub(super) source: &'a str,
+    chunks: Chunks<'a>,
+    chunk: Chunk,
     record: csv::ByteRecord,
-    /// Byte offsets where lines start (the first is 0).
-    line_starts: Vec<usize>,
     done: bool,
     /// Column names for messages, once the header is known.
     pub(super) names: Vec<String>,
 }
 
-impl<'a> Records<'a> {
-    fn new(bytes: &'a [u8], source: &'a str) -> Self {
-        let data = bytes.strip_prefix(BOM).unwrap_or(bytes);
-        let reader = csv::ReaderBuilder::new()
-            .has_headers(false)
-            .flexible(true)
-            .from_reader(data);
+/// The chunk being read: its csv reader (which owns the bytes), the offsets where its lines
+/// start (the first is 0), and the number of lines before it.
+struct Chunk {
+    reader: csv::Reader<std::io::Cursor<Vec<u8>>>,
+    line_starts: Vec<usize>,
+    lines_before: u64,
+}
+
+impl Chunk {
+    fn new(data: Vec<u8>, lines_before: u64) -> Self {
         let mut line_starts = vec![0usize];
-        let mut i = 0usize;
-        while let Some(&b) = data.get(i) {
+        for (i, &b) in data.iter().enumerate() {
             match b {
                 b'\n' => line_starts.push(i + 1),
                 b'\r' if data.get(i + 1) != Some(&b'\n') => line_starts.push(i + 1),
                 _ => {}
             }
-            i += 1;
         }
-        Records {
-            data,
-            source,
+        let reader = csv::ReaderBuilder::new()
+            .has_headers(false)
+            .flexible(true)
+            .from_reader(std::io::Cursor::new(data));
+        Chunk {
             reader,
-            record: csv::ByteRecord::new(),
             line_starts,
+            lines_before,
+        }
+    }
+
+    fn data(&self) -> &[u8] {
+        self.reader.get_ref().get_ref()
+    }
+
+    /// The number of lines before the next chunk (a start at the very end is the next's).
+    fn lines_through(&self) -> u64 {
+        let len = self.data().len();
+        self.lines_before + self.line_starts.partition_point(|&s| s < len) as u64
+    }
+}
+
+impl<'a> Records<'a> {
+    fn new(input: Input<'a>, source: &'a str) -> Self {
+        Records {
+            source,
+            chunks: Chunks::new(input),
+            chunk: Chunk::new(Vec::new(), 0),
+            record: csv::ByteRecord::new(),
             done: false,
             names: Vec::new(),
         }
     }
 
+    /// Moves on to the next chunk; false at the end of the input.
+    fn next_chunk(&mut self) -> Result<bool, DataError> {
+        let data = self.chunks.next_chunk().map_err(|e| DataError::Io {
+            path: self.source.to_string(),
+            source: e,
+        })?;
+        let Some(data) = data else {
+            return Ok(false);
+        };
+        self.chunk = Chunk::new(data, self.chunk.lines_through());
+        Ok(true)
+    }
+
     /// 1-based line holding byte offset `pos`.
     fn line_of(&self, pos: usize) -> u64 {
-        self.line_starts.partition_point(|&s| s <= pos) as u64
+        self.chunk.lines_before + self.chunk.line_starts.partition_point(|&s| s <= pos) as u64
     }
 
     /// The header: the first non-blank record.
@@ -590,13 +663,13 @@ impl<'a> Records<'a> {
             if self.done {
                 return Ok(None);
             }
-            let more = match self.reader.read_byte_record(&mut self.record) {
+            let more = match self.chunk.reader.read_byte_record(&mut self.record) {
                 Ok(more) => more,
                 Err(e) => {
                     let pos = e
                         .position()
                         .map(|p| usize::try_from(p.byte()).unwrap_or(usize::MAX))
-                        .unwrap_or(self.data.len());
+                        .unwrap_or(self.chunk.data().len());
                     self.done = true;
                     return Err(DataError::Invalid {
                         file: self.source.to_string(),
@@ -607,8 +680,11 @@ impl<'a> Records<'a> {
                 }
             };
             if !more {
-                self.done = true;
-                return Ok(None);
+                if !self.next_chunk()? {
+                    self.done = true;
+                    return Ok(None);
+                }
+                continue;
             }
             let pos = self
                 .record
@@ -647,7 +723,7 @@ impl<'a> Records<'a> {
 
     /// First offset at or after `pos` that is not a line break (csv skips empty lines).
     fn skip_breaks(&self, mut pos: usize) -> usize {
-        while let Some(b'\r' | b'\n') = self.data.get(pos) {
+        while let Some(b'\r' | b'\n') = self.chunk.data().get(pos) {
             pos += 1;
         }
         pos
@@ -668,7 +744,7 @@ impl<'a> Records<'a> {
         let mut open_col = 0usize;
         let mut i = start;
         loop {
-            let b = self.data.get(i).copied();
+            let b = self.chunk.data().get(i).copied();
             let eol = matches!(b, None | Some(b'\n' | b'\r'));
             match (state, b) {
                 (S::Quoted, _) if eol => {
@@ -734,6 +810,40 @@ mod tests {
     }
 
     #[test]
+    fn rows_of_one_material_share_one_label() {
+        let text = format!(
+            "{HEADER}\nm,0.633,pp,30,10,0,0.1\nn,0.633,pp,30,10,0,0.1\nm,0.633,pp,30,20,0,0.1\n"
+        );
+        let ds = parse_bytes(text.as_bytes(), "t.csv").expect("valid");
+        assert!(Arc::ptr_eq(&ds.rows[0].material, &ds.rows[2].material));
+        assert!(!Arc::ptr_eq(&ds.rows[0].material, &ds.rows[1].material));
+    }
+
+    /// A CRLF file of several chunks whose first read ends between a '\r' and its '\n', with
+    /// a bad BRDF on its last line: the error names that line.
+    #[test]
+    fn line_numbers_hold_across_chunks() {
+        use super::super::chunks::CHUNK_BYTES;
+        let header = format!("{HEADER}\r\n");
+        let row = |k: usize| format!("m,0.633,pp,30,{:.5},0,0.1\r\n", 10.0 + k as f64 * 1e-5);
+        let width = row(0).len();
+        // Pads the first row's material so that a row's '\r' is the last byte of the first read.
+        let pad = (CHUNK_BYTES + 1 - header.len()) % width;
+        let n = 3 * CHUNK_BYTES / width;
+        let mut text = header;
+        text.push_str(&"m".repeat(pad));
+        for k in 0..n {
+            text.push_str(&row(k));
+        }
+        assert_eq!(text.as_bytes()[CHUNK_BYTES - 1], b'\r');
+        text.push_str("m,0.633,pp,30,85,0,-1\r\n");
+        match parse_bytes(text.as_bytes(), "t.csv") {
+            Err(DataError::Invalid { line, .. }) => assert_eq!(line, n as u64 + 2),
+            other => panic!("expected the bad BRDF's line, got {other:?}"),
+        }
+    }
+
+    #[test]
     fn a_repeated_measurement_is_reported_with_both_lines() {
         let rows = [row(10.0, 2), row(20.0, 3), row(-0.0, 4), row(0.0, 5)];
         let e = first_error(&mut Duplicates::default(), &rows).expect("a duplicate");
@@ -744,11 +854,18 @@ mod tests {
 
     #[test]
     fn rows_whose_hashes_collide_are_told_apart_by_their_keys() {
-        // Row 0 stands in the hash slot of row 1's key: a collision of two different keys.
-        let rows = [row(10.0, 2), row(20.0, 3), row(20.0, 4)];
-        let mut dups = Duplicates::default();
-        dups.by_hash.insert(RowKey::of(&rows[1]).hash64(), 0);
-        let e = first_error(&mut dups, &rows).expect("the repeat of the colliding row");
-        assert!(e.contains("line 3 and line 4"), "{e}");
+        // Every key hashes alike: rows are told apart by their keys alone.
+        let collide = |dups: Duplicates| Duplicates {
+            hash: |_| 7,
+            ..dups
+        };
+        let rows = [row(10.0, 2), row(20.0, 3), row(30.0, 4), row(20.0, 5)];
+        let e = first_error(&mut collide(Duplicates::default()), &rows).expect("the repeat");
+        assert!(e.contains("line 3 and line 5"), "{e}");
+        let distinct = &rows[..3];
+        assert_eq!(
+            first_error(&mut collide(Duplicates::default()), distinct),
+            None
+        );
     }
 }

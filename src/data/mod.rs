@@ -13,6 +13,7 @@
 //! Every row is validated; the first problem found is reported with its 1-based file line
 //! (the header is line 1) and column name. Nothing here panics on any input bytes.
 
+mod chunks;
 pub mod groups;
 mod load;
 pub mod mueller;
@@ -28,6 +29,8 @@ pub use scene::{Point, Scene, SceneSelector};
 pub use summary::{
     MAX_SUMMARY_LINES, MAX_SUMMARY_WIDTH, SceneSummary, render_loaded, render_summary,
 };
+
+use std::sync::Arc;
 
 use crate::model::Channel;
 
@@ -131,8 +134,9 @@ impl Loaded {
 /// One validated measurement row.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Row {
-    /// Free-text material label, never empty; a file may hold several materials.
-    pub material: String,
+    /// Free-text material label, never empty; a file may hold several materials (rows of one
+    /// material share one label).
+    pub material: Arc<str>,
     /// Wavelength in micrometres, > 0.
     pub wavelength_um: f64,
     /// The polarization channel (`polarization` column): incident state, then detected state.
@@ -241,8 +245,8 @@ impl Dataset {
     pub fn materials(&self) -> Vec<String> {
         let mut out: Vec<String> = Vec::new();
         for r in &self.rows {
-            if !out.iter().any(|m| m == &r.material) {
-                out.push(r.material.clone());
+            if !out.iter().any(|m| *m == *r.material) {
+                out.push(r.material.to_string());
             }
         }
         out
@@ -263,7 +267,7 @@ impl Dataset {
             let material = if r.material.contains([',', '"', '\n', '\r']) {
                 format!("\"{}\"", r.material.replace('"', "\"\""))
             } else {
-                r.material.clone()
+                r.material.to_string()
             };
             out.push_str(&format!(
                 "{material},{},{},{},{},{},{}\n",

@@ -9,6 +9,8 @@
 //! unpolarized) with Stokes S1 = I_s - I_p, and its geometry is rotated into our convention
 //! (azimuths from the forward in-plane direction, in-plane rows signed).
 
+use std::sync::Arc;
+
 use super::load::{Duplicates, Rec, Records, field_str, parse_number};
 use super::{
     DataError, Dataset, GeometryRow, IN_PLANE_TOL_DEG, Layout, LoadOptions, Loaded, Row,
@@ -339,10 +341,11 @@ pub(super) fn parse_rows(
     opts: &LoadOptions,
 ) -> Result<Loaded, DataError> {
     reader.names = MUELLER_COLUMNS.iter().map(|c| c.to_string()).collect();
-    let material = opts
+    let material: Arc<str> = opts
         .material
         .clone()
-        .unwrap_or_else(|| default_material(source));
+        .unwrap_or_else(|| default_material(source))
+        .into();
     let mut rows: Vec<Row> = Vec::new();
     let mut skipped: Vec<SkippedRow> = Vec::new();
     let mut duplicates = Duplicates::default();

@@ -333,7 +333,11 @@ impl<'a> Narrowed<'a> {
     /// The rows of one material; messages name it only when the file holds several.
     fn of_material(ds: &'a Dataset, material: &str, several_materials: bool) -> Self {
         Narrowed {
-            rows: ds.rows.iter().filter(|r| r.material == material).collect(),
+            rows: ds
+                .rows
+                .iter()
+                .filter(|r| *r.material == *material)
+                .collect(),
             context: if several_materials {
                 format!(" for material '{material}'")
             } else {

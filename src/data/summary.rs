@@ -57,31 +57,27 @@ impl Dataset {
     /// One entry per (material, wavelength, channel): materials in order of first appearance,
     /// wavelengths ascending, channels in [`Channel`] order.
     pub fn summary(&self) -> Vec<SceneSummary> {
+        // Passes over the rows instead of lists of them: a large file's summary holds no
+        // per-row memory.
         let mut out = Vec::new();
         for material in self.materials() {
-            let rows: Vec<_> = self
-                .rows
-                .iter()
-                .filter(|r| r.material == material)
-                .collect();
+            let of_material = || self.rows.iter().filter(|r| *r.material == *material);
             let wavelengths =
-                distinct_sorted(rows.iter().map(|r| r.wavelength_um), same_wavelength);
+                distinct_sorted(of_material().map(|r| r.wavelength_um), same_wavelength);
             for wl in wavelengths {
                 for channel in Channel::ALL {
-                    let sub: Vec<_> = rows
-                        .iter()
-                        .filter(|r| r.channel == channel && same_wavelength(r.wavelength_um, wl))
-                        .collect();
-                    if sub.is_empty() {
+                    let sub = || {
+                        of_material().filter(|r| {
+                            r.channel == channel && same_wavelength(r.wavelength_um, wl)
+                        })
+                    };
+                    if sub().next().is_none() {
                         continue;
                     }
-                    let angles = distinct_sorted(sub.iter().map(|r| r.theta_i_deg), same_angle);
+                    let angles = distinct_sorted(sub().map(|r| r.theta_i_deg), same_angle);
                     let theta_i_deg = angles
                         .into_iter()
-                        .map(|t| {
-                            let n = sub.iter().filter(|r| same_angle(r.theta_i_deg, t)).count();
-                            (t, n)
-                        })
+                        .map(|t| (t, sub().filter(|r| same_angle(r.theta_i_deg, t)).count()))
                         .collect();
                     out.push(SceneSummary {
                         material: material.clone(),
@@ -268,12 +264,17 @@ impl Stats {
             .map(|(i, m)| (m.as_str(), i))
             .collect();
         let wavelengths = clusters(ds.rows.iter().map(|r| r.wavelength_um), same_wavelength);
-        // Row indices grouped by (material, wavelength, channel).
-        let mut groups: HashMap<(usize, usize, Channel), Vec<usize>> = HashMap::new();
+        // Row indices grouped by (material, wavelength, channel); u32 suffices, as the loader
+        // takes at most u32::MAX rows.
+        let mut groups: HashMap<(usize, usize, Channel), Vec<u32>> = HashMap::new();
         for (k, r) in ds.rows.iter().enumerate() {
-            let m = index.get(r.material.as_str()).copied().unwrap_or(0);
+            let m = index.get(&*r.material).copied().unwrap_or(0);
             let w = cluster_of(&wavelengths, r.wavelength_um);
+            let k = u32::try_from(k).unwrap_or(u32::MAX);
             groups.entry((m, w, r.channel)).or_default().push(k);
+        }
+        for group in groups.values_mut() {
+            sort_by_incidence(ds, group);
         }
         let mut keys: Vec<(usize, usize)> = groups.keys().map(|&(m, w, _)| (m, w)).collect();
         keys.sort_unstable();
@@ -448,7 +449,7 @@ impl Stats {
     }
 }
 
-fn channel_stats(ds: &Dataset, channel: Channel, rows: &[usize]) -> ChannelStats {
+fn channel_stats(ds: &Dataset, channel: Channel, rows: &[u32]) -> ChannelStats {
     let mut c = ChannelStats {
         channel,
         rows: 0,
@@ -457,7 +458,7 @@ fn channel_stats(ds: &Dataset, channel: Channel, rows: &[usize]) -> ChannelStats
         phi_s: Span::new(),
         in_plane: 0,
     };
-    for r in rows.iter().filter_map(|&k| ds.rows.get(k)) {
+    for r in rows.iter().filter_map(|&k| ds.rows.get(k as usize)) {
         c.rows += 1;
         c.theta_i.add(r.theta_i_deg);
         c.theta_s.add(r.theta_s_deg);
@@ -470,33 +471,56 @@ fn channel_stats(ds: &Dataset, channel: Channel, rows: &[usize]) -> ChannelStats
 }
 
 /// Distinct incident angles of some row groups with their row counts (angles that agree
-/// within `ANGLE_TOL_DEG` with their sorted neighbour are one).
+/// within `ANGLE_TOL_DEG` with their sorted neighbour are one). Each group is sorted by
+/// incident angle ([`sort_by_incidence`]); they are merged without a copy of their angles.
 fn incidence_counts<'a>(
     ds: &Dataset,
-    groups: impl Iterator<Item = &'a Vec<usize>>,
+    groups: impl Iterator<Item = &'a Vec<u32>>,
 ) -> Vec<(f64, usize)> {
-    let mut angles: Vec<f64> = groups
-        .flatten()
-        .filter_map(|&k| ds.rows.get(k).map(|r| r.theta_i_deg))
+    let mut heads: Vec<_> = groups
+        .map(|g| {
+            g.iter()
+                .filter_map(|&k| ds.rows.get(k as usize).map(|r| r.theta_i_deg))
+                .peekable()
+        })
         .collect();
-    angles.sort_by(f64::total_cmp);
     let mut out: Vec<(f64, usize)> = Vec::new();
     let mut last = f64::NAN;
-    for a in angles {
+    loop {
+        let smallest = heads
+            .iter_mut()
+            .enumerate()
+            .filter_map(|(i, h)| h.peek().map(|&a| (i, a)))
+            .min_by(|x, y| x.1.total_cmp(&y.1));
+        let Some((i, a)) = smallest else {
+            return out;
+        };
+        heads[i].next();
         match out.last_mut() {
             Some((_, n)) if same_angle(last, a) => *n += 1,
             _ => out.push((a, 1)),
         }
         last = a;
     }
-    out
+}
+
+/// Sorts a group's row indices by incident angle (for [`incidence_counts`]).
+fn sort_by_incidence(ds: &Dataset, group: &mut [u32]) {
+    let theta = |k: u32| ds.rows.get(k as usize).map_or(f64::NAN, |r| r.theta_i_deg);
+    group.sort_unstable_by(|&a, &b| theta(a).total_cmp(&theta(b)));
 }
 
 /// Distinct values (chains of neighbours that are `same`), ascending, each cluster's
 /// smallest value standing for it.
 fn clusters(values: impl Iterator<Item = f64>, same: impl Fn(f64, f64) -> bool) -> Vec<f64> {
-    let mut v: Vec<f64> = values.collect();
-    v.sort_by(f64::total_cmp);
+    // The distinct values only (chains do not depend on repeats): a large file's wavelengths
+    // are few.
+    let mut v: Vec<f64> = Vec::new();
+    for x in values {
+        if let Err(k) = v.binary_search_by(|o| o.total_cmp(&x)) {
+            v.insert(k, x);
+        }
+    }
     let mut out: Vec<f64> = Vec::new();
     let mut last = f64::NAN;
     for x in v {
