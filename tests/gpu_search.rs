@@ -218,3 +218,59 @@ fn two_to_the_24_candidates_work_and_a_too_big_search_is_a_clear_error() {
         Ok(_) => panic!("a 4 GiB buffer was accepted"),
     }
 }
+
+/// The GPU's scale solve in each convention: at every candidate the GPU's delta is what f64
+/// says of its own parameters (index, shape and its solved rho_d, rho_s). A convention the
+/// GPU got wrong would still give the CPU's delta (the factor of 2 between the conventions
+/// goes into rho_s), but not at those parameters.
+#[test]
+fn the_gpu_scale_solve_follows_the_convention() {
+    let Some(gpu) = common::gpu() else { return };
+    let ds = rrfit::data::load_file(&common::data_path("glossy_paint_rr_abc.csv")).expect("data");
+    let opts = SearchOptions {
+        candidates: 1 << 12,
+        top_k: 4,
+        seed: 11,
+        all: true,
+    };
+    for convention in [Convention::Thesis, Convention::Mueller] {
+        for channel in [Channel::Pp, Channel::Unpolarized] {
+            let scene = ds
+                .select(&rrfit::data::SceneSelector {
+                    channels: vec![channel],
+                    theta_i_deg: Some(vec![40.0]),
+                    ..Default::default()
+                })
+                .expect("scene");
+            let problem = SearchProblem::new(
+                spec(ModelKind::Rr, convention),
+                scene.eval_points(),
+                ParamSpace::default(),
+            );
+            let g = search::run(&Backend::Gpu(&gpu), &problem, &opts).expect("GPU search");
+            let mut checked = 0;
+            for (i, gs) in g.all.as_ref().expect("all").iter().enumerate() {
+                if !gs.delta.is_finite() {
+                    continue;
+                }
+                let params = Params {
+                    rho_d: gs.rho_d,
+                    rho_s: gs.rho_s,
+                    ..g.plan.candidate(i as u64).params
+                };
+                let exact = log_error(problem.spec, &params, &problem.points);
+                assert!(
+                    (gs.delta - exact).abs() <= DELTA_REL_TOL * exact + DELTA_ABS_TOL,
+                    "{convention} {channel}: candidate {i} ({params}): GPU delta {}, f64 at \
+                     the same parameters {exact}",
+                    gs.delta
+                );
+                checked += 1;
+            }
+            assert!(
+                checked > 1000,
+                "{convention} {channel}: {checked} finite candidates"
+            );
+        }
+    }
+}

@@ -55,11 +55,6 @@ impl Channel {
         }
     }
 
-    /// The channel of a shader code (`code`'s inverse); None for a code out of range.
-    pub fn from_code(code: u32) -> Option<Channel> {
-        Channel::ALL.get(code as usize).copied()
-    }
-
     /// Whether this is one of the four polarized channels (not `Unpolarized`).
     pub fn is_polarized(self) -> bool {
         self != Channel::Unpolarized
@@ -136,5 +131,19 @@ impl FromStr for Convention {
                 "unknown convention '{other}' (expected thesis or mueller)"
             )),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn convention_names_read_back() {
+        for c in [Convention::Thesis, Convention::Mueller] {
+            assert_eq!(c.to_string().parse::<Convention>(), Ok(c));
+            assert_eq!(c.name().parse::<Convention>(), Ok(c));
+        }
+        assert!("scatmech".parse::<Convention>().is_err());
     }
 }
