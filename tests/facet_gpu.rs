@@ -8,7 +8,7 @@ mod common;
 use rrfit::model::gpu::evaluate::Evaluator;
 use rrfit::model::{
     Channel, Convention, EvalPoint, Geometry, ModelKind, ModelSpec, ParamSpace, Params, PointTerms,
-    ln_f, log_error,
+    ln_f,
 };
 use rrfit::search::GpuSearcher;
 use rrfit::search::{self, Backend, SearchOptions, SearchProblem};
@@ -94,12 +94,7 @@ fn compare(gpu: &GpuSearcher, problem: &SearchProblem, label: &str) -> f64 {
         if rel > DELTA_REL_TOL && (gd - cd).abs() > DELTA_ABS_TOL {
             off += 1;
             // A diverged path must still report what f64 says of its own parameters.
-            let params = Params {
-                rho_d: gs.rho_d,
-                rho_s: gs.rho_s,
-                ..g.plan.candidate(i as u64).params
-            };
-            let exact = log_error(problem.spec, &params, &problem.points);
+            let (params, exact) = common::f64_delta_at(problem, &g.plan, gs);
             assert!(
                 (gd - exact).abs() <= DELTA_REL_TOL * exact + DELTA_ABS_TOL,
                 "{label}: candidate {i} ({params}): GPU {gd}, f64 at its parameters {exact}"

@@ -4,9 +4,7 @@
 mod common;
 
 use rrfit::model::brdf::ModelKind;
-use rrfit::model::{
-    Channel, Convention, EvalPoint, ModelSpec, ParamSpace, Params, PointTerms, log_error,
-};
+use rrfit::model::{Channel, Convention, EvalPoint, ModelSpec, ParamSpace, PointTerms, log_error};
 use rrfit::search::{self, Backend, SearchOptions, SearchProblem};
 
 /// f32 evaluation of ln f carries ~1e-6 absolute error per point (values up to ~30 in
@@ -81,12 +79,7 @@ fn gpu_matches_cpu_on_every_data_set_and_channel() {
                     scene_worst = scene_worst.max(rel);
                 }
                 if diverged || i % EXACT_CHECK_STRIDE == 0 {
-                    let params = Params {
-                        rho_d: gs.rho_d,
-                        rho_s: gs.rho_s,
-                        ..g.plan.candidate(i as u64).params
-                    };
-                    let exact = log_error(problem.spec, &params, &problem.points);
+                    let (params, exact) = common::f64_delta_at(&problem, &g.plan, gs);
                     assert!(
                         (gd - exact).abs() <= DELTA_REL_TOL * exact + DELTA_ABS_TOL,
                         "{}: candidate {i} ({params}): GPU delta {gd}, f64 at the same parameters {exact}",
@@ -253,12 +246,7 @@ fn the_gpu_scale_solve_follows_the_convention() {
                 if !gs.delta.is_finite() {
                     continue;
                 }
-                let params = Params {
-                    rho_d: gs.rho_d,
-                    rho_s: gs.rho_s,
-                    ..g.plan.candidate(i as u64).params
-                };
-                let exact = log_error(problem.spec, &params, &problem.points);
+                let (params, exact) = common::f64_delta_at(&problem, &g.plan, gs);
                 assert!(
                     (gs.delta - exact).abs() <= DELTA_REL_TOL * exact + DELTA_ABS_TOL,
                     "{convention} {channel}: candidate {i} ({params}): GPU delta {}, f64 at \

@@ -4,7 +4,7 @@
 use rrfit::data::{self, Scene, SceneSelector};
 use rrfit::gpu::GpuError;
 use rrfit::model::{Channel, Geometry, Params};
-use rrfit::search::GpuSearcher;
+use rrfit::search::{GpuSearcher, Scored, SearchPlan, SearchProblem};
 use serde::Deserialize;
 
 pub const DATA_FILES: [&str; 4] = [
@@ -216,4 +216,16 @@ pub fn check_scatmech(v: &Vector, channel: &str, got: f64, want: f64) -> Result<
             v.n, v.kappa, v.theta_i_deg, v.theta_s_deg, v.phi_s_deg
         ))
     }
+}
+
+/// A GPU search result's own parameters (its candidate's index and shape with the solved
+/// rho_d and rho_s) and the f64 delta there, which the GPU's delta must match.
+pub fn f64_delta_at(problem: &SearchProblem, plan: &SearchPlan, scored: &Scored) -> (Params, f64) {
+    let params = Params {
+        rho_d: scored.rho_d,
+        rho_s: scored.rho_s,
+        ..plan.candidate(scored.index).params
+    };
+    let exact = rrfit::model::log_error(problem.spec, &params, &problem.points);
+    (params, exact)
 }
