@@ -51,7 +51,7 @@ impl Default for Strategy {
             continue_geodesic: true,
             refine_eps: 0.1,
             small_scene_points: 64,
-            large_scene_points: 65_536,
+            large_scene_points: 1_024,
             small_scene_face_starts: 2,
             polish_starts: 2,
             polish_same_delta: 1e-7,
