@@ -6,8 +6,10 @@ mod common;
 use std::process::Command;
 
 use rrfit::data::{SceneSelector, parse_bytes};
-use rrfit::fit::{FitMode, FitOptions, fit_scene};
-use rrfit::model::{Channel, Convention, ModelKind, ModelSpec, ParamSpace, Params};
+use rrfit::fit::{FitMode, FitOptions, FitResult, fit_scene};
+use rrfit::model::{
+    Channel, Convention, EvalPoint, ModelKind, ModelSpec, PARAM_NAMES, ParamSpace, Params,
+};
 use rrfit::search::Backend;
 use rrfit::synth::{SynthSpec, generate, to_csv};
 
@@ -564,41 +566,91 @@ fn the_full_fit_is_never_worse_than_the_specular_only_fit() {
     }
 }
 
+/// The 'all' fit of the synthetic pp scene with `strategy` changed by `set`.
+fn fit_synthetic_all(set: impl Fn(&mut rrfit::fit::Strategy)) -> (FitResult, Vec<EvalPoint>) {
+    let ds = synthetic(vec![Channel::Pp], Convention::Thesis, 0.05);
+    let scene = ds.select(&SceneSelector::default()).expect("one scene");
+    let mut opts = FitOptions::default();
+    set(&mut opts.strategy);
+    let sf = fit_scene(
+        &Backend::Cpu,
+        &scene,
+        ModelSpec::default(),
+        &ParamSpace::default(),
+        FitMode::All,
+        &opts,
+        &mut |_| {},
+    )
+    .expect("fit");
+    (
+        sf.all_fit().expect("'all' fit").clone(),
+        scene.eval_points(),
+    )
+}
+
+/// The reported delta of `fit` is that of all the `points`, and within `SUBSET_FACTOR` of
+/// `reference`'s.
+fn assert_as_good_on_all_points(fit: &FitResult, points: &[EvalPoint], reference: &FitResult) {
+    let recomputed = rrfit::model::log_error(ModelSpec::default(), &fit.params, points);
+    assert!(
+        (fit.log_error - recomputed).abs() <= 1e-12 * recomputed,
+        "reported {} but all the points give {recomputed}",
+        fit.log_error
+    );
+    assert!(
+        fit.log_error <= SUBSET_FACTOR * reference.log_error,
+        "{} against {}",
+        fit.log_error,
+        reference.log_error
+    );
+}
+
 /// A large scene's continuations run on its coarse subset (`Strategy::large_scene_points`):
 /// the answer is as good as with continuations on all the points, and its delta is that of
 /// all the points.
 #[test]
 fn a_large_scene_continued_on_its_subset_reaches_the_same_delta() {
-    let ds = synthetic(vec![Channel::Pp], Convention::Thesis, 0.05);
-    let scene = ds.select(&SceneSelector::default()).expect("one scene");
-    let points = scene.eval_points();
-    let fit_all = |large_scene_points: usize| {
-        let mut opts = FitOptions::default();
-        opts.strategy.large_scene_points = large_scene_points;
-        let sf = fit_scene(
-            &Backend::Cpu,
-            &scene,
-            ModelSpec::default(),
-            &ParamSpace::default(),
-            FitMode::All,
-            &opts,
-            &mut |_| {},
-        )
-        .expect("fit");
-        sf.all_fit().expect("'all' fit").clone()
-    };
-    let full = fit_all(usize::MAX);
-    let on_subset = fit_all(points.len() - 1);
-    let recomputed = rrfit::model::log_error(ModelSpec::default(), &on_subset.params, &points);
+    let (full, points) = fit_synthetic_all(|s| s.large_scene_points = usize::MAX);
+    let n = points.len();
+    let (on_subset, _) = fit_synthetic_all(|s| s.large_scene_points = n - 1);
+    assert_as_good_on_all_points(&on_subset, &points, &full);
+}
+
+/// Two polishes that reach the optimum of the same points agree to this fraction of a
+/// standard error.
+const POLISH_AGREEMENT: f64 = 0.05;
+
+/// A large scene's polish runs its first stages on an even thinning of the points
+/// (`Strategy::polish_subset_points`) and the last on all of them: as good an answer as the
+/// polish on all the points, with the delta of all the points.
+#[test]
+fn a_large_scene_polished_on_a_thinning_reaches_the_same_delta() {
+    let (full, points) = fit_synthetic_all(|s| s.polish_subset_points = usize::MAX);
+    let n = points.len();
+    let (thinned, _) = fit_synthetic_all(|s| s.polish_subset_points = n / 4);
+    assert_as_good_on_all_points(&thinned, &points, &full);
+    // The optimum of all the points, not of the thinning: those differ by about a standard
+    // error (the thinning has a quarter of the points), the two polishes' ends by far less.
+    let (a, b) = (thinned.params.to_array(), full.params.to_array());
+    let mut compared = 0;
+    for (i, name) in PARAM_NAMES.iter().enumerate() {
+        let Some(se) = full.stderr[*name] else {
+            continue;
+        };
+        compared += 1;
+        println!(
+            "{name}: {:.3e} standard errors apart",
+            (a[i] - b[i]).abs() / se
+        );
+        assert!(
+            (a[i] - b[i]).abs() <= POLISH_AGREEMENT * se,
+            "{name}: {} against {} (standard error {se})",
+            a[i],
+            b[i]
+        );
+    }
     assert!(
-        (on_subset.log_error - recomputed).abs() <= 1e-12 * recomputed,
-        "reported {} but all the points give {recomputed}",
-        on_subset.log_error
-    );
-    assert!(
-        on_subset.log_error <= SUBSET_FACTOR * full.log_error,
-        "on the subset {} against {}",
-        on_subset.log_error,
-        full.log_error
+        compared >= 4,
+        "only {compared} parameters have standard errors"
     );
 }

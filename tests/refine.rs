@@ -8,11 +8,11 @@ use rrfit::model::brdf::ModelAt;
 use rrfit::model::params::{KAPPA, N, Q, RHO_D, RHO_S, S};
 use rrfit::model::{
     Channel, Convention, EvalPoint, Geometry, ModelKind, ModelSpec, PARAM_NAMES, ParamSpace,
-    Params, PointTerms, ln_f,
+    Params, PointTerms, ln_f, log_error,
 };
 use rrfit::refine::{
-    DerivativesAt, FitProblem, LmConfig, LmOutcome, StopReason, ln_f_derivatives, ln_f_gradient,
-    refine, soft_l1, uncertainty,
+    DerivativesAt, FitProblem, LmConfig, LmOutcome, PARALLEL_POINTS, StopReason, ln_f_derivatives,
+    ln_f_gradient, refine, soft_l1, uncertainty,
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -361,6 +361,77 @@ fn jacobian_at_zeros_is_finite_and_one_sided() {
     let (lf, g) = ln_f_gradient(spec, &nothing, Channel::Ss, &pt);
     assert_eq!(lf, f64::NEG_INFINITY);
     assert_eq!(g, [0.0; 6]);
+}
+
+/// A problem of more than `PARALLEL_POINTS` points, evaluated in parallel chunks, gives the
+/// per-point functions' values bit for bit: residuals, delta (`log_error`'s sum), the weighted
+/// delta, `delta_and_cost`, and Jacobian rows equal to those of the same points in problems
+/// small enough to run on one thread.
+#[test]
+fn a_large_problem_evaluated_in_chunks_gives_the_per_point_values() {
+    let spec = thesis_rr();
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let n = 2 * PARALLEL_POINTS + 123;
+    let points: Vec<EvalPoint> = (0..n)
+        .map(|k| {
+            let ti = 5.0 + 80.0 * (k / 997) as f64 / (n / 997) as f64;
+            let ts = -85.0 + 170.0 * (k % 997) as f64 / 996.0;
+            let terms = PointTerms::new(Geometry::from_degrees(ti, ts, 30.0 * (k % 7) as f64));
+            let channel = Channel::ALL[k % 5];
+            let ln_x = ln_f(spec, &truth(), channel, &terms) + rng.random_range(-0.1..0.1);
+            EvalPoint {
+                terms,
+                channel,
+                ln_x,
+            }
+        })
+        .collect();
+    let at = nearby(&truth());
+    let mut fp = FitProblem::new(spec, points.clone(), ParamSpace::default());
+    let r = fp.residuals(&at);
+    for (k, pt) in points.iter().enumerate() {
+        let want = ln_f(spec, &at, pt.channel, &pt.terms) - pt.ln_x;
+        assert_eq!(r[k].to_bits(), want.to_bits(), "residual {k}");
+    }
+    let delta = log_error(spec, &at, &points);
+    assert_eq!(fp.delta(&at).to_bits(), delta.to_bits());
+    let (d, c) = fp.delta_and_cost(&at);
+    assert_eq!(
+        (d.to_bits(), c.to_bits()),
+        (delta.to_bits(), fp.cost(&at).to_bits())
+    );
+
+    let u = fp.to_internal(&at);
+    let j = fp.jacobian_internal(&u);
+    for first in [0, PARALLEL_POINTS - 5, n - 100] {
+        let part = points[first..first + 100].to_vec();
+        let small = FitProblem::new(spec, part, ParamSpace::default());
+        let js = small.jacobian_internal(&u);
+        for k in 0..100 {
+            for c in 0..js.ncols() {
+                assert_eq!(
+                    j[(first + k, c)].to_bits(),
+                    js[(k, c)].to_bits(),
+                    "row {}",
+                    first + k
+                );
+            }
+        }
+    }
+
+    let w: Vec<f64> = (0..n).map(|k| 0.5 + (k % 3) as f64 * 0.5).collect();
+    fp.weights = Some(w.clone().into());
+    let mut sum = 0.0;
+    for (k, pt) in points.iter().enumerate() {
+        sum += w[k] * (ln_f(spec, &at, pt.channel, &pt.terms) - pt.ln_x).abs();
+    }
+    assert_eq!(fp.delta(&at).to_bits(), (sum / n as f64).to_bits());
+    let r = fp.residuals(&at);
+    for k in [0, PARALLEL_POINTS, n - 1] {
+        let want =
+            w[k].sqrt() * (ln_f(spec, &at, points[k].channel, &points[k].terms) - points[k].ln_x);
+        assert_eq!(r[k].to_bits(), want.to_bits(), "weighted residual {k}");
+    }
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -17,6 +17,8 @@ mod trace;
 use std::sync::Arc;
 use std::time::Instant;
 
+use rayon::prelude::*;
+
 use crate::data::{IncidenceRange, Scene};
 use crate::gpu::GpuError;
 use crate::model::params::RHO_D;
@@ -479,9 +481,8 @@ impl Starts {
         let mut top = found.top.clone();
         let rescored = coarse || fp.weights.is_some();
         if rescored {
-            for c in &mut top {
-                c.log_error = fp.delta(&c.params);
-            }
+            top.par_iter_mut()
+                .for_each(|c| c.log_error = fp.delta(&c.params));
         }
         let best = top
             .iter()

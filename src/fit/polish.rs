@@ -86,15 +86,75 @@ pub(super) fn polish(
         .map(|a| (a, true))
         .chain(starts.into_iter().map(|a| (a, false)))
         .collect();
+    let stages = Stages::of(fp, s);
+    if stages.thinned.is_some() {
+        // A large scene is never small: no face polishes.
+        let starts = jobs.into_iter().map(|(a, _)| a).collect();
+        return thinned_polish(&stages, starts, lm, s, t0);
+    }
     jobs.into_par_iter()
         .map(|(a, on_face)| {
             if on_face {
-                face_polish(fp, a, lm, s, t0)
+                face_polish(&stages, a, lm, s, t0)
             } else {
-                l1_polish(fp, a, lm, s, t0)
+                l1_polish(&stages, a, lm, s, t0)
             }
         })
         .collect()
+}
+
+/// The points the polish's stages run on: all of them, or on a large scene an even thinning
+/// for every stage but the last (`Strategy::polish_subset_points`).
+struct Stages<'a> {
+    all: &'a FitProblem,
+    thinned: Option<FitProblem>,
+}
+
+impl<'a> Stages<'a> {
+    fn of(fp: &'a FitProblem, s: &Strategy) -> Self {
+        Self {
+            all: fp,
+            thinned: thinned(fp, s.polish_subset_points),
+        }
+    }
+
+    /// The problem of stage `k` of `count`.
+    fn problem(&self, k: usize, count: usize) -> &FitProblem {
+        match &self.thinned {
+            Some(t) if k + 1 < count => t,
+            _ => self.all,
+        }
+    }
+
+    /// The same stages with rho_d held at `rho_d` (the specular-only face).
+    fn on_face(&self, rho_d: f64) -> (FitProblem, Option<FitProblem>) {
+        let hold = |p: &FitProblem| {
+            let mut p = p.clone();
+            p.space.fixed[RHO_D] = Some(rho_d);
+            p
+        };
+        (hold(self.all), self.thinned.as_ref().map(hold))
+    }
+}
+
+/// Every k-th point (and weight) of `fp`, k the least that keeps at most `max` points; None
+/// when `fp` has no more than `max`.
+fn thinned(fp: &FitProblem, max: usize) -> Option<FitProblem> {
+    let n = fp.points.len();
+    if n <= max {
+        return None;
+    }
+    let stride = n.div_ceil(max.max(1));
+    Some(FitProblem {
+        spec: fp.spec,
+        points: fp.points.iter().step_by(stride).copied().collect(),
+        space: fp.space.clone(),
+        soft_l1: fp.soft_l1,
+        weights: fp
+            .weights
+            .as_ref()
+            .map(|w| w.iter().step_by(stride).copied().collect()),
+    })
 }
 
 /// Minimizes delta = mean |r_k| itself from a least-squares result: Levenberg-Marquardt on the
@@ -102,8 +162,23 @@ pub(super) fn polish(
 /// shrinking over the stages of `Strategy::polish_eps` (fractions of the start's mean |r_k|),
 /// so that each stage starts near its own optimum. Keeps the lowest delta seen.
 fn l1_polish(
-    fp: &FitProblem,
+    stages: &Stages<'_>,
     start: Answer,
+    lm: &LmConfig,
+    s: &Strategy,
+    t0: Instant,
+) -> (Answer, Steps) {
+    let all = 0..s.polish_eps.len();
+    l1_stages(stages, start, start.log_error, all, lm, s, t0)
+}
+
+/// The polish stages `range` from `start`, eps scaled by `mean_abs` (the delta the polish
+/// started from); a stage on a thinning is scored by its best iterate on all the points.
+fn l1_stages(
+    stages: &Stages<'_>,
+    start: Answer,
+    mean_abs: f64,
+    range: std::ops::Range<usize>,
     lm: &LmConfig,
     s: &Strategy,
     t0: Instant,
@@ -114,19 +189,27 @@ fn l1_polish(
         max_iters: s.polish_iters,
         ..*lm
     };
-    let mean_abs = start.log_error;
     if !mean_abs.is_finite() {
         return (best, trace);
     }
-    for frac in s.polish_eps {
+    let count = s.polish_eps.len();
+    for k in range {
+        let on = stages.problem(k, count);
         let smoothed = FitProblem {
-            soft_l1: Some((frac * mean_abs).max(1e-12)),
-            ..fp.clone()
+            soft_l1: Some((s.polish_eps[k] * mean_abs).max(1e-12)),
+            ..on.clone()
         };
         let offset = t0.elapsed().as_secs_f64();
         let o = refine::refine(&smoothed, best.params, &config);
-        trace.extend(o.trace.iter().map(|&(t, d)| (offset + t, d)));
-        let (p, d) = o.best_iterate;
+        let (p, d) = if std::ptr::eq(on, stages.all) {
+            trace.extend(o.trace.iter().map(|&(t, d)| (offset + t, d)));
+            o.best_iterate
+        } else {
+            let p = o.best_iterate.0;
+            let d = stages.all.delta(&p);
+            trace.push((t0.elapsed().as_secs_f64(), d));
+            (p, d)
+        };
         if d < best.log_error {
             best = Answer {
                 params: p,
@@ -137,6 +220,43 @@ fn l1_polish(
         }
     }
     (best, trace)
+}
+
+/// A large scene's polish: every start's stages on the thinning in parallel, then the last
+/// stage on all the points once per optimum they reached (ends within `polish_same_delta` are
+/// one), so that a single last stage has every thread (`refine::PARALLEL_POINTS`).
+fn thinned_polish(
+    stages: &Stages<'_>,
+    starts: Vec<Answer>,
+    lm: &LmConfig,
+    s: &Strategy,
+    t0: Instant,
+) -> Vec<(Answer, Steps)> {
+    let last = s.polish_eps.len() - 1;
+    let mids: Vec<(Answer, f64, Steps)> = starts
+        .into_par_iter()
+        .map(|a| {
+            let (mid, steps) = l1_stages(stages, a, a.log_error, 0..last, lm, s, t0);
+            (mid, a.log_error, steps)
+        })
+        .collect();
+    let mut distinct: Vec<(Answer, f64, Steps)> = Vec::new();
+    for m in mids {
+        let same = |d: &(Answer, f64, Steps)| {
+            (m.0.log_error - d.0.log_error).abs() <= s.polish_same_delta * d.0.log_error
+        };
+        if !distinct.iter().any(same) {
+            distinct.push(m);
+        }
+    }
+    distinct
+        .into_par_iter()
+        .map(|(mid, mean_abs, mut steps)| {
+            let (end, rest) = l1_stages(stages, mid, mean_abs, last..last + 1, lm, s, t0);
+            steps.extend(rest);
+            (end, steps)
+        })
+        .collect()
 }
 
 /// The start of the specular-only polish from answer `a`: rho_d at its lower bound (the face
@@ -168,16 +288,19 @@ fn specular_face_start(fp: &FitProblem, a: &Answer) -> Option<Answer> {
 /// box from where that ended: an optimum with a vanishing diffuse term is reached from there,
 /// not from diffuse-dominated ends (docs/TUNING.md).
 fn face_polish(
-    fp: &FitProblem,
+    stages: &Stages<'_>,
     start: Answer,
     lm: &LmConfig,
     s: &Strategy,
     t0: Instant,
 ) -> (Answer, Steps) {
-    let mut face = fp.clone();
-    face.space.fixed[RHO_D] = Some(start.params.rho_d);
+    let (face_all, face_thinned) = stages.on_face(start.params.rho_d);
+    let face = Stages {
+        all: &face_all,
+        thinned: face_thinned,
+    };
     let (on_face, mut trace) = l1_polish(&face, start, lm, s, t0);
-    let (best, rest) = l1_polish(fp, on_face, lm, s, t0);
+    let (best, rest) = l1_polish(stages, on_face, lm, s, t0);
     trace.extend(rest);
     (best, trace)
 }

@@ -215,9 +215,13 @@ fn pick_continuations(
 /// (over all points) of its end and its best iterate, its trace reduced to its end.
 fn on_all_points(fp: &FitProblem, mut o: LmOutcome) -> LmOutcome {
     let end = o.trace.last().map_or(0.0, |p| p.0);
-    o.log_error = fp.delta(&o.params);
-    o.cost = fp.cost(&o.params);
-    let d_best = fp.delta(&o.best_iterate.0);
+    (o.log_error, o.cost) = fp.delta_and_cost(&o.params);
+    // A run whose end is its best iterate needs no second pass over all the points.
+    let d_best = if o.best_iterate.0 == o.params {
+        o.log_error
+    } else {
+        fp.delta(&o.best_iterate.0)
+    };
     o.best_iterate = if d_best < o.log_error {
         (o.best_iterate.0, d_best)
     } else {

@@ -36,6 +36,9 @@ pub struct Strategy {
     pub polish_eps: [f64; 3],
     /// Iterations of each polish stage at most.
     pub polish_iters: u64,
+    /// On scenes of more points, every polish stage but the last runs on an even thinning of
+    /// the points to at most this many; the last runs on all of them.
+    pub polish_subset_points: usize,
     /// Refinements whose best delta lies within this factor of the best count as one basin.
     pub basin_tolerance: f64,
 }
@@ -57,6 +60,7 @@ impl Default for Strategy {
             polish_same_delta: 1e-7,
             polish_eps: [0.1, 0.01, 0.001],
             polish_iters: 300,
+            polish_subset_points: 65_536,
             basin_tolerance: 1.01,
         }
     }

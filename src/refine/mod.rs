@@ -26,7 +26,7 @@ use nalgebra::DVector;
 
 pub use jacobian::{DerivativesAt, LnFDerivatives, ln_f_derivatives, ln_f_gradient};
 pub use lm::{ConvergedBy, LevenbergMarquardt, LmState, LmTermination, StallReason};
-pub use problem::{Coord, FitProblem, LOG_OFFSET, soft_l1};
+pub use problem::{Coord, FitProblem, LOG_OFFSET, PARALLEL_POINTS, soft_l1};
 pub use uncertainty::{
     CORRELATION_FLAG, PINV_RCOND, StderrMethod, Uncertainty, hall_sheather, sparsity, uncertainty,
 };

@@ -51,12 +51,23 @@ use std::sync::Arc;
 
 use argmin::core::{Error, Jacobian, Operator};
 use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
 
 use super::jacobian::{DerivativesAt, ln_f_gradient};
 use crate::model::brdf::ModelAt;
 use crate::model::brdf::abs_log_error;
 use crate::model::params::KAPPA;
 use crate::model::{EvalPoint, ModelSpec, ParamSpace, Params, log_error};
+
+/// 0.5 sum r_k^2, +inf when that is not finite.
+fn cost_of_residuals(r: &DVector<f64>) -> f64 {
+    let c = 0.5 * r.norm_squared();
+    if c.is_finite() { c } else { f64::INFINITY }
+}
+
+/// Problems of at least this many points evaluate their residuals, Jacobian and delta in
+/// parallel chunks of this many (a large scene's polish runs one refinement at a time).
+pub const PARALLEL_POINTS: usize = 16_384;
 
 /// The offset c of each parameter's log coordinate (`None`: linear), in the parameter's units,
 /// in `PARAM_NAMES` order. Below lo + c a coordinate is linear, so c is set near the value
@@ -208,22 +219,57 @@ impl FitProblem {
     /// weights, else the weighted delta (1/N) sum w_k |ln f_k - ln x_k| (+inf where the model
     /// is not finite).
     pub fn delta(&self, p: &Params) -> f64 {
-        let Some(w) = &self.weights else {
-            return log_error(self.spec, p, &self.points);
-        };
         if self.points.is_empty() {
             return f64::INFINITY;
         }
-        let mut model = ModelAt::new(self.spec, p);
+        if self.weights.is_none() && self.points.len() < PARALLEL_POINTS {
+            return log_error(self.spec, p, &self.points);
+        }
+        // The same terms summed in the same order as `log_error` (bit for bit), formed in
+        // parallel chunks on a large problem.
+        let w = self.weights.as_deref();
+        let terms = self.map_points(
+            || ModelAt::new(self.spec, p),
+            |model, k, pt| {
+                let a = abs_log_error(model.ln_f(pt.channel, &pt.terms), pt.ln_x);
+                w.map_or(a, |w| w[k] * a)
+            },
+        );
         let mut sum = 0.0;
-        for (pt, &wk) in self.points.iter().zip(w.iter()) {
-            let a = abs_log_error(model.ln_f(pt.channel, &pt.terms), pt.ln_x);
-            if !a.is_finite() {
+        for a in terms {
+            sum += a;
+            if !sum.is_finite() {
                 return f64::INFINITY;
             }
-            sum += wk * a;
         }
         sum / self.points.len() as f64
+    }
+
+    /// f(state, k, point) at every point in order, with `init()` as the state (a `ModelAt` or
+    /// `DerivativesAt` of one parameter set): on one thread below `PARALLEL_POINTS` points, in
+    /// parallel chunks of that many above, each with its own state, so the values are the same
+    /// either way.
+    fn map_points<S, T: Send>(
+        &self,
+        init: impl Fn() -> S + Sync,
+        f: impl Fn(&mut S, usize, &EvalPoint) -> T + Sync,
+    ) -> Vec<T> {
+        let run = |first: usize, chunk: &[EvalPoint]| {
+            let mut state = init();
+            chunk
+                .iter()
+                .enumerate()
+                .map(|(i, pt)| f(&mut state, first + i, pt))
+                .collect::<Vec<T>>()
+        };
+        if self.points.len() < PARALLEL_POINTS {
+            return run(0, &self.points);
+        }
+        self.points
+            .par_chunks(PARALLEL_POINTS)
+            .enumerate()
+            .flat_map_iter(|(c, chunk)| run(c * PARALLEL_POINTS, chunk))
+            .collect()
     }
 
     /// sqrt(w_k), the factor of point k's solver residual (1 without weights).
@@ -344,31 +390,44 @@ impl FitProblem {
 
     /// r_k = ln f_k - ln x_k.
     pub fn residuals(&self, p: &Params) -> DVector<f64> {
-        let mut model = ModelAt::new(self.spec, p);
-        if self.weights.is_some() {
-            return DVector::from_iterator(
-                self.points.len(),
-                self.points.iter().enumerate().map(|(k, pt)| {
-                    self.root_weight(k)
-                        * self
-                            .transform(model.ln_f(pt.channel, &pt.terms) - pt.ln_x)
-                            .0
-                }),
-            );
-        }
-        DVector::from_iterator(
-            self.points.len(),
-            self.points.iter().map(|pt| {
-                self.transform(model.ln_f(pt.channel, &pt.terms) - pt.ln_x)
-                    .0
-            }),
-        )
+        DVector::from_vec(self.map_points(
+            || ModelAt::new(self.spec, p),
+            |model, k, pt| {
+                self.root_weight(k)
+                    * self
+                        .transform(model.ln_f(pt.channel, &pt.terms) - pt.ln_x)
+                        .0
+            },
+        ))
     }
 
     /// 0.5 sum r_k^2 (+inf when the model is not finite somewhere).
     pub fn cost(&self, p: &Params) -> f64 {
-        let c = 0.5 * self.residuals(p).norm_squared();
-        if c.is_finite() { c } else { f64::INFINITY }
+        cost_of_residuals(&self.residuals(p))
+    }
+
+    /// (`delta`, `cost`) from one evaluation of the model where the residuals are plain
+    /// (no soft-L1 transform, no weights): the same values, bit for bit, as the two calls.
+    pub fn delta_and_cost(&self, p: &Params) -> (f64, f64) {
+        if self.soft_l1.is_some() || self.weights.is_some() || self.points.is_empty() {
+            return (self.delta(p), self.cost(p));
+        }
+        let r = self.residuals(p);
+        // `log_error`'s sum: |ln f_k - ln x_k| in order, +inf at the first non-finite term.
+        let mut sum = 0.0;
+        for &v in r.iter() {
+            let e = v.abs();
+            sum += if e.is_finite() { e } else { f64::INFINITY };
+            if sum == f64::INFINITY {
+                break;
+            }
+        }
+        let delta = if sum == f64::INFINITY {
+            sum
+        } else {
+            sum / r.len() as f64
+        };
+        (delta, cost_of_residuals(&r))
     }
 
     /// d r_k / d x_i for all six physical parameters (N x 6, `PARAM_NAMES` order).
@@ -395,20 +454,23 @@ impl FitProblem {
             .zip(&coords)
             .map(|(&i, c)| c.chain(a[i]))
             .collect();
-        let mut j = DMatrix::zeros(self.points.len(), free.len());
-        let mut at = DerivativesAt::new(self.spec, &p);
-        for (k, pt) in self.points.iter().enumerate() {
-            let d = at.at(pt.channel, &pt.terms);
-            let w = self.transform(d.ln_f - pt.ln_x).1 * self.root_weight(k);
-            for (c, &i) in free.iter().enumerate() {
-                let dx = match coords[c] {
-                    Coord::SquaredLog { .. } => d.d_kappa2,
-                    _ => d.grad[i],
-                };
-                j[(k, c)] = w * dx * chain[c];
-            }
-        }
-        j
+        let rows = self.map_points(
+            || DerivativesAt::new(self.spec, &p),
+            |at, k, pt| {
+                let d = at.at(pt.channel, &pt.terms);
+                let w = self.transform(d.ln_f - pt.ln_x).1 * self.root_weight(k);
+                let mut row = [0.0; 6];
+                for (c, &i) in free.iter().enumerate() {
+                    let dx = match coords[c] {
+                        Coord::SquaredLog { .. } => d.d_kappa2,
+                        _ => d.grad[i],
+                    };
+                    row[c] = w * dx * chain[c];
+                }
+                row
+            },
+        );
+        DMatrix::from_fn(self.points.len(), free.len(), |k, c| rows[k][c])
     }
 }
 
