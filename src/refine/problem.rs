@@ -147,8 +147,10 @@ impl Coord {
 pub struct FitProblem {
     /// The model and channel convention fitted.
     pub spec: ModelSpec,
-    /// The measured points (geometry terms, channel, ln x), one residual each.
-    pub points: Vec<EvalPoint>,
+    /// The measured points (geometry terms, channel, ln x), one residual each; shared by the
+    /// problems of one fit that differ only in their objective (a large scene's points are
+    /// hundreds of megabytes).
+    pub points: Arc<[EvalPoint]>,
     /// Bounds and fixed values of the six parameters.
     pub space: ParamSpace,
     /// `Some(eps)`: the solver's residuals are `soft_l1(r_k, eps)`, so least squares minimizes
@@ -208,7 +210,7 @@ impl FitProblem {
     pub fn new(spec: ModelSpec, points: Vec<EvalPoint>, space: ParamSpace) -> Self {
         Self {
             spec,
-            points,
+            points: points.into(),
             space,
             soft_l1: None,
             weights: None,
