@@ -4,7 +4,7 @@
 use nalgebra::Complex;
 use rrfit::model::brdf::{ModelKind, ModelSpec, ln_f};
 use rrfit::model::distribution::ln_d;
-use rrfit::model::q::{eps_minus_one, fresnel, ln_q_channel, q_all};
+use rrfit::model::q::{eps_minus_one, fresnel, ln_fresnel_channel, ln_q_channel, q_all};
 use rrfit::model::{Channel, Convention, Geometry, Params, PointTerms};
 
 mod common;
@@ -111,6 +111,35 @@ fn specular_direction_gives_fresnel_reflectances() {
                 rel_err(r[1], rp) < tol,
                 "fresnel R_p n={n} k={kappa} ti={ti}"
             );
+        }
+    }
+}
+
+/// The classic model's Fresnel factor per channel (`ln_fresnel_channel`): R_s for ss, R_p for
+/// pp, their mean for unpolarized light, 0 for the cross-polarized channels, against the
+/// textbook reflectances at the local angle.
+#[test]
+fn the_classic_fresnel_factor_of_each_channel_is_the_textbook_reflectance() {
+    for &(n, kappa) in &[(1.5, 0.0), (1.5, 0.1), (2.5, 5.0), (99.96, 100.0)] {
+        for &td in &[0.0_f64, 20.0, 45.0, 70.0, 89.0] {
+            let t = td.to_radians();
+            let em1 = eps_minus_one(n - 1.0, kappa);
+            let (rs, rp) = textbook_fresnel(n, kappa, t);
+            let tol = FRESNEL_REL_TOL / (em1.re.hypot(em1.im)).min(1.0);
+            let at = |c| ln_fresnel_channel(c, em1, t.cos(), (2.0 * t).cos()).exp();
+            for (c, want) in [
+                (Channel::Ss, rs),
+                (Channel::Pp, rp),
+                (Channel::Unpolarized, 0.5 * (rs + rp)),
+            ] {
+                assert!(
+                    rel_err(at(c), want) < tol,
+                    "{c:?} n={n} k={kappa} td={td}: {} against {want}",
+                    at(c)
+                );
+            }
+            assert_eq!(at(Channel::Sp), 0.0);
+            assert_eq!(at(Channel::Ps), 0.0);
         }
     }
 }
