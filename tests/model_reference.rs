@@ -4,7 +4,9 @@
 use nalgebra::Complex;
 use rrfit::model::brdf::{ModelKind, ModelSpec, ln_f};
 use rrfit::model::distribution::ln_d;
-use rrfit::model::q::{eps_minus_one, fresnel, ln_fresnel_channel, ln_q_channel, q_all};
+use rrfit::model::q::{
+    eps_minus_one, fresnel, ln_fresnel_channel, ln_q_channel, log_sum_exp, q_all,
+};
 use rrfit::model::{Channel, Convention, Geometry, Params, PointTerms};
 
 mod common;
@@ -142,6 +144,40 @@ fn the_classic_fresnel_factor_of_each_channel_is_the_textbook_reflectance() {
             assert_eq!(at(Channel::Ps), 0.0);
         }
     }
+}
+
+/// `log_sum_exp` against ln(e^a + e^b) formed directly where that is safe, and where one term
+/// is below double precision beside the other: ln(1 + e^-40) = e^-40 (not 0, not -e^-40).
+#[test]
+fn log_sum_exp_is_ln_of_the_sum_down_to_a_negligible_term() {
+    for &(a, b) in &[
+        (0.0, 0.0),
+        (1.0, -2.0),
+        (-3.0, 5.0),
+        (-700.0, -701.0),
+        (10.0, -30.0),
+    ] {
+        let m = f64::max(a, b);
+        let direct = m + ((a - m).exp() + (b - m).exp()).ln();
+        let got = log_sum_exp(a, b);
+        assert!(
+            (got - direct).abs() <= 4.0 * f64::EPSILON * direct.abs().max(1.0),
+            "({a}, {b}): {got} against {direct}"
+        );
+        assert_eq!(
+            got.to_bits(),
+            log_sum_exp(b, a).to_bits(),
+            "({a}, {b}) is symmetric"
+        );
+    }
+    let tiny = (-40.0_f64).exp();
+    assert_eq!(log_sum_exp(0.0, -40.0), tiny);
+    assert_eq!(log_sum_exp(-40.0, 0.0), tiny);
+    assert_eq!(
+        log_sum_exp(f64::NEG_INFINITY, f64::NEG_INFINITY),
+        f64::NEG_INFINITY
+    );
+    assert_eq!(log_sum_exp(2.0, f64::NEG_INFINITY), 2.0);
 }
 
 #[test]
