@@ -118,12 +118,9 @@ impl<'a> Stages<'a> {
         }
     }
 
-    /// The problem of stage `k` of `count`.
-    fn problem(&self, k: usize, count: usize) -> &FitProblem {
-        match &self.thinned {
-            Some(t) if k + 1 < count => t,
-            _ => self.all,
-        }
+    /// The thinning stage `k` of `count` runs on, None when it runs on all the points.
+    fn thinning(&self, k: usize, count: usize) -> Option<&FitProblem> {
+        self.thinned.as_ref().filter(|_| k + 1 < count)
     }
 
     /// The same stages with rho_d held at `rho_d` (the specular-only face).
@@ -194,21 +191,24 @@ fn l1_stages(
     }
     let count = s.polish_eps.len();
     for k in range {
-        let on = stages.problem(k, count);
+        let thinning = stages.thinning(k, count);
         let smoothed = FitProblem {
             soft_l1: Some((s.polish_eps[k] * mean_abs).max(1e-12)),
-            ..on.clone()
+            ..thinning.unwrap_or(stages.all).clone()
         };
         let offset = t0.elapsed().as_secs_f64();
         let o = refine::refine(&smoothed, best.params, &config);
-        let (p, d) = if std::ptr::eq(on, stages.all) {
-            trace.extend(o.trace.iter().map(|&(t, d)| (offset + t, d)));
-            o.best_iterate
-        } else {
-            let p = o.best_iterate.0;
-            let d = stages.all.delta(&p);
-            trace.push((t0.elapsed().as_secs_f64(), d));
-            (p, d)
+        let (p, d) = match thinning {
+            None => {
+                trace.extend(o.trace.iter().map(|&(t, d)| (offset + t, d)));
+                o.best_iterate
+            }
+            Some(_) => {
+                let p = o.best_iterate.0;
+                let d = stages.all.delta(&p);
+                trace.push((t0.elapsed().as_secs_f64(), d));
+                (p, d)
+            }
         };
         if d < best.log_error {
             best = Answer {
@@ -222,6 +222,14 @@ fn l1_stages(
     (best, trace)
 }
 
+/// A polish stopped before its last stage: where it stands, the delta it started from (which
+/// scales every stage's eps), and its steps so far.
+struct Midway {
+    answer: Answer,
+    mean_abs: f64,
+    steps: Steps,
+}
+
 /// A large scene's polish: every start's stages on the thinning in parallel, then the last
 /// stage on all the points once per optimum they reached (ends within `polish_same_delta` are
 /// one), so that a single last stage has every thread (`refine::PARALLEL_POINTS`).
@@ -233,28 +241,31 @@ fn thinned_polish(
     t0: Instant,
 ) -> Vec<(Answer, Steps)> {
     let last = s.polish_eps.len() - 1;
-    let mids: Vec<(Answer, f64, Steps)> = starts
+    let midways: Vec<Midway> = starts
         .into_par_iter()
         .map(|a| {
-            let (mid, steps) = l1_stages(stages, a, a.log_error, 0..last, lm, s, t0);
-            (mid, a.log_error, steps)
+            let (answer, steps) = l1_stages(stages, a, a.log_error, 0..last, lm, s, t0);
+            Midway {
+                answer,
+                mean_abs: a.log_error,
+                steps,
+            }
         })
         .collect();
-    let mut distinct: Vec<(Answer, f64, Steps)> = Vec::new();
-    for m in mids {
-        let same = |d: &(Answer, f64, Steps)| {
-            (m.0.log_error - d.0.log_error).abs() <= s.polish_same_delta * d.0.log_error
-        };
+    let mut distinct: Vec<Midway> = Vec::new();
+    for m in midways {
+        let (d, tol) = (m.answer.log_error, s.polish_same_delta);
+        let same = |o: &Midway| (d - o.answer.log_error).abs() <= tol * o.answer.log_error;
         if !distinct.iter().any(same) {
             distinct.push(m);
         }
     }
     distinct
         .into_par_iter()
-        .map(|(mid, mean_abs, mut steps)| {
-            let (end, rest) = l1_stages(stages, mid, mean_abs, last..last + 1, lm, s, t0);
-            steps.extend(rest);
-            (end, steps)
+        .map(|mut m| {
+            let (end, rest) = l1_stages(stages, m.answer, m.mean_abs, last..last + 1, lm, s, t0);
+            m.steps.extend(rest);
+            (end, m.steps)
         })
         .collect()
 }

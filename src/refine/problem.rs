@@ -415,21 +415,11 @@ impl FitProblem {
             return (self.delta(p), self.cost(p));
         }
         let r = self.residuals(p);
-        // `log_error`'s sum: |ln f_k - ln x_k| in order, +inf at the first non-finite term.
-        let mut sum = 0.0;
-        for &v in r.iter() {
-            let e = v.abs();
-            sum += if e.is_finite() { e } else { f64::INFINITY };
-            if sum == f64::INFINITY {
-                break;
-            }
-        }
-        let delta = if sum == f64::INFINITY {
-            sum
-        } else {
-            sum / r.len() as f64
-        };
-        (delta, cost_of_residuals(&r))
+        // Plain residuals: |r_k| summed in order, +inf at a non-finite one, as `log_error`.
+        (
+            weighted_delta_of_residuals(None, None, &r),
+            cost_of_residuals(&r),
+        )
     }
 
     /// d r_k / d x_i for all six physical parameters (N x 6, `PARAM_NAMES` order).
