@@ -3,6 +3,7 @@
 
 use nalgebra::Complex;
 use rrfit::model::brdf::{ModelKind, ModelSpec, ln_f};
+use rrfit::model::complex::{C64, c_ln_abs2, c_sqrt};
 use rrfit::model::distribution::ln_d;
 use rrfit::model::q::{
     eps_minus_one, fresnel, ln_fresnel_channel, ln_q_channel, log_sum_exp, q_all,
@@ -18,6 +19,11 @@ const NORMALIZATION_TOL: f64 = 1e-6;
 /// textbook form loses digits in proportion to 1 / |eps - 1| (its own cancellation), so the
 /// tolerance grows by that factor for n~ near 1.
 const FRESNEL_REL_TOL: f64 = 1e-12;
+/// `c_ln_abs2` outside the range where |a|^2 is safe: relative to the exact value (a few ulp of
+/// the two logarithms it adds).
+const LN_ABS2_TOL: f64 = 1e-15;
+/// `c_sqrt` against num-complex's principal square root, relative to |z|^(1/2).
+const SQRT_TOL: f64 = 4.0 * f64::EPSILON;
 
 fn rel_err(got: f64, want: f64) -> f64 {
     if want == 0.0 {
@@ -178,6 +184,68 @@ fn log_sum_exp_is_ln_of_the_sum_down_to_a_negligible_term() {
         f64::NEG_INFINITY
     );
     assert_eq!(log_sum_exp(2.0, f64::NEG_INFINITY), 2.0);
+}
+
+/// ln |a|^2 of a complex number of any magnitude: exact in closed form where |a|^2 itself would
+/// underflow or overflow (the scaled branch), and in the safe range ln of |a|^2 formed directly,
+/// bit for bit (the f64 reference's bits are what restructurings are checked against).
+#[test]
+fn ln_abs2_holds_at_every_magnitude() {
+    // (re, im) = 3e^k, 4e^k: |a|^2 = 25 e^2k exactly, so ln |a|^2 = ln 25 + 2 k ln 10.
+    for k in [-300, -200, -160, 160, 200, 300] {
+        let scale = 10f64.powi(k);
+        let want = 25f64.ln() + 2.0 * f64::from(k) * 10f64.ln();
+        for (re, im) in [(3.0, 4.0), (-4.0, 3.0), (3.0, -4.0)] {
+            let got = c_ln_abs2(C64::new(re * scale, im * scale));
+            assert!(
+                (got - want).abs() <= LN_ABS2_TOL * want.abs(),
+                "|({re}, {im}) 1e{k}|^2: ln {got} against {want}"
+            );
+        }
+        let pure = c_ln_abs2(C64::new(0.0, -scale));
+        assert!((pure - 2.0 * f64::from(k) * 10f64.ln()).abs() <= LN_ABS2_TOL * pure.abs());
+    }
+    assert_eq!(c_ln_abs2(C64::new(0.0, 0.0)), f64::NEG_INFINITY);
+    // Magnitudes near 1, where the scaled form rounds differently from the direct one.
+    for (re, im) in [
+        (0.3_f64, -1.7_f64),
+        (0.7, 0.9),
+        (0.2, -0.95),
+        (1.1, 0.2),
+        (1e-140, 2e-141),
+        (-5e140, 1e139),
+        (0.0, 1e-12),
+    ] {
+        let direct = (re * re + im * im).ln();
+        assert_eq!(
+            c_ln_abs2(C64::new(re, im)).to_bits(),
+            f64::to_bits(direct),
+            "({re}, {im}) is formed directly"
+        );
+    }
+}
+
+/// `c_sqrt` is the principal square root in every quadrant and on the negative real axis (+i
+/// there), against num-complex's.
+#[test]
+fn c_sqrt_is_the_principal_square_root() {
+    for re in [-3.0, -1e-3, 0.0, 2.0] {
+        for im in [-2.0, -1e-8, 0.0, 5.0] {
+            if re == 0.0 && im == 0.0 {
+                continue;
+            }
+            let got = c_sqrt(C64::new(re, im));
+            let want = Complex::new(re, im).sqrt();
+            let scale = Complex::new(re, im).norm().sqrt();
+            assert!(
+                (got.re - want.re).abs() <= SQRT_TOL * scale
+                    && (got.im - want.im).abs() <= SQRT_TOL * scale,
+                "sqrt({re} + {im}i) = {got:?}, principal {want}"
+            );
+        }
+    }
+    let on_axis = c_sqrt(C64::new(-4.0, 0.0));
+    assert_eq!((on_axis.re, on_axis.im), (0.0, 2.0));
 }
 
 #[test]
