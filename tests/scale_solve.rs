@@ -3,7 +3,7 @@
 //! with one term absent. The GPU twin is held to it by tests/gpu_search.rs.
 
 use rrfit::model::ParamSpace;
-use rrfit::model::brdf::ln_f_weight;
+use rrfit::model::brdf::{linear_scales, ln_f_weight};
 use rrfit::search::SearchPlan;
 use rrfit::search::cpu::solve_scale;
 
@@ -153,4 +153,113 @@ fn a_weak_lobe_on_a_diffuse_floor_gets_its_best_scale() {
             "width {width} ({rho_s}, {rho_d}): solve {f:?}, best delta {best}"
         );
     }
+}
+
+/// `linear_scales` against the constrained least squares it stands for, from the vectors
+/// themselves: min over alpha, beta >= 0 of |alpha P + beta R - T|^2, where a coefficient at
+/// 0 is the other term's one-term fit. Relative tolerance on the coefficients and the error.
+const LINEAR_TOL: f64 = 1e-9;
+
+/// The sums `linear_scales` takes: (P.P, P.R, R.R, P.T, R.T, T.T).
+fn sums(p: &[f64], r: &[f64], t: &[f64]) -> [f64; 6] {
+    let dot = |x: &[f64], y: &[f64]| x.iter().zip(y).map(|(a, b)| a * b).sum::<f64>();
+    [
+        dot(p, p),
+        dot(p, r),
+        dot(r, r),
+        dot(p, t),
+        dot(r, t),
+        dot(t, t),
+    ]
+}
+
+/// The best (alpha, beta, error) over the interior solution and the two one-term fits, each
+/// taken only with positive coefficients and only for the free terms.
+fn brute_force(p: &[f64], r: &[f64], t: &[f64], free: [bool; 2]) -> Option<(f64, f64, f64)> {
+    let err = |al: f64, be: f64| {
+        (0..t.len())
+            .map(|k| (al * p[k] + be * r[k] - t[k]).powi(2))
+            .sum::<f64>()
+    };
+    let m = sums(p, r, t);
+    let mut best: Option<(f64, f64, f64)> = None;
+    let mut offer = |al: f64, be: f64| {
+        let e = err(al, be);
+        if best.is_none_or(|b| e < b.2) {
+            best = Some((al, be, e));
+        }
+    };
+    if free[0] && free[1] {
+        let a = nalgebra::Matrix2::new(m[0], m[1], m[1], m[2]);
+        if let Some(x) = a.lu().solve(&nalgebra::Vector2::new(m[3], m[4])) {
+            if x[0] > 0.0 && x[1] > 0.0 {
+                return Some((x[0], x[1], err(x[0], x[1])));
+            }
+        }
+    }
+    if free[0] && m[3] / m[0] > 0.0 {
+        offer(m[3] / m[0], 0.0);
+    }
+    if free[1] && m[4] / m[2] > 0.0 {
+        offer(0.0, m[4] / m[2]);
+    }
+    best
+}
+
+fn assert_close(got: (f64, f64, f64), want: (f64, f64, f64), what: &str) {
+    for (g, w) in [(got.0, want.0), (got.1, want.1), (got.2, want.2)] {
+        assert!(
+            (g - w).abs() <= LINEAR_TOL * w.abs().max(1e-12),
+            "{what}: {got:?} against {want:?}"
+        );
+    }
+}
+
+#[test]
+fn the_linear_start_is_the_constrained_least_squares_fit() {
+    let n = 40;
+    let x: Vec<f64> = (0..n).map(|k| k as f64 / (n - 1) as f64).collect();
+    let p: Vec<f64> = x
+        .iter()
+        .map(|x| (-((x - 0.5) / 0.1).powi(2)).exp())
+        .collect();
+    let r: Vec<f64> = x.iter().map(|x| 0.2 + 0.3 * x).collect();
+    let noise: Vec<f64> = (0..n).map(|k| 0.01 * ((k * 7 % 11) as f64 - 5.0)).collect();
+    let mix = |al: f64, be: f64| -> Vec<f64> {
+        (0..n).map(|k| al * p[k] + be * r[k] + noise[k]).collect()
+    };
+    // Both terms present; only the lobe (the diffuse coefficient would be negative); only the
+    // floor; each with one term held.
+    let cases = [
+        (mix(0.7, 1.5), [true, true], "both terms"),
+        (
+            mix(1.2, 0.0).iter().map(|t| t - 0.05).collect(),
+            [true, true],
+            "lobe only",
+        ),
+        (mix(-0.3, 2.0), [true, true], "floor only"),
+        (mix(0.7, 1.5), [true, false], "rho_d held"),
+        (mix(0.7, 1.5), [false, true], "rho_s held"),
+    ];
+    for (t, free, what) in &cases {
+        let pp: Vec<f64> = p.iter().map(|v| if free[0] { *v } else { 0.0 }).collect();
+        let rr: Vec<f64> = r.iter().map(|v| if free[1] { *v } else { 0.0 }).collect();
+        let got = linear_scales(sums(&pp, &rr, t), *free).expect(what);
+        let want = brute_force(&pp, &rr, t, *free).expect(what);
+        assert_close(got, want, what);
+    }
+    // Collinear bases (R = 2 P): the one-term fit, which either coefficient gives alone.
+    let r2: Vec<f64> = p.iter().map(|v| 2.0 * v).collect();
+    let t = mix(1.0, 0.0);
+    let got = linear_scales(sums(&p, &r2, &t), [true, true]).expect("collinear");
+    let one = brute_force(&p, &r2, &t, [true, false]).unwrap();
+    assert!(
+        (got.2 - one.2).abs() <= LINEAR_TOL * one.2,
+        "collinear: {got:?}"
+    );
+    assert!(got.0 == 0.0 || got.1 == 0.0, "collinear: one term, {got:?}");
+    // Data that no positive coefficient fits: no start.
+    let neg: Vec<f64> = t.iter().map(|v| -v).collect();
+    assert_eq!(linear_scales(sums(&p, &r, &neg), [true, true]), None);
+    assert_eq!(linear_scales(sums(&p, &r, &t), [false, false]), None);
 }
