@@ -265,3 +265,75 @@ impl ParamSpace {
         Params::from_array(a)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn bad_bounds(text: &str) -> bool {
+        matches!(
+            ParamSpace::default().with_bounds(text),
+            Err(ParamError::BadBounds { .. })
+        )
+    }
+
+    #[test]
+    fn params_print_as_name_value_pairs_that_parse_back() {
+        let p = Params {
+            rho_d: 0.05,
+            rho_s: 2.0,
+            s: 0.15,
+            q: 2.5,
+            n: 1.6,
+            kappa: 1e-7,
+        };
+        let text = p.to_string();
+        assert_eq!(
+            text,
+            "rho_d=0.05,rho_s=2,s=0.15,q=2.5,n=1.6,kappa=0.0000001"
+        );
+        assert_eq!(text.parse::<Params>(), Ok(p));
+    }
+
+    #[test]
+    fn each_bounds_rule_rejects_on_its_own() {
+        // Lower not below upper; s not above 0; q not above 1; a negative lower bound.
+        for text in ["n=3:2", "n=2:2", "s=0:1", "q=1:5", "q=0.5:5", "kappa=-1:2"] {
+            assert!(bad_bounds(text), "{text} must be rejected");
+        }
+        let ok = ParamSpace::default()
+            .with_bounds("s=0.001:1,q=1.01:5,n=0:3,rho_d=0:0.5")
+            .expect("usable bounds");
+        assert_eq!(
+            (ok.lo[S], ok.hi[S], ok.lo[Q], ok.hi[Q]),
+            (0.001, 1.0, 1.01, 5.0)
+        );
+        assert_eq!(
+            (ok.lo[N], ok.hi[N], ok.lo[RHO_D], ok.hi[RHO_D]),
+            (0.0, 3.0, 0.0, 0.5)
+        );
+    }
+
+    #[test]
+    fn fixed_values_must_lie_within_the_bounds_inclusive() {
+        let space = ParamSpace::default();
+        let fixed = space
+            .clone()
+            .with_fixed("n=1,kappa=100")
+            .expect("on the bounds");
+        assert_eq!(
+            (fixed.fixed[N], fixed.fixed[KAPPA]),
+            (Some(1.0), Some(100.0))
+        );
+        assert_eq!(fixed.free(), vec![RHO_D, RHO_S, S, Q]);
+        for text in ["n=0.5", "n=101", "q=1.4"] {
+            assert!(
+                matches!(
+                    space.clone().with_fixed(text),
+                    Err(ParamError::OutOfBounds { .. })
+                ),
+                "{text} is out of bounds"
+            );
+        }
+    }
+}
