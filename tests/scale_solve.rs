@@ -5,7 +5,7 @@
 use rrfit::model::ParamSpace;
 use rrfit::model::brdf::{linear_scales, ln_f_weight};
 use rrfit::search::SearchPlan;
-use rrfit::search::cpu::solve_scale;
+use rrfit::search::cpu::{scale_pass, solve_scale};
 
 /// The solve's delta may exceed the best delta over the (rho_s, rho_d) plane by this fraction.
 const DELTA_OPT_TOL: f64 = 1e-3;
@@ -262,4 +262,44 @@ fn the_linear_start_is_the_constrained_least_squares_fit() {
     let neg: Vec<f64> = t.iter().map(|v| -v).collect();
     assert_eq!(linear_scales(sums(&p, &r, &neg), [true, true]), None);
     assert_eq!(linear_scales(sums(&p, &r, &t), [false, false]), None);
+}
+
+/// One pass's sums against the reweighted normal equations written out from f itself:
+/// f = e^(A+u) + e^(B+v), r = ln f - y, ws = e^(A+u) / f, w = 1 / max(|r|, eta) (1 at eta = 0).
+const PASS_TOL: f64 = 1e-12;
+
+#[test]
+fn a_scale_pass_forms_the_reweighted_normal_equations() {
+    let (a, b) = row(0.3);
+    let y: Vec<f64> = data(&a, &b, 0.4, -1.0)
+        .iter()
+        .enumerate()
+        .map(|(k, y)| y + 0.02 * ((k * 5 % 9) as f64 - 4.0))
+        .collect();
+    let (u, v) = (0.1, -0.5);
+    for eta in [0.0, 0.01, 0.05] {
+        let (mut l1, mut h, mut g) = (0.0, [0.0; 3], [0.0; 2]);
+        for k in 0..a.len() {
+            let (es, ed) = ((a[k] + u).exp(), (b[k] + v).exp());
+            let r = (es + ed).ln() - y[k];
+            let w = if eta > 0.0 {
+                1.0 / r.abs().max(eta)
+            } else {
+                1.0
+            };
+            let (ws, wd) = (es / (es + ed), ed / (es + ed));
+            l1 += r.abs();
+            h = [h[0] + w * ws * ws, h[1] + w * ws * wd, h[2] + w * wd * wd];
+            g = [g[0] + w * ws * r, g[1] + w * wd * r];
+        }
+        let (got_l1, got_h, got_g) = scale_pass(&a, &b, &y, u, v, eta);
+        let close = |x: f64, want: f64| (x - want).abs() <= PASS_TOL * want.abs().max(1e-9);
+        assert!(close(got_l1, l1), "eta {eta}: l1 {got_l1} against {l1}");
+        for (x, want) in got_h.iter().zip(h).chain(got_g.iter().zip(g)) {
+            assert!(
+                close(*x, want),
+                "eta {eta}: {got_h:?} {got_g:?} against {h:?} {g:?}"
+            );
+        }
+    }
 }
