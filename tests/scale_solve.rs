@@ -5,7 +5,7 @@
 use rrfit::model::ParamSpace;
 use rrfit::model::brdf::{linear_scales, ln_f_weight};
 use rrfit::search::SearchPlan;
-use rrfit::search::cpu::{scale_pass, solve_scale};
+use rrfit::search::cpu::{scale_pass, solve_scale, start_sums};
 
 /// The solve's delta may exceed the best delta over the (rho_s, rho_d) plane by this fraction.
 const DELTA_OPT_TOL: f64 = 1e-3;
@@ -299,6 +299,36 @@ fn a_scale_pass_forms_the_reweighted_normal_equations() {
             assert!(
                 close(*x, want),
                 "eta {eta}: {got_h:?} {got_g:?} against {h:?} {g:?}"
+            );
+        }
+    }
+}
+
+/// The linear start's sums against their definition: bases P = e^(A + us - y), R = e^(B + vs - y)
+/// for the free terms (0 for a held one), target T = 1 minus the held terms' bases.
+#[test]
+fn the_start_sums_take_a_held_term_into_the_target() {
+    let (a, b) = row(0.3);
+    let y = data(&a, &b, 0.4, -1.0);
+    let (us, vs) = (0.2, -0.7);
+    for free in [[true, true], [true, false], [false, true], [false, false]] {
+        let mut want = [0.0; 6];
+        for k in 0..a.len() {
+            let (p, r) = ((a[k] + us - y[k]).exp(), (b[k] + vs - y[k]).exp());
+            let t = 1.0 - p * f64::from(!free[0]) - r * f64::from(!free[1]);
+            let (p, r) = (p * f64::from(free[0]), r * f64::from(free[1]));
+            for (w, x) in want
+                .iter_mut()
+                .zip([p * p, p * r, r * r, p * t, r * t, t * t])
+            {
+                *w += x;
+            }
+        }
+        let got = start_sums(&a, &b, &y, (us, vs), free);
+        for (g, w) in got.iter().zip(want) {
+            assert!(
+                (g - w).abs() <= PASS_TOL * w.abs().max(1e-9),
+                "free {free:?}: {got:?} against {want:?}"
             );
         }
     }
