@@ -333,3 +333,27 @@ fn the_start_sums_take_a_held_term_into_the_target() {
         }
     }
 }
+
+/// Noisy data with a few outliers, where the least-squares start is not the least-delta scale
+/// and the reweighted passes have to carry it there: the solve reaches the plane's best delta.
+#[test]
+fn the_passes_carry_the_start_to_the_least_delta_scale_of_noisy_data() {
+    let plan = SearchPlan::new(&ParamSpace::default(), 1 << 8, 1);
+    for (width, ln_s, ln_d) in [(0.3, 0.4, -1.0), (0.1, 2.0, -3.0), (1.0, -1.0, -0.5)] {
+        let (a, b) = row(width);
+        let y: Vec<f64> = data(&a, &b, ln_s, ln_d)
+            .iter()
+            .enumerate()
+            .map(|(k, y)| {
+                let noise = 0.05 * (1.3 * k as f64).sin();
+                y + noise + if k % 17 == 5 { 0.8 } else { 0.0 }
+            })
+            .collect();
+        let f = solve_scale(&plan, &a, &b, &y);
+        let best = grid_minimum(&a, &b, &y, (ln_s, ln_d));
+        assert!(
+            f.delta <= best * (1.0 + DELTA_OPT_TOL),
+            "width {width}: solve {f:?}, best delta {best}"
+        );
+    }
+}
