@@ -191,10 +191,11 @@ fn brute_force(p: &[f64], r: &[f64], t: &[f64], free: [bool; 2]) -> Option<(f64,
     };
     if free[0] && free[1] {
         let a = nalgebra::Matrix2::new(m[0], m[1], m[1], m[2]);
-        if let Some(x) = a.lu().solve(&nalgebra::Vector2::new(m[3], m[4])) {
-            if x[0] > 0.0 && x[1] > 0.0 {
-                return Some((x[0], x[1], err(x[0], x[1])));
-            }
+        if let Some(x) = a.lu().solve(&nalgebra::Vector2::new(m[3], m[4]))
+            && x[0] > 0.0
+            && x[1] > 0.0
+        {
+            return Some((x[0], x[1], err(x[0], x[1])));
         }
     }
     if free[0] && m[3] / m[0] > 0.0 {
