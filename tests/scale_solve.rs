@@ -3,7 +3,9 @@
 //! with one term absent. The GPU twin is held to it by tests/gpu_search.rs.
 
 use rrfit::model::ParamSpace;
-use rrfit::model::brdf::{linear_scales, ln_f_weight};
+use rrfit::model::brdf::{
+    SCALE_DAMPING, SCALE_STEP_MAX, SCALE_TINY, linear_scales, ln_f_weight, scale_step,
+};
 use rrfit::search::SearchPlan;
 use rrfit::search::cpu::{scale_pass, solve_scale, start_sums};
 
@@ -357,4 +359,34 @@ fn the_passes_carry_the_start_to_the_least_delta_scale_of_noisy_data() {
             "width {width}: solve {f:?}, best delta {best}"
         );
     }
+}
+
+/// A scale step solves the damped normal equations (H + SCALE_DAMPING diag H + SCALE_TINY) d =
+/// -g over the free scales, to this residual relative to |g|; held scales do not move.
+const STEP_TOL: f64 = 1e-12;
+
+#[test]
+fn a_scale_step_solves_the_damped_normal_equations() {
+    let (h, g) = ([3.7, -1.1, 0.9], [0.4, -0.25]);
+    let d = |k: usize| h[2 * k] * (1.0 + SCALE_DAMPING) + SCALE_TINY;
+    for free in [[true, true], [true, false], [false, true], [false, false]] {
+        let step = scale_step(h, g, free);
+        let rows = [
+            d(0) * step[0] + h[1] * step[1] + g[0],
+            h[1] * step[0] + d(1) * step[1] + g[1],
+        ];
+        for k in 0..2 {
+            if free[k] {
+                assert!(
+                    rows[k].abs() <= STEP_TOL,
+                    "free {free:?}: {step:?}, residual {rows:?}"
+                );
+            } else {
+                assert_eq!(step[k], 0.0, "free {free:?}: a held scale moved");
+            }
+        }
+    }
+    // A huge gradient is clamped to SCALE_STEP_MAX.
+    let far = scale_step([1e-6, 0.0, 1e-6], [1.0, -1.0], [true, true]);
+    assert_eq!(far, [-SCALE_STEP_MAX, SCALE_STEP_MAX]);
 }
