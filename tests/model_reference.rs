@@ -100,7 +100,7 @@ fn specular_direction_gives_fresnel_reflectances() {
             let pt = PointTerms::new(Geometry::from_degrees(ti, ti, 0.0));
             let em1 = eps_minus_one(n - 1.0, kappa);
             let q = q_all(em1, &pt);
-            let tol = FRESNEL_REL_TOL / (em1.re.hypot(em1.im)).min(1.0);
+            let tol = FRESNEL_REL_TOL / em1.re.hypot(em1.im).min(1.0);
             let (rs, rp) = textbook_fresnel(n, kappa, f64::to_radians(ti));
             assert!(
                 rel_err(q[0], rs) < tol,
@@ -133,7 +133,7 @@ fn the_classic_fresnel_factor_of_each_channel_is_the_textbook_reflectance() {
             let t = td.to_radians();
             let em1 = eps_minus_one(n - 1.0, kappa);
             let (rs, rp) = textbook_fresnel(n, kappa, t);
-            let tol = FRESNEL_REL_TOL / (em1.re.hypot(em1.im)).min(1.0);
+            let tol = FRESNEL_REL_TOL / em1.re.hypot(em1.im).min(1.0);
             let at = |c| ln_fresnel_channel(c, em1, t.cos(), (2.0 * t).cos()).exp();
             for (c, want) in [
                 (Channel::Ss, rs),

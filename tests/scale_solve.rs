@@ -17,6 +17,19 @@ const LN_SCALE_TOL: f64 = 1e-3;
 /// ... and its delta is this close to zero.
 const DELTA_TOL: f64 = 1e-4;
 
+/// `linear_scales` against a brute-force constrained least squares: relative, on the
+/// coefficients and the error.
+const LINEAR_TOL: f64 = 1e-9;
+/// A scale pass's and the start's sums against their definitions written out: relative.
+const PASS_TOL: f64 = 1e-12;
+/// A scale step put back into the damped normal equations: the residual, relative to |g| ~ 1.
+const STEP_TOL: f64 = 1e-12;
+
+/// |got - want| within `tol` of |want|, or of `floor` where want is smaller.
+fn close(got: f64, want: f64, tol: f64, floor: f64) -> bool {
+    (got - want).abs() <= tol * want.abs().max(floor)
+}
+
 /// A lobe over 121 angles: A = ln D-like (narrow in the middle), B = a flat diffuse base.
 fn row(width: f64) -> (Vec<f64>, Vec<f64>) {
     let a = (0..121)
@@ -157,11 +170,6 @@ fn a_weak_lobe_on_a_diffuse_floor_gets_its_best_scale() {
     }
 }
 
-/// `linear_scales` against the constrained least squares it stands for, from the vectors
-/// themselves: min over alpha, beta >= 0 of |alpha P + beta R - T|^2, where a coefficient at
-/// 0 is the other term's one-term fit. Relative tolerance on the coefficients and the error.
-const LINEAR_TOL: f64 = 1e-9;
-
 /// The sums `linear_scales` takes: (P.P, P.R, R.R, P.T, R.T, T.T).
 fn sums(p: &[f64], r: &[f64], t: &[f64]) -> [f64; 6] {
     let dot = |x: &[f64], y: &[f64]| x.iter().zip(y).map(|(a, b)| a * b).sum::<f64>();
@@ -212,12 +220,15 @@ fn brute_force(p: &[f64], r: &[f64], t: &[f64], free: [bool; 2]) -> Option<(f64,
 fn assert_close(got: (f64, f64, f64), want: (f64, f64, f64), what: &str) {
     for (g, w) in [(got.0, want.0), (got.1, want.1), (got.2, want.2)] {
         assert!(
-            (g - w).abs() <= LINEAR_TOL * w.abs().max(1e-12),
+            close(g, w, LINEAR_TOL, 1e-12),
             "{what}: {got:?} against {want:?}"
         );
     }
 }
 
+/// `linear_scales` is the constrained least squares it stands for, from the vectors themselves:
+/// min over alpha, beta >= 0 of |alpha P + beta R - T|^2, where a coefficient at 0 is the other
+/// term's one-term fit.
 #[test]
 fn the_linear_start_is_the_constrained_least_squares_fit() {
     let n = 40;
@@ -269,8 +280,6 @@ fn the_linear_start_is_the_constrained_least_squares_fit() {
 
 /// One pass's sums against the reweighted normal equations written out from f itself:
 /// f = e^(A+u) + e^(B+v), r = ln f - y, ws = e^(A+u) / f, w = 1 / max(|r|, eta) (1 at eta = 0).
-const PASS_TOL: f64 = 1e-12;
-
 #[test]
 fn a_scale_pass_forms_the_reweighted_normal_equations() {
     let (a, b) = row(0.3);
@@ -296,11 +305,11 @@ fn a_scale_pass_forms_the_reweighted_normal_equations() {
             g = [g[0] + w * ws * r, g[1] + w * wd * r];
         }
         let (got_l1, got_h, got_g) = scale_pass(&a, &b, &y, u, v, eta);
-        let close = |x: f64, want: f64| (x - want).abs() <= PASS_TOL * want.abs().max(1e-9);
-        assert!(close(got_l1, l1), "eta {eta}: l1 {got_l1} against {l1}");
+        let near = |x: f64, want: f64| close(x, want, PASS_TOL, 1e-9);
+        assert!(near(got_l1, l1), "eta {eta}: l1 {got_l1} against {l1}");
         for (x, want) in got_h.iter().zip(h).chain(got_g.iter().zip(g)) {
             assert!(
-                close(*x, want),
+                near(*x, want),
                 "eta {eta}: {got_h:?} {got_g:?} against {h:?} {g:?}"
             );
         }
@@ -315,22 +324,19 @@ fn the_start_sums_take_a_held_term_into_the_target() {
     let y = data(&a, &b, 0.4, -1.0);
     let (us, vs) = (0.2, -0.7);
     for free in [[true, true], [true, false], [false, true], [false, false]] {
-        let mut want = [0.0; 6];
+        // P and R of every point (0 for a held term), and T.
+        let (mut p, mut r, mut t) = (Vec::new(), Vec::new(), Vec::new());
         for k in 0..a.len() {
-            let (p, r) = ((a[k] + us - y[k]).exp(), (b[k] + vs - y[k]).exp());
-            let t = 1.0 - p * f64::from(!free[0]) - r * f64::from(!free[1]);
-            let (p, r) = (p * f64::from(free[0]), r * f64::from(free[1]));
-            for (w, x) in want
-                .iter_mut()
-                .zip([p * p, p * r, r * r, p * t, r * t, t * t])
-            {
-                *w += x;
-            }
+            let (pk, rk) = ((a[k] + us - y[k]).exp(), (b[k] + vs - y[k]).exp());
+            t.push(1.0 - pk * f64::from(!free[0]) - rk * f64::from(!free[1]));
+            p.push(pk * f64::from(free[0]));
+            r.push(rk * f64::from(free[1]));
         }
+        let want = sums(&p, &r, &t);
         let got = start_sums(&a, &b, &y, (us, vs), free);
         for (g, w) in got.iter().zip(want) {
             assert!(
-                (g - w).abs() <= PASS_TOL * w.abs().max(1e-9),
+                close(*g, w, PASS_TOL, 1e-9),
                 "free {free:?}: {got:?} against {want:?}"
             );
         }
@@ -362,9 +368,7 @@ fn the_passes_carry_the_start_to_the_least_delta_scale_of_noisy_data() {
 }
 
 /// A scale step solves the damped normal equations (H + SCALE_DAMPING diag H + SCALE_TINY) d =
-/// -g over the free scales, to this residual relative to |g|; held scales do not move.
-const STEP_TOL: f64 = 1e-12;
-
+/// -g over the free scales; held scales do not move.
 #[test]
 fn a_scale_step_solves_the_damped_normal_equations() {
     let (h, g) = ([3.7, -1.1, 0.9], [0.4, -0.25]);
