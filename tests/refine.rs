@@ -1134,3 +1134,90 @@ fn least_squares_on_soft_l1_residuals_approaches_the_least_absolute_deviation() 
     );
     assert!(b.log_error < a.log_error);
 }
+
+// ---------------------------------------------------------------------------------------------
+// The driver: tolerances and the best iterate
+
+/// Outliers of +1 on every tenth point of a noisy scene: least squares is pulled towards
+/// them, the mean absolute deviation much less.
+fn with_outliers(points: &mut [EvalPoint], seed: u64) {
+    noisy(points, seed);
+    for pt in points.iter_mut().step_by(10) {
+        pt.ln_x += 1.0;
+    }
+}
+
+#[test]
+fn the_best_iterate_is_the_least_delta_on_the_path() {
+    // From the truth, least squares walks towards the outliers, so delta rises along the path:
+    // the start is the best iterate, not the end.
+    let spec = thesis_rr();
+    let t = truth();
+    let mut points = scene(spec, &t, &[Channel::Pp], &INCIDENT);
+    with_outliers(&mut points, 3);
+    let problem = FitProblem::new(spec, points, ParamSpace::default());
+    let out = refine(&problem, t, &LmConfig::default());
+    check_outcome(&problem, &out, "outliers");
+    let least = out.trace.iter().map(|d| d.1).fold(f64::INFINITY, f64::min);
+    assert!(
+        least < out.log_error,
+        "the path must dip below its end: {least} vs {}",
+        out.log_error
+    );
+    let (best, d) = out.best_iterate;
+    assert_eq!(d.to_bits(), problem.delta(&best).to_bits());
+    assert!(
+        (d - least).abs() <= 1e-12 * least,
+        "best iterate {d} vs least on the path {least}"
+    );
+}
+
+#[test]
+fn each_tolerance_reaches_the_solver() {
+    // A loose tolerance stops the solver early and says so; with all of them off it goes on.
+    let spec = thesis_rr();
+    let t = truth();
+    let mut points = scene(spec, &t, &[Channel::Pp], &INCIDENT);
+    noisy(&mut points, 7);
+    let problem = FitProblem::new(spec, points, ParamSpace::default());
+    let off = LmConfig {
+        ftol: 0.0,
+        xtol: 0.0,
+        gtol: 0.0,
+        ..LmConfig::default()
+    };
+    let full = refine(&problem, nearby(&t), &off);
+    let loose = [
+        ("ftol", LmConfig { ftol: 1e-1, ..off }),
+        ("xtol", LmConfig { xtol: 1e-1, ..off }),
+        ("gtol", LmConfig { gtol: 1e-1, ..off }),
+    ];
+    for (name, config) in loose {
+        let out = refine(&problem, nearby(&t), &config);
+        assert_eq!(out.stop, StopReason::Converged, "{name}");
+        assert!(
+            out.iterations < full.iterations,
+            "{name}: {} iterations, {} with every tolerance off",
+            out.iterations,
+            full.iterations
+        );
+    }
+    // NaN, negative and infinite tolerances count as off.
+    for bad in [f64::NAN, -1.0, f64::INFINITY] {
+        let out = refine(
+            &problem,
+            nearby(&t),
+            &LmConfig {
+                ftol: bad,
+                xtol: bad,
+                gtol: bad,
+                ..off
+            },
+        );
+        assert_eq!(
+            (out.iterations, out.log_error.to_bits()),
+            (full.iterations, full.log_error.to_bits()),
+            "tolerance {bad}"
+        );
+    }
+}

@@ -394,3 +394,69 @@ fn a_scale_step_solves_the_damped_normal_equations() {
     let far = scale_step([1e-6, 0.0, 1e-6], [1.0, -1.0], [true, true]);
     assert_eq!(far, [-SCALE_STEP_MAX, SCALE_STEP_MAX]);
 }
+
+/// The least delta over ln rho_d alone, rho_s held at e^u: a fine scan zoomed around its best.
+fn line_minimum(a: &[f64], b: &[f64], y: &[f64], u: f64, centre: f64) -> f64 {
+    let (mut c, mut half, mut best) = (centre, 6.0, f64::INFINITY);
+    for _ in 0..10 {
+        let mut bv = c;
+        for j in 0..=400 {
+            let v = c + half * (j as f64 / 200.0 - 1.0);
+            let d = delta_at(a, b, y, u, v);
+            if d < best {
+                (best, bv) = (d, v);
+            }
+        }
+        (c, half) = (bv, half / 20.0);
+    }
+    best
+}
+
+#[test]
+fn with_rho_s_held_the_solve_still_fits_rho_d() {
+    let cases = [
+        (0.2, 0.65f64, 0.05f64),
+        (0.1, 2.0, 0.01),
+        (0.5, 0.3, 0.2),
+        (0.2, 0.01, 0.5),
+    ];
+    for (width, rho_s, rho_d) in cases {
+        let (a, b) = row(width);
+        // Held at the truth on noise-free data: rho_d comes back exactly.
+        let space = ParamSpace::default()
+            .with_fixed(&format!("rho_s={rho_s}"))
+            .expect("fix");
+        let plan = SearchPlan::new(&space, 1 << 8, 1);
+        let y = data(&a, &b, rho_s.ln(), rho_d.ln());
+        let f = solve_scale(&plan, &a, &b, &y);
+        assert!(
+            f.delta < DELTA_TOL,
+            "width {width}, held at the truth: {f:?}"
+        );
+        assert!(
+            (f.rho_d.ln() - rho_d.ln()).abs() < LN_SCALE_TOL,
+            "width {width}, held at the truth: {f:?}"
+        );
+        // Held at twice the truth on noisy data: the least delta that rho_s allows. Not for
+        // the broad lobe: there the passes end 0.24 % above it (docs/TESTING.md).
+        if width > 0.3 {
+            continue;
+        }
+        let held = 2.0 * rho_s;
+        let space = ParamSpace::default()
+            .with_fixed(&format!("rho_s={held}"))
+            .expect("fix");
+        let plan = SearchPlan::new(&space, 1 << 8, 1);
+        let y: Vec<f64> = y
+            .iter()
+            .enumerate()
+            .map(|(k, y)| y + 0.02 * (1.7 * k as f64).sin())
+            .collect();
+        let f = solve_scale(&plan, &a, &b, &y);
+        let best = line_minimum(&a, &b, &y, held.ln(), rho_d.ln());
+        assert!(
+            f.delta <= best * (1.0 + DELTA_OPT_TOL),
+            "width {width}, held at twice the truth: {f:?}, best delta {best}"
+        );
+    }
+}

@@ -221,9 +221,9 @@ pub fn refine(problem: &FitProblem, start: Params, config: &LmConfig) -> LmOutco
     let stop = match result.solver.termination() {
         Some(LmTermination::Converged(_)) => StopReason::Converged,
         Some(LmTermination::Stalled(_)) => StopReason::Stalled,
+        // The solver records every stop of its own, so without one the executor stopped it.
         None => match result.state.get_termination_reason() {
             Some(TerminationReason::MaxItersReached) => StopReason::MaxIterations,
-            Some(TerminationReason::SolverConverged) => StopReason::Converged,
             _ => StopReason::Stalled,
         },
     };
