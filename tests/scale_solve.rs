@@ -460,3 +460,32 @@ fn with_rho_s_held_the_solve_still_fits_rho_d() {
         );
     }
 }
+
+#[test]
+fn the_solve_sees_the_data_only_through_y_minus_the_bases() {
+    // ln f - y is unchanged when A, B and y move by one constant: so is the solve's answer,
+    // however far the constant takes the logs (the bases are formed relative to the data).
+    let plan = SearchPlan::new(&ParamSpace::default(), 1 << 8, 1);
+    let (a, b) = row(0.2);
+    let y: Vec<f64> = data(&a, &b, 0.65f64.ln(), 0.05f64.ln())
+        .iter()
+        .enumerate()
+        .map(|(k, y)| y + 0.02 * (1.7 * k as f64).sin())
+        .collect();
+    let at = solve_scale(&plan, &a, &b, &y);
+    // At c = ln pi the diffuse basis B is 0 at every point.
+    for c in [-300.0, std::f64::consts::PI.ln(), 300.0] {
+        let shift = |v: &[f64]| v.iter().map(|x| x + c).collect::<Vec<f64>>();
+        let f = solve_scale(&plan, &shift(&a), &shift(&b), &shift(&y));
+        for (got, want) in [
+            (f.delta, at.delta),
+            (f.rho_s, at.rho_s),
+            (f.rho_d, at.rho_d),
+        ] {
+            assert!(
+                close(got, want, LINEAR_TOL, 0.0),
+                "shift {c}: {f:?} against {at:?}"
+            );
+        }
+    }
+}
