@@ -11,8 +11,8 @@ use rrfit::model::{
     Params, PointTerms, ln_f, log_error,
 };
 use rrfit::refine::{
-    DerivativesAt, FitProblem, LmConfig, LmOutcome, PARALLEL_POINTS, StopReason, ln_f_derivatives,
-    ln_f_gradient, refine, soft_l1, uncertainty,
+    Coord, DerivativesAt, FitProblem, LmConfig, LmOutcome, PARALLEL_POINTS, StopReason,
+    ln_f_derivatives, ln_f_gradient, refine, soft_l1, uncertainty,
 };
 
 // ---------------------------------------------------------------------------------------------
@@ -1220,4 +1220,77 @@ fn each_tolerance_reaches_the_solver() {
             "tolerance {bad}"
         );
     }
+}
+
+/// A coordinate map and its inverse agree to this relative error; the chain factor matches a
+/// central difference of the inverse to this.
+const COORD_TOL: f64 = 1e-12;
+const CHAIN_TOL: f64 = 1e-7;
+
+#[test]
+fn each_coordinate_map_is_inverted_and_differentiated_with_a_lower_bound() {
+    // Lower bounds away from 0, so that a slip in the bound's term shows.
+    let maps = [
+        (Coord::Linear, 1.0),
+        (
+            Coord::Log {
+                lo: 0.3,
+                offset: 1e-3,
+            },
+            1.0,
+        ),
+        (
+            Coord::SquaredLog {
+                lo: 0.2,
+                offset: 1e-2,
+            },
+            2.0,
+        ),
+    ];
+    for (map, power) in maps {
+        for x in [0.35, 1.0, 4.0] {
+            let u = map.to_internal(x);
+            assert!(
+                (map.to_physical(u) - x).abs() <= COORD_TOL * x,
+                "{map:?} at {x}: {}",
+                map.to_physical(u)
+            );
+            // dx/du (Log, Linear) or d(x^2)/du (SquaredLog) by a central difference.
+            let h = 1e-5;
+            let g = |u: f64| map.to_physical(u).powf(power);
+            let fd = (g(u + h) - g(u - h)) / (2.0 * h);
+            assert!(
+                (map.chain(x) - fd).abs() <= CHAIN_TOL * fd.abs(),
+                "{map:?} at {x}: chain {} against {fd}",
+                map.chain(x)
+            );
+        }
+    }
+    // The bound itself maps to ln(offset), or ln(offset^2).
+    let at_lo = Coord::SquaredLog {
+        lo: 0.2,
+        offset: 1e-2,
+    }
+    .to_internal(0.2);
+    assert!((at_lo - (1e-4f64).ln()).abs() < COORD_TOL);
+}
+
+#[test]
+fn the_cost_is_half_the_sum_of_squared_log_residuals() {
+    let spec = thesis_rr();
+    let t = truth();
+    let mut points = scene(spec, &t, &[Channel::Pp, Channel::Ss], &INCIDENT);
+    noisy(&mut points, 11);
+    let problem = FitProblem::new(spec, points.clone(), ParamSpace::default());
+    let at = nearby(&t);
+    let by_hand: f64 = points
+        .iter()
+        .map(|pt| 0.5 * (ln_f(spec, &at, pt.channel, &pt.terms) - pt.ln_x).powi(2))
+        .sum();
+    let cost = problem.cost(&at);
+    assert!(
+        (cost - by_hand).abs() <= 1e-12 * by_hand,
+        "{cost} against {by_hand}"
+    );
+    assert_eq!(problem.delta_and_cost(&at).1.to_bits(), cost.to_bits());
 }

@@ -378,12 +378,9 @@ fn fresnel_log_derivative(channel: Channel, em1: C64, cos_t: f64, cos_2t: f64) -
                 .sub(Dd::log_derivative(dp, a1.add_re(cos_t)).scale(2.0))
         }
     };
-    // [R_s, -, -, R_p] so that `select` serves both models.
+    // [R_s, 0, 0, R_p] so that `select` serves both models (None for sp and ps).
     let x = [r[0], 0.0, 0.0, r[1]];
-    match channel {
-        Channel::Sp | Channel::Ps => None,
-        _ => select(channel, &x, |k| factors(if k == 0 { 0 } else { 1 })),
-    }
+    select(channel, &x, |k| factors(if k == 0 { 0 } else { 1 }))
 }
 
 /// h of the facet model's |T_ab|^2 (`model::facet`): T = (eps - 1) B, B = k_s rs~ + k_p rp~,

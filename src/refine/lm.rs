@@ -707,6 +707,29 @@ mod tests {
     use super::*;
     use argmin::core::Executor;
 
+    #[test]
+    fn each_termination_says_what_it_is() {
+        let all = [
+            LmTermination::Converged(ConvergedBy::CostChange),
+            LmTermination::Converged(ConvergedBy::Step),
+            LmTermination::Converged(ConvergedBy::Gradient),
+            LmTermination::Converged(ConvergedBy::ZeroCost),
+            LmTermination::Stalled(StallReason::DampingExploded),
+            LmTermination::Stalled(StallReason::NonFiniteStart),
+            LmTermination::Stalled(StallReason::NonFiniteJacobian),
+        ];
+        let texts: std::collections::HashSet<_> = all.iter().map(|t| t.text()).collect();
+        assert_eq!(texts.len(), all.len(), "{texts:?}");
+        for t in all {
+            let prefix = if t.was_successful() {
+                "converged: "
+            } else {
+                "stalled: "
+            };
+            assert!(t.text().starts_with(prefix), "{t:?}: {}", t.text());
+        }
+    }
+
     /// Rosenbrock as least squares: r = (10 (y - x^2), 1 - x); minimum (1, 1) with zero cost.
     struct Rosenbrock;
 
@@ -801,6 +824,10 @@ mod tests {
                 .termination()
                 .is_some_and(LmTermination::was_successful)
         );
+        assert_eq!(
+            res.state.get_termination_reason(),
+            Some(&TerminationReason::SolverConverged)
+        );
     }
 
     #[test]
@@ -813,6 +840,13 @@ mod tests {
         assert_eq!(
             res.solver.termination(),
             Some(LmTermination::Stalled(StallReason::NonFiniteStart))
+        );
+        // argmin's own record of the stop carries the solver's reason.
+        assert_eq!(
+            res.state.get_termination_reason(),
+            Some(&TerminationReason::SolverExit(
+                "stalled: the cost at the start is not finite".into()
+            ))
         );
         assert_eq!(res.state.get_iter(), 0);
     }
