@@ -12,6 +12,11 @@ use rrfit::search::cpu::{scale_pass, solve_scale, start_sums};
 /// The solve's delta may exceed the best delta over the (rho_s, rho_d) plane by this fraction.
 const DELTA_OPT_TOL: f64 = 1e-3;
 
+/// ... where a broad lobe meets low outliers, within this fraction: there the passes end
+/// 0.4-0.5 % above the best (measured; a step that fails is halved, and without the halving
+/// they end 15-24 % above).
+const DELTA_OUTLIER_TOL: f64 = 1e-2;
+
 /// Noise-free data of a known scale: the solve lands on it to this accuracy in ln rho.
 const LN_SCALE_TOL: f64 = 1e-3;
 /// ... and its delta is this close to zero.
@@ -487,5 +492,26 @@ fn the_solve_sees_the_data_only_through_y_minus_the_bases() {
                 "shift {c}: {f:?} against {at:?}"
             );
         }
+    }
+}
+
+#[test]
+fn a_step_that_fails_is_halved_until_one_lowers_delta() {
+    // Low outliers on every 23rd angle under a broad lobe: the first steps from the linear
+    // start overshoot, and only shorter ones lower delta.
+    let plan = SearchPlan::new(&ParamSpace::default(), 1 << 8, 1);
+    for (width, ln_s, ln_d) in [(1.01, 0.0, -3.7), (0.88, 0.0, -3.7), (1.01, 1.5, -3.7)] {
+        let (a, b) = row(width);
+        let y: Vec<f64> = data(&a, &b, ln_s, ln_d)
+            .iter()
+            .enumerate()
+            .map(|(k, y)| if k % 23 == 3 { y - 0.8 } else { *y })
+            .collect();
+        let f = solve_scale(&plan, &a, &b, &y);
+        let best = grid_minimum(&a, &b, &y, (ln_s, ln_d));
+        assert!(
+            f.delta <= best * (1.0 + DELTA_OUTLIER_TOL),
+            "width {width}: solve {f:?}, best delta {best}"
+        );
     }
 }
