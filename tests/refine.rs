@@ -1294,3 +1294,45 @@ fn the_cost_is_half_the_sum_of_squared_log_residuals() {
     );
     assert_eq!(problem.delta_and_cost(&at).1.to_bits(), cost.to_bits());
 }
+
+/// The trace's delta, from the solver's transformed residuals, against the weighted delta
+/// from the model: relative (the soft-L1 inversion rounds).
+const TRACE_DELTA_TOL: f64 = 1e-10;
+
+#[test]
+fn the_trace_inverts_the_soft_l1_transform_and_the_weights() {
+    let spec = thesis_rr();
+    let t = truth();
+    let mut points = scene(spec, &t, &[Channel::Pp], &INCIDENT);
+    with_outliers(&mut points, 13);
+    let weights: Vec<f64> = (0..points.len())
+        .map(|k| if k % 2 == 0 { 0.5 } else { 1.5 })
+        .collect();
+    for (soft_l1, weights) in [
+        (Some(0.05), None),
+        (None, Some(weights.clone())),
+        (Some(0.05), Some(weights)),
+    ] {
+        let problem = FitProblem {
+            soft_l1,
+            weights: weights.map(Into::into),
+            ..FitProblem::new(spec, points.clone(), ParamSpace::default())
+        };
+        let start = nearby(&t);
+        let out = refine(&problem, start, &LmConfig::default());
+        let label = format!(
+            "soft_l1 {soft_l1:?}, weighted {}",
+            problem.weights.is_some()
+        );
+        for (got, at) in [
+            (out.trace[0].1, start),
+            (out.trace[out.trace.len() - 1].1, out.params),
+        ] {
+            let want = problem.delta(&at);
+            assert!(
+                (got - want).abs() <= TRACE_DELTA_TOL * want,
+                "{label}: trace {got} against {want}"
+            );
+        }
+    }
+}
