@@ -1336,3 +1336,22 @@ fn the_trace_inverts_the_soft_l1_transform_and_the_weights() {
         }
     }
 }
+
+#[test]
+fn a_space_built_by_hand_gets_sound_coordinates() {
+    // ParamSpace's fields are public: a point box that is not marked fixed is no coordinate of
+    // the solver, and a parameter without a finite lower bound moves linearly.
+    let mut space = ParamSpace::default();
+    (space.lo[N], space.hi[N]) = (1.5, 1.5);
+    space.lo[RHO_D] = f64::NEG_INFINITY;
+    let spec = thesis_rr();
+    let t = p([0.03, 2.0, 0.2, 2.0, 1.5, 0.05]);
+    let problem = FitProblem::new(spec, scene(spec, &t, &[Channel::Pp], &INCIDENT), space);
+    assert!(!problem.is_free(N));
+    assert_eq!(problem.free(), vec![RHO_D, RHO_S, S, Q, KAPPA]);
+    assert_eq!(problem.coord(RHO_D), Coord::Linear);
+    let out = refine(&problem, nearby(&t), &LmConfig::default());
+    assert_eq!(out.params.n.to_bits(), 1.5f64.to_bits());
+    assert_eq!(out.stop, StopReason::Converged);
+    assert_recovered(&out, &t, "n on a point box");
+}
