@@ -1355,3 +1355,44 @@ fn a_space_built_by_hand_gets_sound_coordinates() {
     assert_eq!(out.stop, StopReason::Converged);
     assert_recovered(&out, &t, "n on a point box");
 }
+
+#[test]
+fn clamp_puts_a_non_finite_value_in_its_box_and_at_bound_sees_the_edges() {
+    let mut space = ParamSpace::default();
+    (space.lo[N], space.hi[N]) = (1.2, 9.2);
+    (space.lo[RHO_D], space.hi[RHO_D]) = (f64::NEG_INFINITY, 0.4);
+    (space.lo[S], space.hi[S]) = (0.01, f64::INFINITY);
+    (space.lo[Q], space.hi[Q]) = (f64::NEG_INFINITY, f64::INFINITY);
+    let spec = thesis_rr();
+    let rho_s_mid = 0.5 * (space.lo[RHO_S] + space.hi[RHO_S]);
+    let problem = FitProblem::new(spec, Vec::new(), space);
+    let c = problem.clamp(&p([
+        f64::NAN,
+        f64::INFINITY,
+        f64::NAN,
+        f64::NAN,
+        f64::NAN,
+        0.1,
+    ]));
+    // The box centre where both bounds are finite, else the finite bound, else 0.
+    assert_eq!(
+        c.to_array()[..5],
+        [0.4, rho_s_mid, 0.01, 0.0, 0.5 * (1.2 + 9.2)]
+    );
+    // Within 1e-9 of the box width of an edge counts as on it.
+    let width = 9.2 - 1.2;
+    for (x, on) in [
+        (1.2, true),
+        (9.2, true),
+        (1.2 + 0.5e-9 * width, true),
+        (9.2 - 0.5e-9 * width, true),
+        (1.2 + 2e-9 * width, false),
+        (9.2 - 2e-9 * width, false),
+        (5.2, false),
+    ] {
+        assert_eq!(problem.at_bound(N, x), on, "n = {x}");
+    }
+    // An unbounded side: the tolerance is 1e-9 absolute.
+    assert!(problem.at_bound(S, 0.01 + 0.5e-9));
+    assert!(!problem.at_bound(S, 0.01 + 2e-9));
+}
