@@ -1324,6 +1324,15 @@ fn the_trace_inverts_the_soft_l1_transform_and_the_weights() {
             "soft_l1 {soft_l1:?}, weighted {}",
             problem.weights.is_some()
         );
+        let (d, c) = problem.delta_and_cost(&start);
+        assert_eq!(
+            (d.to_bits(), c.to_bits()),
+            (
+                problem.delta(&start).to_bits(),
+                problem.cost(&start).to_bits()
+            ),
+            "{label}"
+        );
         for (got, at) in [
             (out.trace[0].1, start),
             (out.trace[out.trace.len() - 1].1, out.params),
@@ -1395,4 +1404,63 @@ fn clamp_puts_a_non_finite_value_in_its_box_and_at_bound_sees_the_edges() {
     // An unbounded side: the tolerance is 1e-9 absolute.
     assert!(problem.at_bound(S, 0.01 + 0.5e-9));
     assert!(!problem.at_bound(S, 0.01 + 2e-9));
+}
+
+/// Both Jacobians of a transformed, weighted problem against central differences of its
+/// residuals: relative to the largest entry of the row (steps of 1e-6 of each scale).
+const TRANSFORMED_JAC_TOL: f64 = 1e-6;
+
+#[test]
+fn the_jacobians_carry_the_soft_l1_transform_and_the_weights() {
+    use argmin::core::{Jacobian, Operator};
+    let spec = thesis_rr();
+    let t = truth();
+    let mut points = scene(spec, &t, &[Channel::Pp, Channel::Ss], &[30.0, 60.0]);
+    with_outliers(&mut points, 17);
+    let weights: Vec<f64> = (0..points.len()).map(|k| 0.5 + (k % 3) as f64).collect();
+    let problem = FitProblem {
+        soft_l1: Some(0.05),
+        weights: Some(weights.into()),
+        ..FitProblem::new(spec, points, ParamSpace::default())
+    };
+    let at = nearby(&t);
+    let scale = natural_scale(&at);
+    let physical = problem.jacobian_physical(&at);
+    let u = problem.to_internal(&at);
+    let internal = problem.jacobian(&u).unwrap();
+    let mut fd_physical = physical.clone();
+    for i in 0..6 {
+        let h = 1e-6 * scale[i];
+        let shifted = |d: f64| {
+            let mut a = at.to_array();
+            a[i] += d;
+            problem.residuals(&Params::from_array(a))
+        };
+        fd_physical.set_column(i, &((shifted(h) - shifted(-h)) / (2.0 * h)));
+    }
+    let mut fd_internal = internal.clone();
+    for c in 0..u.len() {
+        let shifted = |d: f64| {
+            let mut v = u.clone();
+            v[c] += d;
+            problem.apply(&v).unwrap()
+        };
+        fd_internal.set_column(c, &((shifted(1e-6) - shifted(-1e-6)) / 2e-6));
+    }
+    for (name, j, fd) in [
+        ("physical", &physical, &fd_physical),
+        ("internal", &internal, &fd_internal),
+    ] {
+        for k in 0..j.nrows() {
+            let row_max = fd.row(k).amax().max(1e-12);
+            for c in 0..j.ncols() {
+                assert!(
+                    (j[(k, c)] - fd[(k, c)]).abs() <= TRANSFORMED_JAC_TOL * row_max,
+                    "{name} ({k}, {c}): {} against {}",
+                    j[(k, c)],
+                    fd[(k, c)]
+                );
+            }
+        }
+    }
 }
