@@ -429,7 +429,6 @@ impl LevenbergMarquardt {
     }
 }
 
-/// A coordinate on a bound whose descent direction -g leaves the box.
 /// The current point of one iteration, linearized: what its trial steps share.
 struct Linearized {
     u: DVector<f64>,
@@ -468,6 +467,7 @@ fn scaled_columns(j: &DMatrix<f64>, moving: &[usize], d: &[f64]) -> DMatrix<f64>
     js
 }
 
+/// A coordinate on a bound whose descent direction -g leaves the box.
 fn is_held(u: f64, g: f64, lo: f64, hi: f64) -> bool {
     (u <= lo && g > 0.0) || (u >= hi && g < 0.0)
 }
@@ -788,6 +788,170 @@ mod tests {
         fn jacobian(&self, p: &DVector<f64>) -> Result<DMatrix<f64>, Error> {
             Ok(DMatrix::from_element(1, 1, -1.0 / (1.0 - p[0])))
         }
+    }
+
+    /// r = A u - b for an inconsistent system (least cost 1/3 at u = (1, 1)): the linear
+    /// model of the cost is exact, so every step's actual decrease is the predicted one.
+    struct Linear;
+
+    impl Operator for Linear {
+        type Param = DVector<f64>;
+        type Output = DVector<f64>;
+        fn apply(&self, p: &DVector<f64>) -> Result<DVector<f64>, Error> {
+            Ok(DVector::from_vec(vec![
+                p[0] - 1.0,
+                2.0 * p[1] - 1.0,
+                p[0] + p[1] - 3.0,
+            ]))
+        }
+    }
+
+    impl Jacobian for Linear {
+        type Param = DVector<f64>;
+        type Jacobian = DMatrix<f64>;
+        fn jacobian(&self, _: &DVector<f64>) -> Result<DMatrix<f64>, Error> {
+            Ok(DMatrix::from_row_slice(
+                3,
+                2,
+                &[1.0, 0.0, 0.0, 2.0, 1.0, 1.0],
+            ))
+        }
+    }
+
+    /// The linear problem from u = 0 with every tolerance off but those given.
+    fn linear_run(ftol: f64, gtol: f64, iters: u64) -> (LevenbergMarquardt, u64) {
+        let solver = LevenbergMarquardt::new()
+            .with_initial_damping(1e-2)
+            .and_then(|s| s.with_ftol(ftol))
+            .and_then(|s| s.with_xtol(0.0))
+            .and_then(|s| s.with_gtol(gtol))
+            .unwrap();
+        let res = Executor::new(Linear, solver)
+            .configure(|s| s.param(DVector::zeros(2)).max_iters(iters))
+            .ctrlc(false)
+            .run()
+            .unwrap();
+        let iters = res.state.get_iter();
+        (res.solver, iters)
+    }
+
+    /// (u, cost) after init and each accepted step, with that step's logged (rho, lambda,
+    /// trials).
+    type Steps = Vec<(DVector<f64>, f64, Option<(f64, f64, u64)>)>;
+
+    #[derive(Clone, Default)]
+    struct StepLog(std::sync::Arc<std::sync::Mutex<Steps>>);
+
+    impl StepLog {
+        fn push(&self, state: &LmState, logged: Option<(f64, f64, u64)>) {
+            let u = state.get_param().unwrap().clone();
+            self.0.lock().unwrap().push((u, state.get_cost(), logged));
+        }
+    }
+
+    impl argmin::core::observers::Observe<LmState> for StepLog {
+        fn observe_init(&mut self, _: &str, state: &LmState, _: &KV) -> Result<(), Error> {
+            self.push(state, None);
+            Ok(())
+        }
+
+        fn observe_iter(&mut self, state: &LmState, kv: &KV) -> Result<(), Error> {
+            let float = |k| match kv.get(k) {
+                Some(KvValue::Float(v)) => *v,
+                other => panic!("{k}: {other:?}"),
+            };
+            if was_accepted(kv) {
+                let trials = match kv.get("trials") {
+                    Some(KvValue::Uint(n)) => *n,
+                    other => panic!("trials: {other:?}"),
+                };
+                self.push(state, Some((float("rho"), float("lambda"), trials)));
+            }
+            Ok(())
+        }
+    }
+
+    #[test]
+    fn the_gain_ratio_and_the_damping_follow_their_definitions() {
+        // rho = actual / predicted decrease, predicted = -g.s - |J s|^2 / 2 from Rosenbrock's
+        // own J at the step's start; after a first-trial step lambda <- lambda max(1/3,
+        // 1 - (2 rho - 1)^3) (Nielsen), floored at LAMBDA_MIN.
+        let log = StepLog::default();
+        Executor::new(Rosenbrock, LevenbergMarquardt::new())
+            .configure(|s| s.param(DVector::from_vec(vec![-1.2, 1.0])).max_iters(200))
+            .add_observer(log.clone(), argmin::core::observers::ObserverMode::Always)
+            .ctrlc(false)
+            .run()
+            .unwrap();
+        let steps = log.0.lock().unwrap().clone();
+        let (mut lambda, mut checked, mut slowed) = (1e-3, 0, 0);
+        for w in steps.windows(2) {
+            let ((u0, c0, _), (u1, c1, Some((rho, lambda1, trials)))) = (&w[0], &w[1]) else {
+                panic!("an accepted step without its log");
+            };
+            let (r, j) = (
+                Rosenbrock.apply(u0).unwrap(),
+                Rosenbrock.jacobian(u0).unwrap(),
+            );
+            let s = u1 - u0;
+            let predicted = -(j.tr_mul(&r)).dot(&s) - 0.5 * (&j * &s).norm_squared();
+            if predicted > 1e-20 {
+                let want = (c0 - c1) / predicted;
+                assert!(
+                    (rho - want).abs() <= 1e-6 * want.abs().max(1.0),
+                    "{rho} vs {want}"
+                );
+            }
+            if *trials == 1 {
+                let factor = (1.0 / 3.0f64).max(1.0 - (2.0 * rho - 1.0).powi(3));
+                let want = (lambda * factor).max(LAMBDA_MIN);
+                assert!(
+                    (lambda1 - want).abs() <= 1e-12 * want,
+                    "{lambda1} vs {want}"
+                );
+                checked += 1;
+                slowed += usize::from(factor > 0.34);
+            }
+            lambda = *lambda1;
+        }
+        // Enough steps, and some where the rule gave more than the floor factor of 1/3.
+        assert!(
+            checked >= 5 && slowed >= 1,
+            "{checked} checked, {slowed} slowed"
+        );
+    }
+
+    #[test]
+    fn an_exact_linear_model_divides_the_damping_by_three() {
+        // rho = 1 on every step: lambda <- lambda max(1/3, 1 - (2 rho - 1)^3) = lambda / 3.
+        for iters in 1..=3 {
+            let (solver, done) = linear_run(0.0, 0.0, iters);
+            assert_eq!(done, iters);
+            let want = 1e-2 / 3f64.powi(iters as i32);
+            assert!(
+                (solver.damping() - want).abs() <= 1e-12 * want,
+                "after {iters}: {} against {want}",
+                solver.damping()
+            );
+        }
+    }
+
+    #[test]
+    fn each_convergence_test_stops_the_solver_by_its_own_measure() {
+        // Each step leaves about lambda^2 of the cost's excess over 1/3 (5.2, then ~5e-4,
+        // then ~5e-9): the decrease first falls below ftol x cost (3e-5) at the third step.
+        let (solver, done) = linear_run(1e-4, 0.0, 50);
+        assert_eq!(
+            (solver.termination(), done),
+            (Some(LmTermination::Converged(ConvergedBy::CostChange)), 3)
+        );
+        // With only the gradient test on, it is the one that stops the solver.
+        let (solver, done) = linear_run(0.0, 1e-6, 50);
+        assert_eq!(
+            solver.termination(),
+            Some(LmTermination::Converged(ConvergedBy::Gradient))
+        );
+        assert!(done < 50, "{done}");
     }
 
     /// Rosenbrock with the sign of its Jacobian flipped: no step ever goes downhill.
