@@ -818,21 +818,76 @@ mod tests {
         }
     }
 
-    /// The linear problem from u = 0 with every tolerance off but those given.
-    fn linear_run(ftol: f64, gtol: f64, iters: u64) -> (LevenbergMarquardt, u64) {
+    /// `Linear` with its residuals multiplied by a constant.
+    struct ScaledLinear(f64);
+
+    impl Operator for ScaledLinear {
+        type Param = DVector<f64>;
+        type Output = DVector<f64>;
+        fn apply(&self, p: &DVector<f64>) -> Result<DVector<f64>, Error> {
+            Ok(Linear.apply(p)? * self.0)
+        }
+    }
+
+    impl Jacobian for ScaledLinear {
+        type Param = DVector<f64>;
+        type Jacobian = DMatrix<f64>;
+        fn jacobian(&self, p: &DVector<f64>) -> Result<DMatrix<f64>, Error> {
+            Ok(Linear.jacobian(p)? * self.0)
+        }
+    }
+
+    /// The linear problem, residuals scaled by `scale`, from u = 0 with the tolerances given
+    /// as (ftol, xtol, gtol): (solver, iterations, end point).
+    fn scaled_linear_run(
+        scale: f64,
+        (ftol, xtol, gtol): (f64, f64, f64),
+        iters: u64,
+    ) -> (LevenbergMarquardt, u64, DVector<f64>) {
         let solver = LevenbergMarquardt::new()
             .with_initial_damping(1e-2)
             .and_then(|s| s.with_ftol(ftol))
-            .and_then(|s| s.with_xtol(0.0))
+            .and_then(|s| s.with_xtol(xtol))
             .and_then(|s| s.with_gtol(gtol))
             .unwrap();
-        let res = Executor::new(Linear, solver)
+        let res = Executor::new(ScaledLinear(scale), solver)
             .configure(|s| s.param(DVector::zeros(2)).max_iters(iters))
             .ctrlc(false)
             .run()
             .unwrap();
         let iters = res.state.get_iter();
-        (res.solver, iters)
+        let u = res.state.get_best_param().unwrap().clone();
+        (res.solver, iters, u)
+    }
+
+    /// The linear problem from u = 0 with every tolerance off but those given.
+    fn linear_run(ftol: f64, gtol: f64, iters: u64) -> (LevenbergMarquardt, u64) {
+        let (solver, iters, _) = scaled_linear_run(1.0, (ftol, 0.0, gtol), iters);
+        (solver, iters)
+    }
+
+    #[test]
+    fn the_steps_do_not_depend_on_the_scale_of_the_residuals() {
+        // Marquardt's scaling and a damping relative to it make every step invariant to
+        // r -> c r: the same path, the same damping, for residuals of any size.
+        let (solver, _, u) = scaled_linear_run(1.0, (0.0, 0.0, 0.0), 4);
+        for c in [1e-4, 1e4] {
+            let (scaled, _, v) = scaled_linear_run(c, (0.0, 0.0, 0.0), 4);
+            assert!((&u - &v).norm() <= 1e-12 * u.norm(), "c = {c}: {v} vs {u}");
+            let (a, b) = (scaled.damping(), solver.damping());
+            assert!((a - b).abs() <= 1e-12 * b, "c = {c}: {a} vs {b}");
+        }
+    }
+
+    #[test]
+    fn the_step_test_stops_on_a_step_below_xtol() {
+        // Steps of ~1.4, ~1e-2, ~1e-6 (each about lambda times the last) from u = 0: with
+        // xtol = 1e-3 the third one is below xtol (|u| + xtol) ~ 1.4e-3.
+        let (solver, done, _) = scaled_linear_run(1.0, (0.0, 1e-3, 0.0), 50);
+        assert_eq!(
+            (solver.termination(), done),
+            (Some(LmTermination::Converged(ConvergedBy::Step)), 3)
+        );
     }
 
     /// (u, cost) after init and each accepted step, with that step's logged (rho, lambda,
@@ -1058,6 +1113,12 @@ mod tests {
                 .is_err()
         );
         assert!(LevenbergMarquardt::new().with_ftol(0.0).is_ok());
+        // A point box is a box.
+        assert!(
+            LevenbergMarquardt::new()
+                .with_bounds(v(&[1.0]), v(&[1.0]))
+                .is_ok()
+        );
     }
 
     #[test]
