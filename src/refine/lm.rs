@@ -977,6 +977,43 @@ mod tests {
     }
 
     #[test]
+    fn the_normal_equations_give_the_damped_step_of_the_svd() {
+        // The normal-equations factor is the fallback where the SVD fails: the same step
+        // -(J^T J + lambda I)^-1 b, and -b_i / (J^T J_ii + lambda) where Cholesky fails.
+        let js = DMatrix::from_row_slice(
+            4,
+            3,
+            &[1.0, 2.0, 0.5, 0.0, 1.0, -1.0, 3.0, 0.2, 0.1, 1.0, 1.0, 1.0],
+        );
+        let r = DVector::from_vec(vec![0.3, -1.0, 2.0, 0.5]);
+        let svd = StepSolver::new(&js, &r);
+        let normal = StepSolver {
+            jtr: js.tr_mul(&r),
+            factor: Factor::Normal {
+                jtj: js.tr_mul(&js),
+            },
+        };
+        for lambda in [1e-3, 1.0] {
+            let (a, b) = (svd.step(lambda), normal.step(lambda));
+            let lhs = (js.tr_mul(&js) + DMatrix::identity(3, 3) * lambda) * &b;
+            assert!(
+                (lhs + js.tr_mul(&r)).norm() <= 1e-12,
+                "lambda {lambda}: {b}"
+            );
+            assert!((a - &b).norm() <= 1e-12 * b.norm(), "lambda {lambda}");
+        }
+        // An indefinite matrix (no Cholesky factor): the diagonal step.
+        let indefinite = StepSolver {
+            jtr: DVector::from_vec(vec![1.0, -2.0]),
+            factor: Factor::Normal {
+                jtj: DMatrix::from_row_slice(2, 2, &[1.0, 3.0, 3.0, 1.0]),
+            },
+        };
+        let d = indefinite.step(0.5);
+        assert_eq!(d, DVector::from_vec(vec![-1.0 / 1.5, 2.0 / 1.5]));
+    }
+
+    #[test]
     fn an_exact_linear_model_divides_the_damping_by_three() {
         // rho = 1 on every step: lambda <- lambda max(1/3, 1 - (2 rho - 1)^3) = lambda / 3.
         for iters in 1..=3 {
