@@ -731,6 +731,7 @@ mod tests {
     }
 
     /// Rosenbrock as least squares: r = (10 (y - x^2), 1 - x); minimum (1, 1) with zero cost.
+    #[derive(Clone)]
     struct Rosenbrock;
 
     impl Operator for Rosenbrock {
@@ -772,6 +773,7 @@ mod tests {
 
     /// r = ln(1 - x) - ln(1/4): the root x = 0.75 lies next to a region (x >= 1) where the
     /// residual is NaN; the first Gauss-Newton step from 0 lands there.
+    #[derive(Clone)]
     struct NearNan;
 
     impl Operator for NearNan {
@@ -926,28 +928,33 @@ mod tests {
         }
     }
 
-    #[test]
-    fn the_gain_ratio_and_the_damping_follow_their_definitions() {
-        // rho = actual / predicted decrease, predicted = -g.s - |J s|^2 / 2 from Rosenbrock's
-        // own J at the step's start; after a first-trial step lambda <- lambda max(1/3,
-        // 1 - (2 rho - 1)^3) (Nielsen), floored at LAMBDA_MIN.
+    /// Checks every accepted step of `problem` from `start` (initial damping `tau`) against the
+    /// definitions: rho = actual / predicted decrease, predicted = -g.s - |J s|^2 / 2 from the
+    /// problem's own J at the step's start; each rejected trial multiplies lambda by nu = 2, 4,
+    /// 8, ...; the accepted one by max(1/3, 1 - (2 rho - 1)^3) (Nielsen), floored at
+    /// LAMBDA_MIN. Returns (steps checked, steps with a factor above 1/3, the most rejections).
+    fn check_steps<P>(problem: P, start: &[f64], tau: f64) -> (usize, usize, u64)
+    where
+        P: Operator<Param = DVector<f64>, Output = DVector<f64>>
+            + Jacobian<Param = DVector<f64>, Jacobian = DMatrix<f64>>
+            + Clone
+            + 'static,
+    {
         let log = StepLog::default();
-        Executor::new(Rosenbrock, LevenbergMarquardt::new())
-            .configure(|s| s.param(DVector::from_vec(vec![-1.2, 1.0])).max_iters(200))
+        let solver = LevenbergMarquardt::new().with_initial_damping(tau).unwrap();
+        Executor::new(problem.clone(), solver)
+            .configure(|s| s.param(DVector::from_vec(start.to_vec())).max_iters(200))
             .add_observer(log.clone(), argmin::core::observers::ObserverMode::Always)
             .ctrlc(false)
             .run()
             .unwrap();
         let steps = log.0.lock().unwrap().clone();
-        let (mut lambda, mut checked, mut slowed) = (1e-3, 0, 0);
+        let (mut lambda, mut checked, mut slowed, mut most) = (tau, 0, 0, 0);
         for w in steps.windows(2) {
             let ((u0, c0, _), (u1, c1, Some((rho, lambda1, trials)))) = (&w[0], &w[1]) else {
                 panic!("an accepted step without its log");
             };
-            let (r, j) = (
-                Rosenbrock.apply(u0).unwrap(),
-                Rosenbrock.jacobian(u0).unwrap(),
-            );
+            let (r, j) = (problem.apply(u0).unwrap(), problem.jacobian(u0).unwrap());
             let s = u1 - u0;
             let predicted = -(j.tr_mul(&r)).dot(&s) - 0.5 * (&j * &s).norm_squared();
             if predicted > 1e-20 {
@@ -957,22 +964,36 @@ mod tests {
                     "{rho} vs {want}"
                 );
             }
-            if *trials == 1 {
-                let factor = (1.0 / 3.0f64).max(1.0 - (2.0 * rho - 1.0).powi(3));
-                let want = (lambda * factor).max(LAMBDA_MIN);
-                assert!(
-                    (lambda1 - want).abs() <= 1e-12 * want,
-                    "{lambda1} vs {want}"
-                );
-                checked += 1;
-                slowed += usize::from(factor > 0.34);
-            }
+            let rejected = (trials - 1) as i32;
+            let raised = lambda * 2f64.powi(rejected * (rejected + 1) / 2);
+            let factor = (1.0 / 3.0f64).max(1.0 - (2.0 * rho - 1.0).powi(3));
+            let want = (raised * factor).max(LAMBDA_MIN);
+            assert!(
+                (lambda1 - want).abs() <= 1e-12 * want,
+                "after {rejected} rejections: {lambda1} vs {want}"
+            );
+            checked += 1;
+            slowed += usize::from(factor > 0.34);
+            most = most.max(trials - 1);
             lambda = *lambda1;
         }
-        // Enough steps, and some where the rule gave more than the floor factor of 1/3.
+        (checked, slowed, most)
+    }
+
+    #[test]
+    fn the_gain_ratio_and_the_damping_follow_their_definitions() {
+        // Rosenbrock: many steps, some where the rule gives more than the floor factor 1/3.
+        let (checked, slowed, _) = check_steps(Rosenbrock, &[-1.2, 1.0], 1e-3);
         assert!(
             checked >= 5 && slowed >= 1,
             "{checked} checked, {slowed} slowed"
+        );
+        // NearNan from 0 with almost no damping: the Gauss-Newton step lands where r is NaN,
+        // and lambda must rise through several rejected trials (nu = 2, 4, 8, not 2, 4, 6).
+        let (checked, _, most) = check_steps(NearNan, &[0.0], 1e-9);
+        assert!(
+            checked >= 1 && most >= 3,
+            "{checked} checked, at most {most} rejected"
         );
     }
 
