@@ -1035,6 +1035,53 @@ mod tests {
     }
 
     #[test]
+    fn the_gradient_measure_scales_each_component_and_skips_held_ones() {
+        // At u = 0 of `Linear`: r = (-1, -1, -3), g = J^T r = (-4, -5), |J_1| = sqrt 2,
+        // |J_2| = sqrt 5, |r| = sqrt 11: the measure is max(4 / sqrt 22, 5 / sqrt 55).
+        let u = DVector::zeros(2);
+        let (r, j) = (Linear.apply(&u).unwrap(), Linear.jacobian(&u).unwrap());
+        let state = LmState::new()
+            .param(u)
+            .cost(0.5 * r.norm_squared())
+            .gradient(j.tr_mul(&r))
+            .jacobian(j);
+        let free = LevenbergMarquardt::new();
+        let m = free.gradient_measure(&state).unwrap();
+        assert!((m - 4.0 / 22f64.sqrt()).abs() < 1e-15, "{m}");
+        // With u_1 <= 0 its descent direction (+4) leaves the box: only u_2 counts.
+        let v = |a: &[f64]| DVector::from_vec(a.to_vec());
+        let bounded = LevenbergMarquardt::new()
+            .with_bounds(v(&[-1.0, -1.0]), v(&[0.0, 1.0]))
+            .unwrap();
+        let m = bounded.gradient_measure(&state).unwrap();
+        assert!((m - 5.0 / 55f64.sqrt()).abs() < 1e-15, "{m}");
+    }
+
+    #[test]
+    fn a_coordinate_is_held_only_on_a_bound_it_would_leave() {
+        let (lo, hi) = (0.0, 1.0);
+        for (u, g, held) in [
+            (lo, 1.0, true),
+            (lo, -1.0, false),
+            (lo, 0.0, false),
+            (hi, -1.0, true),
+            (hi, 1.0, false),
+            (hi, 0.0, false),
+            (0.5, 1.0, false),
+            (0.5, -1.0, false),
+        ] {
+            assert_eq!(is_held(u, g, lo, hi), held, "u = {u}, g = {g}");
+        }
+        assert!(all_finite(&DMatrix::from_element(2, 2, 1.0)));
+        let mut m = DMatrix::from_element(2, 2, 1.0);
+        m[(1, 0)] = f64::NAN;
+        assert!(!all_finite(&m));
+        assert!(was_accepted(&kv!("accepted" => true;)));
+        assert!(!was_accepted(&kv!("accepted" => false;)));
+        assert!(!was_accepted(&kv!("trials" => 3u64;)));
+    }
+
+    #[test]
     fn an_exact_linear_model_divides_the_damping_by_three() {
         // rho = 1 on every step: lambda <- lambda max(1/3, 1 - (2 rho - 1)^3) = lambda / 3.
         for iters in 1..=3 {
