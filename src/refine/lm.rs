@@ -1081,6 +1081,77 @@ mod tests {
         assert!(!was_accepted(&kv!("trials" => 3u64;)));
     }
 
+    /// Rosenbrock linearized at `u` as `next_iter` does it (no bounds).
+    fn rosenbrock_at(solver: &mut LevenbergMarquardt, u: &[f64]) -> Linearized {
+        let u = DVector::from_vec(u.to_vec());
+        let (r, j) = (
+            Rosenbrock.apply(&u).unwrap(),
+            Rosenbrock.jacobian(&u).unwrap(),
+        );
+        solver.scale = DVector::zeros(2);
+        let d = solver.scaling(&j);
+        let moving = vec![0, 1];
+        let js = scaled_columns(&j, &moving, &d);
+        Linearized {
+            solver: StepSolver::new(&js, &r),
+            g: j.tr_mul(&r),
+            lo: DVector::from_element(2, f64::NEG_INFINITY),
+            hi: DVector::from_element(2, f64::INFINITY),
+            u,
+            r,
+            j,
+            d,
+            moving,
+            js,
+        }
+    }
+
+    #[test]
+    fn the_geodesic_acceleration_solves_for_the_residuals_curvature() {
+        // Rosenbrock's residuals are quadratic: along the scaled step z (du = z / d) the second
+        // directional derivative is exactly r'' = (-20 du_x^2, 0), and the acceleration a
+        // solves (J_s^T J_s + lambda I) a = -J_s^T r''. It is used (and added as a / 2) only
+        // where 2 |a| <= GEODESIC_ALPHA |z|.
+        let mut used = [false, false];
+        // (Used at 0.1 with 2 |a| = 0.30 against GEODESIC_ALPHA |z| = 2.3.)
+        for (u, lambda) in [([-1.2, 1.0], 1e-3), ([0.9, 0.8], 1.0), ([-1.2, 1.0], 0.1)] {
+            let mut solver = LevenbergMarquardt::new().with_geodesic_acceleration(true);
+            solver.lambda = lambda;
+            let at = rosenbrock_at(&mut solver, &u);
+            let z = at.solver.step(lambda);
+            let du_x = z[0] / at.d[0];
+            let r_vv = DVector::from_vec(vec![-20.0 * du_x * du_x, 0.0]);
+            let lhs = at.js.tr_mul(&at.js) + DMatrix::identity(2, 2) * lambda;
+            let want = lhs.lu().solve(&-at.js.tr_mul(&r_vv)).unwrap();
+            let mut problem = Problem::new(Rosenbrock);
+            let got = solver.acceleration(&mut problem, &at, &z).unwrap();
+            let usable = 2.0 * want.norm() <= GEODESIC_ALPHA * z.norm();
+            used[usize::from(usable)] = true;
+            match got {
+                Some(a) => {
+                    assert!(
+                        usable,
+                        "{u:?}: used 2|a| = {} > {}",
+                        2.0 * a.norm(),
+                        z.norm()
+                    );
+                    assert!(
+                        (&a - &want).norm() <= 1e-6 * want.norm(),
+                        "{u:?}: {a} vs {want}"
+                    );
+                    let trial = solver.trial(&mut problem, &at).unwrap();
+                    let bent = &z + &a * 0.5;
+                    for i in 0..2 {
+                        let x = at.u[i] + bent[i] / at.d[i];
+                        assert!((trial.point[i] - x).abs() <= 1e-12 * x.abs().max(1.0));
+                    }
+                }
+                None => assert!(!usable, "{u:?}: not used, 2|a| = {}", 2.0 * want.norm()),
+            }
+        }
+        assert_eq!(used, [true, true], "both a used and an unused acceleration");
+    }
+
     #[test]
     fn an_exact_linear_model_divides_the_damping_by_three() {
         // rho = 1 on every step: lambda <- lambda max(1/3, 1 - (2 rho - 1)^3) = lambda / 3.
