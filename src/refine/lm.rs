@@ -1113,8 +1113,15 @@ mod tests {
         // solves (J_s^T J_s + lambda I) a = -J_s^T r''. It is used (and added as a / 2) only
         // where 2 |a| <= GEODESIC_ALPHA |z|.
         let mut used = [false, false];
-        // (Used at 0.1 with 2 |a| = 0.30 against GEODESIC_ALPHA |z| = 2.3.)
-        for (u, lambda) in [([-1.2, 1.0], 1e-3), ([0.9, 0.8], 1.0), ([-1.2, 1.0], 0.1)] {
+        // (Used at 0.1 with 2 |a| = 0.30 against GEODESIC_ALPHA |z| = 2.3; not used at 1.5e-3,
+        // 2 |a| = 22.5 against 19.8, where a sum GEODESIC_ALPHA + |z| would let it through.)
+        let cases = [
+            ([-1.2, 1.0], 1e-3),
+            ([-1.2, 1.0], 1.5e-3),
+            ([0.9, 0.8], 1.0),
+            ([-1.2, 1.0], 0.1),
+        ];
+        for (u, lambda) in cases {
             let mut solver = LevenbergMarquardt::new().with_geodesic_acceleration(true);
             solver.lambda = lambda;
             let at = rosenbrock_at(&mut solver, &u);
@@ -1133,7 +1140,7 @@ mod tests {
                         usable,
                         "{u:?}: used 2|a| = {} > {}",
                         2.0 * a.norm(),
-                        z.norm()
+                        GEODESIC_ALPHA * z.norm()
                     );
                     assert!(
                         (&a - &want).norm() <= 1e-6 * want.norm(),
