@@ -892,6 +892,64 @@ mod tests {
         );
     }
 
+    /// r = (u - 1, u + 1): least cost 1 at u = 0, where |u| is far below any xtol.
+    struct Centered;
+
+    impl Operator for Centered {
+        type Param = DVector<f64>;
+        type Output = DVector<f64>;
+        fn apply(&self, p: &DVector<f64>) -> Result<DVector<f64>, Error> {
+            Ok(DVector::from_vec(vec![p[0] - 1.0, p[0] + 1.0]))
+        }
+    }
+
+    impl Jacobian for Centered {
+        type Param = DVector<f64>;
+        type Jacobian = DMatrix<f64>;
+        fn jacobian(&self, _: &DVector<f64>) -> Result<DMatrix<f64>, Error> {
+            Ok(DMatrix::from_element(2, 1, 1.0))
+        }
+    }
+
+    #[test]
+    fn the_step_test_holds_at_the_origin_through_its_xtol_squared_term() {
+        // From u = 0.5 the steps shrink with u towards the least cost at 0. Near 0 the test
+        // |step| <= xtol (|u| + xtol) is |step| <= xtol^2 = 0.01, and the first step that
+        // small ends the run; without the xtol^2 term no step could pass it near the origin.
+        let solver = LevenbergMarquardt::new()
+            .with_initial_damping(1e-2)
+            .and_then(|s| s.with_ftol(0.0))
+            .and_then(|s| s.with_xtol(0.1))
+            .and_then(|s| s.with_gtol(0.0))
+            .unwrap();
+        let res = Executor::new(Centered, solver)
+            .configure(|s| s.param(DVector::from_element(1, 0.5)).max_iters(100))
+            .ctrlc(false)
+            .run()
+            .unwrap();
+        let u = res.state.get_best_param().unwrap()[0];
+        assert_eq!(
+            res.solver.termination(),
+            Some(LmTermination::Converged(ConvergedBy::Step)),
+            "at u = {u}"
+        );
+        assert!(u.abs() < 1e-3, "{u}");
+    }
+
+    #[test]
+    fn the_scales_are_the_running_column_maxima_floored() {
+        // d_i = sqrt(max over iterations of |J_i|^2), floored at sqrt(eps max_i d_i^2); a J
+        // of zeros has scales 1, so that no step divides by 0.
+        let mut solver = LevenbergMarquardt::new();
+        solver.scale = DVector::zeros(2);
+        assert_eq!(solver.scaling(&DMatrix::zeros(3, 2)), vec![1.0, 1.0]);
+        let j = DMatrix::from_row_slice(2, 2, &[3.0, 0.0, 4.0, 0.0]);
+        let floor = (25.0 * f64::EPSILON).sqrt();
+        assert_eq!(solver.scaling(&j), vec![5.0, floor]);
+        let smaller = DMatrix::from_row_slice(2, 2, &[0.0, 1.0, 1.0, 0.0]);
+        assert_eq!(solver.scaling(&smaller), vec![5.0, 1.0]);
+    }
+
     /// (u, cost) after init and each accepted step, with that step's logged (rho, lambda,
     /// trials).
     type Steps = Vec<(DVector<f64>, f64, Option<(f64, f64, u64)>)>;
