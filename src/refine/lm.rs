@@ -1250,6 +1250,47 @@ mod tests {
         assert!(done < 50, "{done}");
     }
 
+    /// The solver after accepting, from cost 4 at u = 0, a step of the given actual and
+    /// predicted decreases (ftol 1e-3).
+    fn accept_at_cost_4(actual: f64, predicted: f64) -> LevenbergMarquardt {
+        let mut solver = LevenbergMarquardt::new().with_ftol(1e-3).unwrap();
+        solver.lambda = 1e-2;
+        let point = DVector::from_vec(vec![0.5, 0.5]);
+        let trial = Trial {
+            residuals: Linear.apply(&point).unwrap(),
+            point,
+            cost: 4.0 - actual,
+            predicted,
+            small: false,
+        };
+        let state = LmState::new().param(DVector::zeros(2)).cost(4.0);
+        let mut problem = Problem::new(Linear);
+        solver.accept(&mut problem, state, trial, 4.0, 1).unwrap();
+        solver
+    }
+
+    #[test]
+    fn a_step_the_model_predicts_no_gain_for_keeps_the_damping() {
+        // rho is taken as 1/2 where the predicted decrease is not > 0 (a projected step can
+        // get there): lambda max(1/3, 1 - 0) = lambda, whatever the actual decrease.
+        for predicted in [0.0, -1.0] {
+            let solver = accept_at_cost_4(1.0, predicted);
+            assert_eq!(solver.damping(), 1e-2, "predicted {predicted}");
+        }
+    }
+
+    #[test]
+    fn the_cost_change_test_needs_both_decreases_below_ftol_times_the_cost() {
+        // An accepted step stops the solver by the cost change only where both the actual and
+        // the predicted decrease are <= ftol cost (here 1e-3 x 4 = 4e-3); a step whose two
+        // decreases differ (a nonlinear model) must not stop it on one alone.
+        let accepted = |actual, predicted| accept_at_cost_4(actual, predicted).termination();
+        let by_cost = Some(LmTermination::Converged(ConvergedBy::CostChange));
+        assert_eq!(accepted(2e-3, 2e-3), by_cost);
+        assert_eq!(accepted(2e-3, 1.0), None, "the predicted decrease is large");
+        assert_eq!(accepted(1.0, 2e-3), None, "the actual decrease is large");
+    }
+
     /// Rosenbrock with the sign of its Jacobian flipped: no step ever goes downhill.
     struct WrongJacobian;
 
