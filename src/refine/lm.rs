@@ -1331,6 +1331,46 @@ mod tests {
         );
     }
 
+    /// Residuals that never change, with a Jacobian that says they do: every step is flat.
+    struct Flat;
+
+    impl Operator for Flat {
+        type Param = DVector<f64>;
+        type Output = DVector<f64>;
+        fn apply(&self, _: &DVector<f64>) -> Result<DVector<f64>, Error> {
+            Ok(DVector::from_element(1, 1.0))
+        }
+    }
+
+    impl Jacobian for Flat {
+        type Param = DVector<f64>;
+        type Jacobian = DMatrix<f64>;
+        fn jacobian(&self, _: &DVector<f64>) -> Result<DMatrix<f64>, Error> {
+            Ok(DMatrix::from_element(1, 1, 1.0))
+        }
+    }
+
+    #[test]
+    fn a_step_that_leaves_the_cost_unchanged_is_refused() {
+        // Only a strictly lower cost is accepted: on a flat cost every trial is refused, the
+        // damping grows until it gives up, and the start is kept.
+        let solver = LevenbergMarquardt::new().with_xtol(0.0).unwrap();
+        let res = Executor::new(Flat, solver)
+            .configure(|s| s.param(DVector::zeros(1)).max_iters(20))
+            .ctrlc(false)
+            .run()
+            .unwrap();
+        assert_eq!(
+            res.solver.termination(),
+            Some(LmTermination::Stalled(StallReason::DampingExploded))
+        );
+        assert_eq!(res.state.get_best_param().unwrap()[0], 0.0);
+        assert_eq!(
+            Solver::<Flat, LmState>::name(&res.solver),
+            "Levenberg-Marquardt (box-bounded)"
+        );
+    }
+
     #[test]
     fn a_start_with_non_finite_cost_stalls() {
         let res = Executor::new(NearNan, LevenbergMarquardt::new())
