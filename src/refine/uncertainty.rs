@@ -369,6 +369,50 @@ mod tests {
             .collect()
     }
 
+    /// Agreement of a bandwidth with the same formula evaluated in Python (f64 rounding of a
+    /// few powers).
+    const BANDWIDTH_TOL: f64 = 1e-14;
+
+    #[test]
+    fn the_hall_sheather_bandwidth_is_koenkers_at_the_median() {
+        // n^(-1/3) z^(2/3) (1.5 phi(0)^2)^(1/3) with z = qnorm(0.975), from Python's
+        // statistics.NormalDist; n = 1 is capped at 0.49, n = 8 (0.4858) is not.
+        for (n, want) in [
+            (8, 0.485_779_513_102_589_2),
+            (10, 0.450_957_752_722_966_1),
+            (100, 0.209_316_046_947_003_26),
+            (2001, 0.077_099_843_179_569_33),
+        ] {
+            let h = hall_sheather(n);
+            assert!(
+                (h / want - 1.0).abs() < BANDWIDTH_TOL,
+                "n = {n}: {h} vs {want}"
+            );
+        }
+        assert_eq!(hall_sheather(1), 0.49);
+    }
+
+    #[test]
+    fn quantiles_are_linear_between_order_statistics() {
+        // R's type 7 (its default) by hand: sorted (-5, -1, 1.5, 2.6, 3, 4, 9), position
+        // 6 t, e.g. t = 0.25 -> -1 + 0.5 (1.5 + 1) = 0.25, t = 0.9 -> 4 + 0.4 (9 - 4) = 6.
+        let sorted = [-5.0, -1.0, 1.5, 2.6, 3.0, 4.0, 9.0];
+        for (t, want) in [
+            (0.0, -5.0),
+            (0.1, -2.6),
+            (0.25, 0.25),
+            (0.5, 2.6),
+            (0.9, 6.0),
+            (1.0, 9.0),
+            (-0.5, -5.0),
+            (1.5, 9.0),
+        ] {
+            let q = quantile(&sorted, t);
+            assert!((q - want).abs() < 1e-12, "t = {t}: {q} vs {want}");
+        }
+        assert_eq!(quantile(&[7.0], 0.5), 7.0);
+    }
+
     #[test]
     fn sparsity_of_a_known_density() {
         let r = logistic_sample(2001);
