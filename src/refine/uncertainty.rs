@@ -424,6 +424,9 @@ mod tests {
         assert_eq!(sparsity(&with_zeros, 6), Some(s));
         assert_eq!(sparsity(&[0.1, f64::NAN, 0.2], 0), None);
         assert_eq!(sparsity(&[0.1, 0.2], 1), None, "one residual left");
+        // Two left: h = 0.49, (Q(0.99) - Q(0.01)) / 0.98 = (0.199 - 0.101) / 0.98 = 0.1.
+        let two = sparsity(&[0.1, 0.0, 0.2], 1).expect("two residuals left");
+        assert!((two - 0.1).abs() < 1e-12, "{two}");
     }
 
     fn problem(weights: Option<Vec<f64>>) -> (FitProblem, Params) {
@@ -451,6 +454,31 @@ mod tests {
         let mut fp = FitProblem::new(spec.model, points, ParamSpace::default());
         fp.weights = weights.map(Arc::from);
         (fp, truth)
+    }
+
+    #[test]
+    fn a_parameter_at_a_bound_is_named_with_the_bound_it_is_at() {
+        // q's bounds 5:6 put its lower bound far from 0 (nearer its upper bound than to 0);
+        // rho_d sits on its upper bound 1.
+        let (mut fp, truth) = problem(None);
+        fp.space = ParamSpace::default().with_bounds("q=5:6").expect("bounds");
+        let p = Params {
+            q: 5.0,
+            rho_d: 1.0,
+            ..truth
+        };
+        let u = uncertainty(&fp, &p);
+        for (i, message) in [
+            (3, "q = 5 is at its lower bound"),
+            (0, "rho_d = 1 is at its upper bound"),
+        ] {
+            assert_eq!(u.stderr[i], None, "{}", PARAM_NAMES[i]);
+            assert!(
+                u.unidentifiable.iter().any(|m| m.starts_with(message)),
+                "{message}: {:?}",
+                u.unidentifiable
+            );
+        }
     }
 
     /// (s^2 / 4) H^-1 M H^-1 by explicit inverses, from the unweighted problem's Jacobian.
