@@ -500,6 +500,22 @@ mod tests {
         (se, cov)
     }
 
+    /// The condition number of J^T W J after its columns are scaled to unit diagonal, by an
+    /// SVD of the explicitly formed matrix (its eigenvalues).
+    fn equilibrated_condition(fp: &FitProblem, p: &Params, w: &[f64]) -> f64 {
+        let plain = FitProblem {
+            weights: None,
+            soft_l1: None,
+            ..fp.clone()
+        };
+        let j = plain.jacobian_physical(p);
+        let wm = DMatrix::from_diagonal(&DVector::from_column_slice(w));
+        let h = j.transpose() * &wm * &j;
+        let d = DMatrix::from_fn(6, 6, |a, b| h[(a, b)] / (h[(a, a)] * h[(b, b)]).sqrt());
+        let sv = d.singular_values();
+        sv.max() / sv.min()
+    }
+
     #[test]
     fn the_weighted_sandwich_is_its_explicit_form() {
         let n = problem(None).0.points.len();
@@ -526,6 +542,12 @@ mod tests {
                 "r({a}, {b}) {r} vs {expect}"
             );
         }
+        let cond = equilibrated_condition(&fp, &p, &w);
+        assert!(
+            (u.condition_jtj / cond - 1.0).abs() < SANDWICH_TOL,
+            "condition {} vs {cond}",
+            u.condition_jtj
+        );
         // The weights change the answer (so the test sees them), and their scale does not.
         let plain = uncertainty(&problem(None).0, &p);
         assert!((plain.stderr[0].unwrap() / se[0] - 1.0).abs() > 1e-3);
