@@ -517,6 +517,32 @@ mod tests {
     }
 
     #[test]
+    fn a_column_of_zeros_is_an_unconstrained_direction() {
+        // rho_d's column [3, 4, 0] (norm 5) and rho_s's column of zeros: the scaled J has
+        // singular values 1 and 0, so H^+ = e_1 e_1^T, rho_s alone is unconstrained, and the
+        // condition is infinite; nothing divides by the zero norm.
+        let j = DMatrix::from_row_slice(3, 2, &[3.0, 0.0, 4.0, 0.0, 0.0, 0.0]);
+        let mut messages = Vec::new();
+        let inv = scaled_inverse(&j, &[1.0; 3], &[0, 1], &mut messages);
+        assert_eq!(inv.col_norm, vec![5.0, 0.0]);
+        assert_eq!(inv.unconstrained, vec![false, true]);
+        assert_eq!(inv.condition, f64::INFINITY);
+        assert!((inv.h_pinv[(0, 0)] - 1.0).abs() < 1e-15, "{}", inv.h_pinv);
+        assert_eq!(inv.h_pinv.iter().filter(|v| **v != 0.0).count(), 1);
+        assert_eq!(messages.len(), 1, "{messages:?}");
+        assert!(messages[0].contains("rho_s (+1.00)"), "{messages:?}");
+        // The weighted meat leaves the zero column at 0 as well.
+        let cov = sandwich(&inv, &j, Some(&[1.0, 2.0, 3.0]), &[0, 1]);
+        // (3^2 + 2^2 4^2) / 5^2 = 73 / 25, in the scaled coordinate of rho_d.
+        assert!((cov[(0, 0)] - 73.0 / 25.0).abs() < 1e-13, "{cov}");
+        assert_eq!([cov[(0, 1)], cov[(1, 0)], cov[(1, 1)]], [0.0; 3]);
+        // A J of zeros: singular in every direction, never a 0 / 0 condition.
+        let zeros = scaled_inverse(&DMatrix::zeros(3, 2), &[1.0; 3], &[0, 1], &mut messages);
+        assert_eq!(zeros.condition, f64::INFINITY);
+        assert_eq!(zeros.unconstrained, vec![true, true]);
+    }
+
+    #[test]
     fn the_weighted_sandwich_is_its_explicit_form() {
         let n = problem(None).0.points.len();
         // Weights of mean 1 that differ between the two incidence groups and within them.
