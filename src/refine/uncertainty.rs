@@ -309,11 +309,8 @@ pub fn uncertainty(problem: &FitProblem, params: &Params) -> Uncertainty {
     out.condition_jtj = inv.condition;
     let cov = sandwich(&inv, &j, weights, &estimated);
     let n_pts = r.len();
-    out.sparsity = if n_pts >= m + 2 {
-        sparsity(&r, m)
-    } else {
-        None
-    };
+    // None below m + 2 points (`sparsity` needs two residuals besides the m set aside).
+    out.sparsity = sparsity(&r, m);
     if n_pts < m + 2 {
         messages.push(format!(
             "{n_pts} points for {m} estimated parameters: no standard errors (at least {} needed)",
@@ -537,9 +534,34 @@ mod tests {
         assert!((cov[(0, 0)] - 73.0 / 25.0).abs() < 1e-13, "{cov}");
         assert_eq!([cov[(0, 1)], cov[(1, 0)], cov[(1, 1)]], [0.0; 3]);
         // A J of zeros: singular in every direction, never a 0 / 0 condition.
+        assert_eq!(correlations(&cov, &[0, 1]), vec![], "rho_s has no variance");
+        let swapped = DMatrix::from_fn(2, 2, |a, b| cov[(1 - a, 1 - b)]);
+        assert_eq!(
+            correlations(&swapped, &[1, 0]),
+            vec![],
+            "nor when it comes first"
+        );
         let zeros = scaled_inverse(&DMatrix::zeros(3, 2), &[1.0; 3], &[0, 1], &mut messages);
         assert_eq!(zeros.condition, f64::INFINITY);
         assert_eq!(zeros.unconstrained, vec![true, true]);
+    }
+
+    #[test]
+    fn standard_errors_need_two_points_more_than_parameters() {
+        // Six estimated parameters: 8 points give standard errors, 7 give a message instead.
+        let (fp, p) = problem(None);
+        let first = |n: usize| FitProblem::new(fp.spec, fp.points[..n].to_vec(), fp.space.clone());
+        let u = uncertainty(&first(8), &p);
+        assert!(u.stderr.iter().all(Option::is_some), "{:?}", u.stderr);
+        assert!(u.unidentifiable.iter().all(|m| !m.contains("points for")));
+        let u = uncertainty(&first(7), &p);
+        assert_eq!(u.stderr, [None; 6]);
+        assert!(
+            u.unidentifiable.iter().any(|m| m
+                == "7 points for 6 estimated parameters: no standard errors (at least 8 needed)"),
+            "{:?}",
+            u.unidentifiable
+        );
     }
 
     #[test]
