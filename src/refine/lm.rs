@@ -892,24 +892,34 @@ mod tests {
         );
     }
 
-    /// r = (u - 1, u + 1): least cost 1 at u = 0, where |u| is far below any xtol.
-    struct Centered;
+    /// A problem given by its residuals and the Jacobian it reports (which need not be theirs).
+    #[derive(Clone, Copy)]
+    struct Given {
+        r: fn(&DVector<f64>) -> DVector<f64>,
+        j: fn(&DVector<f64>) -> DMatrix<f64>,
+    }
 
-    impl Operator for Centered {
+    impl Operator for Given {
         type Param = DVector<f64>;
         type Output = DVector<f64>;
         fn apply(&self, p: &DVector<f64>) -> Result<DVector<f64>, Error> {
-            Ok(DVector::from_vec(vec![p[0] - 1.0, p[0] + 1.0]))
+            Ok((self.r)(p))
         }
     }
 
-    impl Jacobian for Centered {
+    impl Jacobian for Given {
         type Param = DVector<f64>;
         type Jacobian = DMatrix<f64>;
-        fn jacobian(&self, _: &DVector<f64>) -> Result<DMatrix<f64>, Error> {
-            Ok(DMatrix::from_element(2, 1, 1.0))
+        fn jacobian(&self, p: &DVector<f64>) -> Result<DMatrix<f64>, Error> {
+            Ok((self.j)(p))
         }
     }
+
+    /// r = (u - 1, u + 1): least cost 1 at u = 0, where |u| is far below any xtol.
+    const CENTERED: Given = Given {
+        r: |p| DVector::from_vec(vec![p[0] - 1.0, p[0] + 1.0]),
+        j: |_| DMatrix::from_element(2, 1, 1.0),
+    };
 
     #[test]
     fn the_step_test_holds_at_the_origin_through_its_xtol_squared_term() {
@@ -922,7 +932,7 @@ mod tests {
             .and_then(|s| s.with_xtol(0.1))
             .and_then(|s| s.with_gtol(0.0))
             .unwrap();
-        let res = Executor::new(Centered, solver)
+        let res = Executor::new(CENTERED, solver)
             .configure(|s| s.param(DVector::from_element(1, 0.5)).max_iters(100))
             .ctrlc(false)
             .run()
@@ -1292,23 +1302,10 @@ mod tests {
     }
 
     /// Rosenbrock with the sign of its Jacobian flipped: no step ever goes downhill.
-    struct WrongJacobian;
-
-    impl Operator for WrongJacobian {
-        type Param = DVector<f64>;
-        type Output = DVector<f64>;
-        fn apply(&self, p: &DVector<f64>) -> Result<DVector<f64>, Error> {
-            Rosenbrock.apply(p)
-        }
-    }
-
-    impl Jacobian for WrongJacobian {
-        type Param = DVector<f64>;
-        type Jacobian = DMatrix<f64>;
-        fn jacobian(&self, p: &DVector<f64>) -> Result<DMatrix<f64>, Error> {
-            Ok(-Rosenbrock.jacobian(p)?)
-        }
-    }
+    const WRONG_JACOBIAN: Given = Given {
+        r: |p| Rosenbrock.apply(p).unwrap(),
+        j: |p| -Rosenbrock.jacobian(p).unwrap(),
+    };
 
     #[test]
     fn non_finite_trials_are_rejected() {
@@ -1332,30 +1329,17 @@ mod tests {
     }
 
     /// Residuals that never change, with a Jacobian that says they do: every step is flat.
-    struct Flat;
-
-    impl Operator for Flat {
-        type Param = DVector<f64>;
-        type Output = DVector<f64>;
-        fn apply(&self, _: &DVector<f64>) -> Result<DVector<f64>, Error> {
-            Ok(DVector::from_element(1, 1.0))
-        }
-    }
-
-    impl Jacobian for Flat {
-        type Param = DVector<f64>;
-        type Jacobian = DMatrix<f64>;
-        fn jacobian(&self, _: &DVector<f64>) -> Result<DMatrix<f64>, Error> {
-            Ok(DMatrix::from_element(1, 1, 1.0))
-        }
-    }
+    const FLAT: Given = Given {
+        r: |_| DVector::from_element(1, 1.0),
+        j: |_| DMatrix::from_element(1, 1, 1.0),
+    };
 
     #[test]
     fn a_step_that_leaves_the_cost_unchanged_is_refused() {
         // Only a strictly lower cost is accepted: on a flat cost every trial is refused, the
         // damping grows until it gives up, and the start is kept.
         let solver = LevenbergMarquardt::new().with_xtol(0.0).unwrap();
-        let res = Executor::new(Flat, solver)
+        let res = Executor::new(FLAT, solver)
             .configure(|s| s.param(DVector::zeros(1)).max_iters(20))
             .ctrlc(false)
             .run()
@@ -1366,7 +1350,7 @@ mod tests {
         );
         assert_eq!(res.state.get_best_param().unwrap()[0], 0.0);
         assert_eq!(
-            Solver::<Flat, LmState>::name(&res.solver),
+            Solver::<Given, LmState>::name(&res.solver),
             "Levenberg-Marquardt (box-bounded)"
         );
     }
@@ -1397,7 +1381,7 @@ mod tests {
         // With xtol = 0 a vanishing step is not taken for convergence, so the damping runs
         // away; with the default xtol the same run ends as converged by step (as in MINPACK).
         let solver = LevenbergMarquardt::new().with_xtol(0.0).unwrap();
-        let res = Executor::new(WrongJacobian, solver)
+        let res = Executor::new(WRONG_JACOBIAN, solver)
             .configure(|s| s.param(DVector::from_vec(vec![-1.2, 1.0])).max_iters(100))
             .ctrlc(false)
             .run()
