@@ -794,40 +794,19 @@ mod tests {
 
     /// r = A u - b for an inconsistent system (least cost 1/3 at u = (1, 1)): the linear
     /// model of the cost is exact, so every step's actual decrease is the predicted one.
-    struct Linear;
+    const LINEAR: Given = Given {
+        r: |p| DVector::from_vec(vec![p[0] - 1.0, 2.0 * p[1] - 1.0, p[0] + p[1] - 3.0]),
+        j: |_| DMatrix::from_row_slice(3, 2, &[1.0, 0.0, 0.0, 2.0, 1.0, 1.0]),
+    };
 
-    impl Operator for Linear {
-        type Param = DVector<f64>;
-        type Output = DVector<f64>;
-        fn apply(&self, p: &DVector<f64>) -> Result<DVector<f64>, Error> {
-            Ok(DVector::from_vec(vec![
-                p[0] - 1.0,
-                2.0 * p[1] - 1.0,
-                p[0] + p[1] - 3.0,
-            ]))
-        }
-    }
-
-    impl Jacobian for Linear {
-        type Param = DVector<f64>;
-        type Jacobian = DMatrix<f64>;
-        fn jacobian(&self, _: &DVector<f64>) -> Result<DMatrix<f64>, Error> {
-            Ok(DMatrix::from_row_slice(
-                3,
-                2,
-                &[1.0, 0.0, 0.0, 2.0, 1.0, 1.0],
-            ))
-        }
-    }
-
-    /// `Linear` with its residuals multiplied by a constant.
+    /// `LINEAR` with its residuals multiplied by a constant.
     struct ScaledLinear(f64);
 
     impl Operator for ScaledLinear {
         type Param = DVector<f64>;
         type Output = DVector<f64>;
         fn apply(&self, p: &DVector<f64>) -> Result<DVector<f64>, Error> {
-            Ok(Linear.apply(p)? * self.0)
+            Ok(LINEAR.apply(p)? * self.0)
         }
     }
 
@@ -835,7 +814,7 @@ mod tests {
         type Param = DVector<f64>;
         type Jacobian = DMatrix<f64>;
         fn jacobian(&self, p: &DVector<f64>) -> Result<DMatrix<f64>, Error> {
-            Ok(Linear.jacobian(p)? * self.0)
+            Ok(LINEAR.jacobian(p)? * self.0)
         }
     }
 
@@ -1104,10 +1083,10 @@ mod tests {
 
     #[test]
     fn the_gradient_measure_scales_each_component_and_skips_held_ones() {
-        // At u = 0 of `Linear`: r = (-1, -1, -3), g = J^T r = (-4, -5), |J_1| = sqrt 2,
+        // At u = 0 of `LINEAR`: r = (-1, -1, -3), g = J^T r = (-4, -5), |J_1| = sqrt 2,
         // |J_2| = sqrt 5, |r| = sqrt 11: the measure is max(4 / sqrt 22, 5 / sqrt 55).
         let u = DVector::zeros(2);
-        let (r, j) = (Linear.apply(&u).unwrap(), Linear.jacobian(&u).unwrap());
+        let (r, j) = (LINEAR.apply(&u).unwrap(), LINEAR.jacobian(&u).unwrap());
         let state = LmState::new()
             .param(u)
             .cost(0.5 * r.norm_squared())
@@ -1267,14 +1246,14 @@ mod tests {
         solver.lambda = 1e-2;
         let point = DVector::from_vec(vec![0.5, 0.5]);
         let trial = Trial {
-            residuals: Linear.apply(&point).unwrap(),
+            residuals: LINEAR.apply(&point).unwrap(),
             point,
             cost: 4.0 - actual,
             predicted,
             small: false,
         };
         let state = LmState::new().param(DVector::zeros(2)).cost(4.0);
-        let mut problem = Problem::new(Linear);
+        let mut problem = Problem::new(LINEAR);
         solver.accept(&mut problem, state, trial, 4.0, 1).unwrap();
         solver
     }
