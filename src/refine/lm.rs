@@ -705,7 +705,7 @@ pub fn was_accepted(kv: &KV) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use argmin::core::Executor;
+    use argmin::core::{Executor, OptimizationResult};
 
     #[test]
     fn each_termination_says_what_it_is() {
@@ -757,12 +757,26 @@ mod tests {
         }
     }
 
-    fn run(solver: LevenbergMarquardt, start: [f64; 2]) -> (DVector<f64>, LevenbergMarquardt, u64) {
-        let res = Executor::new(Rosenbrock, solver)
-            .configure(|s| s.param(DVector::from_vec(start.to_vec())).max_iters(200))
+    /// The solver run on `problem` from `start` for at most `iters` iterations.
+    fn execute<P>(
+        problem: P,
+        solver: LevenbergMarquardt,
+        start: &[f64],
+        iters: u64,
+    ) -> OptimizationResult<P, LevenbergMarquardt, LmState>
+    where
+        P: Operator<Param = DVector<f64>, Output = DVector<f64>>
+            + Jacobian<Param = DVector<f64>, Jacobian = DMatrix<f64>>,
+    {
+        Executor::new(problem, solver)
+            .configure(|s| s.param(DVector::from_vec(start.to_vec())).max_iters(iters))
             .ctrlc(false)
             .run()
-            .unwrap();
+            .unwrap()
+    }
+
+    fn run(solver: LevenbergMarquardt, start: [f64; 2]) -> (DVector<f64>, LevenbergMarquardt, u64) {
+        let res = execute(Rosenbrock, solver, &start, 200);
         let iters = res.state.get_iter();
         (
             res.state.get_best_param().unwrap().clone(),
@@ -831,11 +845,7 @@ mod tests {
             .and_then(|s| s.with_xtol(xtol))
             .and_then(|s| s.with_gtol(gtol))
             .unwrap();
-        let res = Executor::new(ScaledLinear(scale), solver)
-            .configure(|s| s.param(DVector::zeros(2)).max_iters(iters))
-            .ctrlc(false)
-            .run()
-            .unwrap();
+        let res = execute(ScaledLinear(scale), solver, &[0.0; 2], iters);
         let iters = res.state.get_iter();
         let u = res.state.get_best_param().unwrap().clone();
         (res.solver, iters, u)
@@ -911,11 +921,7 @@ mod tests {
             .and_then(|s| s.with_xtol(0.1))
             .and_then(|s| s.with_gtol(0.0))
             .unwrap();
-        let res = Executor::new(CENTERED, solver)
-            .configure(|s| s.param(DVector::from_element(1, 0.5)).max_iters(100))
-            .ctrlc(false)
-            .run()
-            .unwrap();
+        let res = execute(CENTERED, solver, &[0.5], 100);
         let u = res.state.get_best_param().unwrap()[0];
         assert_eq!(
             res.solver.termination(),
@@ -1288,11 +1294,7 @@ mod tests {
 
     #[test]
     fn non_finite_trials_are_rejected() {
-        let res = Executor::new(NearNan, LevenbergMarquardt::new())
-            .configure(|s| s.param(DVector::from_vec(vec![0.0])).max_iters(100))
-            .ctrlc(false)
-            .run()
-            .unwrap();
+        let res = execute(NearNan, LevenbergMarquardt::new(), &[0.0], 100);
         let x = res.state.get_best_param().unwrap()[0];
         assert!((x - 0.75).abs() < 1e-10, "{x}");
         assert!(res.state.get_cost().is_finite());
@@ -1318,11 +1320,7 @@ mod tests {
         // Only a strictly lower cost is accepted: on a flat cost every trial is refused, the
         // damping grows until it gives up, and the start is kept.
         let solver = LevenbergMarquardt::new().with_xtol(0.0).unwrap();
-        let res = Executor::new(FLAT, solver)
-            .configure(|s| s.param(DVector::zeros(1)).max_iters(20))
-            .ctrlc(false)
-            .run()
-            .unwrap();
+        let res = execute(FLAT, solver, &[0.0], 20);
         assert_eq!(
             res.solver.termination(),
             Some(LmTermination::Stalled(StallReason::DampingExploded))
@@ -1336,11 +1334,7 @@ mod tests {
 
     #[test]
     fn a_start_with_non_finite_cost_stalls() {
-        let res = Executor::new(NearNan, LevenbergMarquardt::new())
-            .configure(|s| s.param(DVector::from_vec(vec![2.0])).max_iters(100))
-            .ctrlc(false)
-            .run()
-            .unwrap();
+        let res = execute(NearNan, LevenbergMarquardt::new(), &[2.0], 100);
         assert_eq!(
             res.solver.termination(),
             Some(LmTermination::Stalled(StallReason::NonFiniteStart))
@@ -1360,11 +1354,7 @@ mod tests {
         // With xtol = 0 a vanishing step is not taken for convergence, so the damping runs
         // away; with the default xtol the same run ends as converged by step (as in MINPACK).
         let solver = LevenbergMarquardt::new().with_xtol(0.0).unwrap();
-        let res = Executor::new(WRONG_JACOBIAN, solver)
-            .configure(|s| s.param(DVector::from_vec(vec![-1.2, 1.0])).max_iters(100))
-            .ctrlc(false)
-            .run()
-            .unwrap();
+        let res = execute(WRONG_JACOBIAN, solver, &[-1.2, 1.0], 100);
         assert_eq!(
             res.solver.termination(),
             Some(LmTermination::Stalled(StallReason::DampingExploded))
