@@ -730,32 +730,34 @@ mod tests {
         }
     }
 
-    /// Rosenbrock as least squares: r = (10 (y - x^2), 1 - x); minimum (1, 1) with zero cost.
-    #[derive(Clone)]
-    struct Rosenbrock;
+    /// A problem given by its residuals and the Jacobian it reports (which need not be theirs).
+    #[derive(Clone, Copy)]
+    struct Given {
+        r: fn(&DVector<f64>) -> DVector<f64>,
+        j: fn(&DVector<f64>) -> DMatrix<f64>,
+    }
 
-    impl Operator for Rosenbrock {
+    impl Operator for Given {
         type Param = DVector<f64>;
         type Output = DVector<f64>;
         fn apply(&self, p: &DVector<f64>) -> Result<DVector<f64>, Error> {
-            Ok(DVector::from_vec(vec![
-                10.0 * (p[1] - p[0] * p[0]),
-                1.0 - p[0],
-            ]))
+            Ok((self.r)(p))
         }
     }
 
-    impl Jacobian for Rosenbrock {
+    impl Jacobian for Given {
         type Param = DVector<f64>;
         type Jacobian = DMatrix<f64>;
         fn jacobian(&self, p: &DVector<f64>) -> Result<DMatrix<f64>, Error> {
-            Ok(DMatrix::from_row_slice(
-                2,
-                2,
-                &[-20.0 * p[0], 10.0, -1.0, 0.0],
-            ))
+            Ok((self.j)(p))
         }
     }
+
+    /// ROSENBROCK as least squares: r = (10 (y - x^2), 1 - x); minimum (1, 1) with zero cost.
+    const ROSENBROCK: Given = Given {
+        r: |p| DVector::from_vec(vec![10.0 * (p[1] - p[0] * p[0]), 1.0 - p[0]]),
+        j: |p| DMatrix::from_row_slice(2, 2, &[-20.0 * p[0], 10.0, -1.0, 0.0]),
+    };
 
     /// The solver run on `problem` from `start` for at most `iters` iterations.
     fn execute<P>(
@@ -776,7 +778,7 @@ mod tests {
     }
 
     fn run(solver: LevenbergMarquardt, start: [f64; 2]) -> (DVector<f64>, LevenbergMarquardt, u64) {
-        let res = execute(Rosenbrock, solver, &start, 200);
+        let res = execute(ROSENBROCK, solver, &start, 200);
         let iters = res.state.get_iter();
         (
             res.state.get_best_param().unwrap().clone(),
@@ -787,24 +789,10 @@ mod tests {
 
     /// r = ln(1 - x) - ln(1/4): the root x = 0.75 lies next to a region (x >= 1) where the
     /// residual is NaN; the first Gauss-Newton step from 0 lands there.
-    #[derive(Clone)]
-    struct NearNan;
-
-    impl Operator for NearNan {
-        type Param = DVector<f64>;
-        type Output = DVector<f64>;
-        fn apply(&self, p: &DVector<f64>) -> Result<DVector<f64>, Error> {
-            Ok(DVector::from_vec(vec![(1.0 - p[0]).ln() - 0.25f64.ln()]))
-        }
-    }
-
-    impl Jacobian for NearNan {
-        type Param = DVector<f64>;
-        type Jacobian = DMatrix<f64>;
-        fn jacobian(&self, p: &DVector<f64>) -> Result<DMatrix<f64>, Error> {
-            Ok(DMatrix::from_element(1, 1, -1.0 / (1.0 - p[0])))
-        }
-    }
+    const NEAR_NAN: Given = Given {
+        r: |p| DVector::from_vec(vec![(1.0 - p[0]).ln() - 0.25f64.ln()]),
+        j: |p| DMatrix::from_element(1, 1, -1.0 / (1.0 - p[0])),
+    };
 
     /// r = A u - b for an inconsistent system (least cost 1/3 at u = (1, 1)): the linear
     /// model of the cost is exact, so every step's actual decrease is the predicted one.
@@ -832,6 +820,16 @@ mod tests {
         }
     }
 
+    /// A solver with initial damping 1e-2 and the tolerances (ftol, xtol, gtol).
+    fn tuned((ftol, xtol, gtol): (f64, f64, f64)) -> LevenbergMarquardt {
+        LevenbergMarquardt::new()
+            .with_initial_damping(1e-2)
+            .and_then(|s| s.with_ftol(ftol))
+            .and_then(|s| s.with_xtol(xtol))
+            .and_then(|s| s.with_gtol(gtol))
+            .unwrap()
+    }
+
     /// The linear problem, residuals scaled by `scale`, from u = 0 with the tolerances given
     /// as (ftol, xtol, gtol): (solver, iterations, end point).
     fn scaled_linear_run(
@@ -839,13 +837,12 @@ mod tests {
         (ftol, xtol, gtol): (f64, f64, f64),
         iters: u64,
     ) -> (LevenbergMarquardt, u64, DVector<f64>) {
-        let solver = LevenbergMarquardt::new()
-            .with_initial_damping(1e-2)
-            .and_then(|s| s.with_ftol(ftol))
-            .and_then(|s| s.with_xtol(xtol))
-            .and_then(|s| s.with_gtol(gtol))
-            .unwrap();
-        let res = execute(ScaledLinear(scale), solver, &[0.0; 2], iters);
+        let res = execute(
+            ScaledLinear(scale),
+            tuned((ftol, xtol, gtol)),
+            &[0.0; 2],
+            iters,
+        );
         let iters = res.state.get_iter();
         let u = res.state.get_best_param().unwrap().clone();
         (res.solver, iters, u)
@@ -881,29 +878,6 @@ mod tests {
         );
     }
 
-    /// A problem given by its residuals and the Jacobian it reports (which need not be theirs).
-    #[derive(Clone, Copy)]
-    struct Given {
-        r: fn(&DVector<f64>) -> DVector<f64>,
-        j: fn(&DVector<f64>) -> DMatrix<f64>,
-    }
-
-    impl Operator for Given {
-        type Param = DVector<f64>;
-        type Output = DVector<f64>;
-        fn apply(&self, p: &DVector<f64>) -> Result<DVector<f64>, Error> {
-            Ok((self.r)(p))
-        }
-    }
-
-    impl Jacobian for Given {
-        type Param = DVector<f64>;
-        type Jacobian = DMatrix<f64>;
-        fn jacobian(&self, p: &DVector<f64>) -> Result<DMatrix<f64>, Error> {
-            Ok((self.j)(p))
-        }
-    }
-
     /// r = (u - 1, u + 1): least cost 1 at u = 0, where |u| is far below any xtol.
     const CENTERED: Given = Given {
         r: |p| DVector::from_vec(vec![p[0] - 1.0, p[0] + 1.0]),
@@ -915,13 +889,7 @@ mod tests {
         // From u = 0.5 the steps shrink with u towards the least cost at 0. Near 0 the test
         // |step| <= xtol (|u| + xtol) is |step| <= xtol^2 = 0.01, and the first step that
         // small ends the run; without the xtol^2 term no step could pass it near the origin.
-        let solver = LevenbergMarquardt::new()
-            .with_initial_damping(1e-2)
-            .and_then(|s| s.with_ftol(0.0))
-            .and_then(|s| s.with_xtol(0.1))
-            .and_then(|s| s.with_gtol(0.0))
-            .unwrap();
-        let res = execute(CENTERED, solver, &[0.5], 100);
+        let res = execute(CENTERED, tuned((0.0, 0.1, 0.0)), &[0.5], 100);
         let u = res.state.get_best_param().unwrap()[0];
         assert_eq!(
             res.solver.termination(),
@@ -1036,14 +1004,14 @@ mod tests {
     #[test]
     fn the_gain_ratio_and_the_damping_follow_their_definitions() {
         // Rosenbrock: many steps, some where the rule gives more than the floor factor 1/3.
-        let (checked, slowed, _) = check_steps(Rosenbrock, &[-1.2, 1.0], 1e-3);
+        let (checked, slowed, _) = check_steps(ROSENBROCK, &[-1.2, 1.0], 1e-3);
         assert!(
             checked >= 5 && slowed >= 1,
             "{checked} checked, {slowed} slowed"
         );
-        // NearNan from 0 with almost no damping: the Gauss-Newton step lands where r is NaN,
+        // NEAR_NAN from 0 with almost no damping: the Gauss-Newton step lands where r is NaN,
         // and lambda must rise through several rejected trials (nu = 2, 4, 8, not 2, 4, 6).
-        let (checked, _, most) = check_steps(NearNan, &[0.0], 1e-9);
+        let (checked, _, most) = check_steps(NEAR_NAN, &[0.0], 1e-9);
         assert!(
             checked >= 1 && most >= 3,
             "{checked} checked, at most {most} rejected"
@@ -1134,12 +1102,12 @@ mod tests {
         assert!(!was_accepted(&kv!("trials" => 3u64;)));
     }
 
-    /// Rosenbrock linearized at `u` as `next_iter` does it (no bounds).
+    /// ROSENBROCK linearized at `u` as `next_iter` does it (no bounds).
     fn rosenbrock_at(solver: &mut LevenbergMarquardt, u: &[f64]) -> Linearized {
         let u = DVector::from_vec(u.to_vec());
         let (r, j) = (
-            Rosenbrock.apply(&u).unwrap(),
-            Rosenbrock.jacobian(&u).unwrap(),
+            ROSENBROCK.apply(&u).unwrap(),
+            ROSENBROCK.jacobian(&u).unwrap(),
         );
         solver.scale = DVector::zeros(2);
         let d = solver.scaling(&j);
@@ -1183,7 +1151,7 @@ mod tests {
             let r_vv = DVector::from_vec(vec![-20.0 * du_x * du_x, 0.0]);
             let lhs = at.js.tr_mul(&at.js) + DMatrix::identity(2, 2) * lambda;
             let want = lhs.lu().solve(&-at.js.tr_mul(&r_vv)).unwrap();
-            let mut problem = Problem::new(Rosenbrock);
+            let mut problem = Problem::new(ROSENBROCK);
             let got = solver.acceleration(&mut problem, &at, &z).unwrap();
             let usable = 2.0 * want.norm() <= GEODESIC_ALPHA * z.norm();
             used[usize::from(usable)] = true;
@@ -1286,15 +1254,15 @@ mod tests {
         assert_eq!(accepted(1.0, 2e-3), None, "the actual decrease is large");
     }
 
-    /// Rosenbrock with the sign of its Jacobian flipped: no step ever goes downhill.
+    /// ROSENBROCK with the sign of its Jacobian flipped: no step ever goes downhill.
     const WRONG_JACOBIAN: Given = Given {
-        r: |p| Rosenbrock.apply(p).unwrap(),
-        j: |p| -Rosenbrock.jacobian(p).unwrap(),
+        r: |p| ROSENBROCK.apply(p).unwrap(),
+        j: |p| -ROSENBROCK.jacobian(p).unwrap(),
     };
 
     #[test]
     fn non_finite_trials_are_rejected() {
-        let res = execute(NearNan, LevenbergMarquardt::new(), &[0.0], 100);
+        let res = execute(NEAR_NAN, LevenbergMarquardt::new(), &[0.0], 100);
         let x = res.state.get_best_param().unwrap()[0];
         assert!((x - 0.75).abs() < 1e-10, "{x}");
         assert!(res.state.get_cost().is_finite());
@@ -1334,7 +1302,7 @@ mod tests {
 
     #[test]
     fn a_start_with_non_finite_cost_stalls() {
-        let res = execute(NearNan, LevenbergMarquardt::new(), &[2.0], 100);
+        let res = execute(NEAR_NAN, LevenbergMarquardt::new(), &[2.0], 100);
         assert_eq!(
             res.solver.termination(),
             Some(LmTermination::Stalled(StallReason::NonFiniteStart))
