@@ -13,8 +13,7 @@ use rrfit::search::cpu::{scale_pass, solve_scale, start_sums};
 const DELTA_OPT_TOL: f64 = 1e-3;
 
 /// ... where a broad lobe meets low outliers, within this fraction: there the passes end
-/// 0.4-0.5 % above the best (measured; a step that fails is halved, and without the halving
-/// they end 15-24 % above).
+/// 0.4-0.5 % above the best (measured).
 const DELTA_OUTLIER_TOL: f64 = 1e-2;
 
 /// Noise-free data of a known scale: the solve lands on it to this accuracy in ln rho.

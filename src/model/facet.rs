@@ -161,7 +161,7 @@ pub fn ln_t2_channel(
 mod tests {
     use super::*;
 
-    /// How far the coefficients move between theta_s = 0 and 1e-9 rad (first order in the
+    /// How far the coefficients move between theta = 0 and 1e-9 rad (first order in the
     /// angle).
     const LIMIT_TOL: f64 = 1e-8;
 
@@ -170,13 +170,13 @@ mod tests {
         // At theta_s = 0, w_s x z = 0 and s_out falls back to (sin ps, -cos ps, 0), the limit
         // of unit(w_s x z) as theta_s -> 0 at azimuth ps; off the multiples of 90 degrees a
         // wrong sign there would swap part of ss into sp.
-        let ti = 30f64.to_radians();
-        let w_i = [-ti.sin(), 0.0, ti.cos()];
+        let w_i = |ti: f64| [-ti.sin(), 0.0, ti.cos()];
         for ps_deg in [0.0, 45.0, 120.0, 200.0, 300.0] {
             let (sin_ps, cos_ps) = f64::to_radians(ps_deg).sin_cos();
             let w_s = |ts: f64| [ts.sin() * cos_ps, ts.sin() * sin_ps, ts.cos()];
-            let at_zero = facet_coefficients(w_i, w_s(0.0), (cos_ps, sin_ps));
-            let near = facet_coefficients(w_i, w_s(1e-9), (cos_ps, sin_ps));
+            let ti = 30f64.to_radians();
+            let at_zero = facet_coefficients(w_i(ti), w_s(0.0), (cos_ps, sin_ps));
+            let near = facet_coefficients(w_i(ti), w_s(1e-9), (cos_ps, sin_ps));
             for (a, b) in at_zero.iter().flatten().zip(near.iter().flatten()) {
                 assert!(
                     (a - b).abs() < LIMIT_TOL,
@@ -185,7 +185,6 @@ mod tests {
             }
         }
         // At theta_i = 0 likewise s_in falls back to (0, -1, 0), the limit as theta_i -> 0.
-        let w_i = |ti: f64| [-ti.sin(), 0.0, ti.cos()];
         let w_s = [0.3, 0.4, (1.0f64 - 0.25).sqrt()];
         let at_zero = facet_coefficients(w_i(0.0), w_s, (0.6, 0.8));
         let near = facet_coefficients(w_i(1e-9), w_s, (0.6, 0.8));

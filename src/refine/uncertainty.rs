@@ -347,6 +347,7 @@ mod tests {
     use std::sync::Arc;
 
     use super::*;
+    use crate::model::params::{Q, RHO_D};
     use crate::model::{Channel, ModelSpec, ParamSpace};
     use crate::synth::{SynthSpec, eval_points, generate};
 
@@ -466,8 +467,8 @@ mod tests {
         };
         let u = uncertainty(&fp, &p);
         for (i, message) in [
-            (3, "q = 5 is at its lower bound"),
-            (0, "rho_d = 1 is at its upper bound"),
+            (Q, "q = 5 is at its lower bound"),
+            (RHO_D, "rho_d = 1 is at its upper bound"),
         ] {
             assert_eq!(u.stderr[i], None, "{}", PARAM_NAMES[i]);
             assert!(
@@ -478,13 +479,18 @@ mod tests {
         }
     }
 
-    /// (s^2 / 4) H^-1 M H^-1 by explicit inverses, from the unweighted problem's Jacobian.
-    fn explicit_stderr(fp: &FitProblem, p: &Params, w: &[f64]) -> ([f64; 6], DMatrix<f64>) {
-        let plain = FitProblem {
+    /// `fp` without its weights and soft-L1 transform: the model residuals and their J.
+    fn plain(fp: &FitProblem) -> FitProblem {
+        FitProblem {
             weights: None,
             soft_l1: None,
             ..fp.clone()
-        };
+        }
+    }
+
+    /// (s^2 / 4) H^-1 M H^-1 by explicit inverses, from the unweighted problem's Jacobian.
+    fn explicit_stderr(fp: &FitProblem, p: &Params, w: &[f64]) -> ([f64; 6], DMatrix<f64>) {
+        let plain = plain(fp);
         let j = plain.jacobian_physical(p);
         let r = plain.residuals(p);
         let s = sparsity(r.as_slice(), 6).expect("a sparsity");
@@ -500,12 +506,7 @@ mod tests {
     /// The condition number of J^T W J after its columns are scaled to unit diagonal, by an
     /// SVD of the explicitly formed matrix (its eigenvalues).
     fn equilibrated_condition(fp: &FitProblem, p: &Params, w: &[f64]) -> f64 {
-        let plain = FitProblem {
-            weights: None,
-            soft_l1: None,
-            ..fp.clone()
-        };
-        let j = plain.jacobian_physical(p);
+        let j = plain(fp).jacobian_physical(p);
         let wm = DMatrix::from_diagonal(&DVector::from_column_slice(w));
         let h = j.transpose() * &wm * &j;
         let d = DMatrix::from_fn(6, 6, |a, b| h[(a, b)] / (h[(a, a)] * h[(b, b)]).sqrt());
@@ -533,7 +534,6 @@ mod tests {
         // (3^2 + 2^2 4^2) / 5^2 = 73 / 25, in the scaled coordinate of rho_d.
         assert!((cov[(0, 0)] - 73.0 / 25.0).abs() < 1e-13, "{cov}");
         assert_eq!([cov[(0, 1)], cov[(1, 0)], cov[(1, 1)]], [0.0; 3]);
-        // A J of zeros: singular in every direction, never a 0 / 0 condition.
         assert_eq!(correlations(&cov, &[0, 1]), vec![], "rho_s has no variance");
         let swapped = DMatrix::from_fn(2, 2, |a, b| cov[(1 - a, 1 - b)]);
         assert_eq!(
@@ -541,6 +541,7 @@ mod tests {
             vec![],
             "nor when it comes first"
         );
+        // A J of zeros: singular in every direction, never a 0 / 0 condition.
         let zeros = scaled_inverse(&DMatrix::zeros(3, 2), &[1.0; 3], &[0, 1], &mut messages);
         assert_eq!(zeros.condition, f64::INFINITY);
         assert_eq!(zeros.unconstrained, vec![true, true]);
