@@ -1,13 +1,16 @@
 //! The CPU twin of `shaders/search.wgsl`, in f64 with rayon: the same tables, the same
-//! candidates, the same scale solve, the same per-workgroup reduction.
+//! candidates, the same scale solve (its sums over the points taken four at a time, `lanes`),
+//! the same per-workgroup reduction.
 
 use rayon::prelude::*;
+use wide::{CmpGe, f64x4};
 
-use crate::model::brdf::{linear_scales, ln_f_weight, ln_index_term, scale_step};
+use crate::model::brdf::{linear_scales, ln_index_term, scale_step};
 use crate::model::distribution::{ln_d_consts, ln_d_point};
 use crate::model::params::{KAPPA, N, Q, RHO_D, RHO_S, S};
 use crate::model::q::eps_minus_one;
 
+use super::lanes::{self, Sums};
 use super::plan::SearchPlan;
 use super::sequence::{GROUP_INDEX, GROUP_SHAPE};
 use super::{Scored, SearchProblem, WORKGROUP};
@@ -81,26 +84,27 @@ pub fn scale_pass(
     v: f64,
     eta: f64,
 ) -> (f64, [f64; 3], [f64; 2]) {
-    let mut l1 = 0.0;
-    let mut h = [0.0; 3];
-    let mut g = [0.0; 2];
-    for p in 0..a.len() {
-        let (ln_f, ws) = ln_f_weight(a[p] + u, b[p] + v);
-        let r = ln_f - y[p];
-        l1 += r.abs();
+    let (u, v, floor) = (f64x4::splat(u), f64x4::splat(v), f64x4::splat(eta));
+    let one = f64x4::ONE;
+    let mut sums = Sums::<6>::new();
+    for p in (0..a.len()).step_by(lanes::WIDTH) {
+        let (ln_f, ws) = lanes::ln_f_weight(lanes::load(a, p) + u, lanes::load(b, p) + v);
+        let r = ln_f - lanes::load(y, p);
         let w = if eta > 0.0 {
-            1.0 / r.abs().max(eta)
+            one / r.abs().max(floor)
         } else {
-            1.0
+            one
         };
-        let wd = 1.0 - ws;
-        h[0] += w * ws * ws;
-        h[1] += w * ws * wd;
-        h[2] += w * wd * wd;
-        g[0] += w * ws * r;
-        g[1] += w * wd * r;
+        let wd = one - ws;
+        let (wws, wwd) = (w * ws, w * wd);
+        sums.add(
+            [r.abs(), wws * ws, wws * wd, wwd * wd, wws * r, wwd * r],
+            p,
+            a.len(),
+        );
     }
-    (l1, h, g)
+    let [l1, h0, h1, h2, g0, g1] = sums.totals();
+    (l1, [h0, h1, h2], [g0, g1])
 }
 
 /// The start of the scale solve over a row: the sums of `linear_scales` with each free
@@ -113,21 +117,25 @@ pub fn start_sums(
     (us, vs): (f64, f64),
     free: [bool; 2],
 ) -> [f64; 6] {
-    let mut m = [0.0; 6];
-    for p in 0..a.len() {
-        let ps = (a[p] + us - y[p]).exp();
-        let pd = (b[p] + vs - y[p]).exp();
-        let t = 1.0 - if free[0] { 0.0 } else { ps } - if free[1] { 0.0 } else { pd };
-        let ps = if free[0] { ps } else { 0.0 };
-        let pd = if free[1] { pd } else { 0.0 };
-        m[0] += ps * ps;
-        m[1] += ps * pd;
-        m[2] += pd * pd;
-        m[3] += ps * t;
-        m[4] += pd * t;
-        m[5] += t * t;
+    let (us, vs) = (f64x4::splat(us), f64x4::splat(vs));
+    let mask = |free: bool| f64x4::splat(if free { 1.0 } else { 0.0 }).cmp_ge(f64x4::ONE);
+    let (free_s, free_d) = (mask(free[0]), mask(free[1]));
+    let zero = f64x4::ZERO;
+    let mut sums = Sums::<6>::new();
+    for p in (0..a.len()).step_by(lanes::WIDTH) {
+        let y = lanes::load(y, p);
+        let ps = lanes::exp(lanes::load(a, p) + us - y);
+        let pd = lanes::exp(lanes::load(b, p) + vs - y);
+        let t = f64x4::ONE - free_s.blend(zero, ps) - free_d.blend(zero, pd);
+        let ps = free_s.blend(ps, zero);
+        let pd = free_d.blend(pd, zero);
+        sums.add(
+            [ps * ps, ps * pd, pd * pd, ps * t, pd * t, t * t],
+            p,
+            a.len(),
+        );
     }
-    m
+    sums.totals()
 }
 
 /// The scale (rho_s, rho_d) of one row that minimizes delta, within the bounds: f is linear in

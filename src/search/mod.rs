@@ -3,6 +3,7 @@
 
 pub mod cpu;
 pub mod gpu;
+pub mod lanes;
 pub mod plan;
 pub(crate) mod sequence;
 pub mod subset;
