@@ -465,6 +465,40 @@ fn with_rho_s_held_the_solve_still_fits_rho_d() {
     }
 }
 
+/// A held scale far from the truth enters the linear start at its value, not at its envelope
+/// (where the start of the free scale would be aimed at data that the held term does not
+/// leave): on these noise-free rows, found by a scan with the envelope put in by hand, the
+/// solve ends at the least delta that the held value allows; from the envelope 0.66-0.73 %
+/// above it.
+#[test]
+fn a_held_scale_enters_the_start_at_its_value() {
+    let (ln_s, ln_d) = (-3.0f64, -2.0f64);
+    for (width, held_s, factor) in [(0.2, true, 30.0), (0.7, false, 0.3)] {
+        let (a, b) = row(width);
+        let y = data(&a, &b, ln_s, ln_d);
+        let (name, held) = if held_s {
+            ("rho_s", factor * ln_s.exp())
+        } else {
+            ("rho_d", factor * ln_d.exp())
+        };
+        let space = ParamSpace::default()
+            .with_fixed(&format!("{name}={held}"))
+            .expect("fix");
+        let f = solve_scale(&SearchPlan::new(&space, 1 << 8, 1), &a, &b, &y);
+        // ln f is symmetric in the two terms: the line over ln rho_s is the line over ln
+        // rho_d with the bases swapped.
+        let best = if held_s {
+            line_minimum(&a, &b, &y, held.ln(), ln_d)
+        } else {
+            line_minimum(&b, &a, &y, held.ln(), ln_s)
+        };
+        assert!(
+            f.delta <= best * (1.0 + DELTA_OPT_TOL),
+            "width {width}, {name} held at {factor} x the truth: {f:?}, best delta {best}"
+        );
+    }
+}
+
 #[test]
 fn the_solve_sees_the_data_only_through_y_minus_the_bases() {
     // ln f - y is unchanged when A, B and y move by one constant: so is the solve's answer,
