@@ -3,14 +3,14 @@
 //! the same per-workgroup reduction.
 
 use rayon::prelude::*;
-use wide::{CmpGe, f64x4};
+use wide::f64x4;
 
 use crate::model::brdf::{linear_scales, ln_index_term, scale_step};
 use crate::model::distribution::{ln_d_consts, ln_d_point};
 use crate::model::params::{KAPPA, N, Q, RHO_D, RHO_S, S};
 use crate::model::q::eps_minus_one;
 
-use super::lanes::{self, Sums};
+use super::lanes;
 use super::plan::SearchPlan;
 use super::sequence::{GROUP_INDEX, GROUP_SHAPE};
 use super::{Scored, SearchProblem, WORKGROUP};
@@ -86,8 +86,7 @@ pub fn scale_pass(
 ) -> (f64, [f64; 3], [f64; 2]) {
     let (u, v, floor) = (f64x4::splat(u), f64x4::splat(v), f64x4::splat(eta));
     let one = f64x4::ONE;
-    let mut sums = Sums::<6>::new();
-    for p in (0..a.len()).step_by(lanes::WIDTH) {
+    let [l1, h0, h1, h2, g0, g1] = lanes::sum_points(a.len(), |p| {
         let (ln_f, ws) = lanes::ln_f_weight(lanes::load(a, p) + u, lanes::load(b, p) + v);
         let r = ln_f - lanes::load(y, p);
         let w = if eta > 0.0 {
@@ -97,13 +96,8 @@ pub fn scale_pass(
         };
         let wd = one - ws;
         let (wws, wwd) = (w * ws, w * wd);
-        sums.add(
-            [r.abs(), wws * ws, wws * wd, wwd * wd, wws * r, wwd * r],
-            p,
-            a.len(),
-        );
-    }
-    let [l1, h0, h1, h2, g0, g1] = sums.totals();
+        [r.abs(), wws * ws, wws * wd, wwd * wd, wws * r, wwd * r]
+    });
     (l1, [h0, h1, h2], [g0, g1])
 }
 
@@ -118,24 +112,18 @@ pub fn start_sums(
     free: [bool; 2],
 ) -> [f64; 6] {
     let (us, vs) = (f64x4::splat(us), f64x4::splat(vs));
-    let mask = |free: bool| f64x4::splat(if free { 1.0 } else { 0.0 }).cmp_ge(f64x4::ONE);
-    let (free_s, free_d) = (mask(free[0]), mask(free[1]));
     let zero = f64x4::ZERO;
-    let mut sums = Sums::<6>::new();
-    for p in (0..a.len()).step_by(lanes::WIDTH) {
+    // A held term's basis goes into the target, a free one's into the fit.
+    let held = |free: bool, basis: f64x4| if free { zero } else { basis };
+    let fitted = |free: bool, basis: f64x4| if free { basis } else { zero };
+    lanes::sum_points(a.len(), |p| {
         let y = lanes::load(y, p);
         let ps = lanes::exp(lanes::load(a, p) + us - y);
         let pd = lanes::exp(lanes::load(b, p) + vs - y);
-        let t = f64x4::ONE - free_s.blend(zero, ps) - free_d.blend(zero, pd);
-        let ps = free_s.blend(ps, zero);
-        let pd = free_d.blend(pd, zero);
-        sums.add(
-            [ps * ps, ps * pd, pd * pd, ps * t, pd * t, t * t],
-            p,
-            a.len(),
-        );
-    }
-    sums.totals()
+        let t = f64x4::ONE - held(free[0], ps) - held(free[1], pd);
+        let (ps, pd) = (fitted(free[0], ps), fitted(free[1], pd));
+        [ps * ps, ps * pd, pd * pd, ps * t, pd * t, t * t]
+    })
 }
 
 /// The scale (rho_s, rho_d) of one row that minimizes delta, within the bounds: f is linear in

@@ -50,45 +50,27 @@ fn live_lanes(live: usize) -> f64x4 {
     f64x4::from(v).cmp_ge(f64x4::ONE)
 }
 
-/// N sums over points taken four at a time, each in four lanes.
-pub struct Sums<const N: usize>([f64x4; N]);
-
-impl<const N: usize> Sums<N> {
-    /// N sums of zero.
-    pub fn new() -> Self {
-        Self([f64x4::ZERO; N])
-    }
-
-    /// Adds the terms of the points from `start` of `len` points; lanes past the end are left
-    /// out.
-    #[inline(always)]
-    pub fn add(&mut self, terms: [f64x4; N], start: usize, len: usize) {
+/// The N sums over `len` points of the terms that `terms(start)` gives for the four points
+/// from `start`: each sum kept in four lanes, the lanes past the end left out, and the lanes
+/// added in one fixed order at the end, (x0 + x1) + (x2 + x3).
+#[inline(always)]
+pub fn sum_points<const N: usize>(
+    len: usize,
+    mut terms: impl FnMut(usize) -> [f64x4; N],
+) -> [f64; N] {
+    let mut acc = [f64x4::ZERO; N];
+    for start in (0..len).step_by(WIDTH) {
+        let t = terms(start);
         let live = len - start;
-        if live >= WIDTH {
-            for (acc, t) in self.0.iter_mut().zip(terms) {
-                *acc += t;
-            }
-        } else {
-            let mask = live_lanes(live);
-            for (acc, t) in self.0.iter_mut().zip(terms) {
-                *acc += mask.blend(t, f64x4::ZERO);
-            }
+        let mask = (live < WIDTH).then(|| live_lanes(live));
+        for (acc, t) in acc.iter_mut().zip(t) {
+            *acc += mask.map_or(t, |m| m.blend(t, f64x4::ZERO));
         }
     }
-
-    /// Each sum's lanes added in one fixed order, (x0 + x1) + (x2 + x3).
-    pub fn totals(&self) -> [f64; N] {
-        self.0.map(|x| {
-            let v = x.to_array();
-            (v[0] + v[1]) + (v[2] + v[3])
-        })
-    }
-}
-
-impl<const N: usize> Default for Sums<N> {
-    fn default() -> Self {
-        Self::new()
-    }
+    acc.map(|x| {
+        let v = x.to_array();
+        (v[0] + v[1]) + (v[2] + v[3])
+    })
 }
 
 #[inline(always)]
@@ -101,9 +83,10 @@ fn from_bits(x: u64x4) -> f64x4 {
     bytemuck::cast(x)
 }
 
-/// e^x: `wide`'s exp (Cody-Waite reduction, a degree-13 polynomial) where it is exact, that is
-/// for a vector whose lanes are all within the normal range or below e^x's underflow to 0; a
-/// vector with a lane that is NaN, +inf or past those goes to `f64::exp` lane by lane.
+/// e^x: `wide`'s exp (Cody-Waite reduction, a degree-13 polynomial) where it agrees with
+/// libm's, that is for a vector whose lanes are all within the normal range or below e^x's
+/// underflow to 0; a vector with a lane that is NaN, +inf or past those goes to `f64::exp`
+/// lane by lane.
 #[inline(always)]
 pub fn exp(x: f64x4) -> f64x4 {
     let zero = x.cmp_lt(f64x4::splat(EXP_ZERO_BELOW));
@@ -114,20 +97,10 @@ pub fn exp(x: f64x4) -> f64x4 {
     zero.blend(f64x4::ZERO, x.exp())
 }
 
-/// ln x: x = 2^e m with m in [sqrt(1/2), sqrt(2)), ln m = 2 atanh(s) with s = (m - 1) / (m + 1)
-/// (|s| <= 0.172) by its series to s^19 (truncation below 3e-17). A vector with a lane that is
-/// not a positive normal number goes to `f64::ln` lane by lane. (`wide`'s own ln carries ln 2
-/// to f32's precision: 1.6e-13 off in ln 1.5.)
-#[inline(always)]
-pub fn ln(x: f64x4) -> f64x4 {
-    let normal = x.cmp_ge(f64x4::splat(f64::MIN_POSITIVE)) & x.cmp_le(f64x4::splat(f64::MAX));
-    if normal.move_mask() != 0b1111 {
-        return each_lane(x, f64::ln);
-    }
-    ln_normal(x)
-}
-
-/// `ln` of lanes that are all positive normal numbers.
+/// ln x of lanes that are all positive normal numbers: x = 2^e m with m in [sqrt(1/2),
+/// sqrt(2)), ln m = 2 atanh(s) with s = (m - 1) / (m + 1) (|s| <= 0.172) by its series to s^19
+/// (truncation below 3e-17). (`wide`'s own ln carries ln 2 to f32's precision: 1.6e-13 off in
+/// ln 1.5.)
 #[inline(always)]
 fn ln_normal(x: f64x4) -> f64x4 {
     let b = bits(x);
@@ -155,8 +128,7 @@ fn atanh_series(z: f64x4) -> f64x4 {
     low + z4 * (high + z4 * c[8])
 }
 
-/// Each lane by the scalar function: the rare vectors with a lane outside the polynomials'
-/// range.
+/// Each lane by the scalar function: the rare vectors with a lane outside exp's fast range.
 #[cold]
 #[inline(never)]
 fn each_lane(x: f64x4, f: fn(f64) -> f64) -> f64x4 {
@@ -228,15 +200,16 @@ mod tests {
             let m = 1.0 + f64::from(k) / 200_000.0;
             for scale in [1.0, 0.5, 2.0f64.powi(-1000), 2.0f64.powi(1000)] {
                 let x = m * scale;
-                let u = ulps(each(x, ln), x.ln());
+                let u = ulps(each(x, ln_normal), x.ln());
                 assert!(u <= LN_ULPS, "ln({x}): {u} ulp");
             }
         }
-        assert_eq!(each(1.0, ln), 0.0);
-        assert_eq!(each(0.0, ln), f64::NEG_INFINITY);
-        assert_eq!(each(f64::INFINITY, ln), f64::INFINITY);
-        assert_eq!(each(1e-310, ln), 1e-310f64.ln(), "a subnormal argument");
-        assert!(each(-1.0, ln).is_nan() && each(f64::NAN, ln).is_nan());
+        assert_eq!(each(1.0, ln_normal), 0.0);
+        let tiny = f64::MIN_POSITIVE;
+        assert!(
+            ulps(each(tiny, ln_normal), tiny.ln()) <= LN_ULPS,
+            "the least normal"
+        );
     }
 
     #[test]
@@ -268,13 +241,12 @@ mod tests {
         let x = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0];
         assert_eq!(load(&x, 4).to_array(), [5.0, 6.0, 0.0, 0.0]);
         assert_eq!(load(&x, 0).to_array(), [1.0, 2.0, 3.0, 4.0]);
-        let mut sums = Sums::<1>::new();
-        for start in (0..x.len()).step_by(WIDTH) {
-            // Padding of 100 would show in the total.
-            let padded = load(&x, start)
-                + live_lanes(x.len() - start).blend(f64x4::ZERO, f64x4::splat(100.0));
-            sums.add([padded], start, x.len());
-        }
-        assert_eq!(sums.totals(), [21.0]);
+        let sums =
+            sum_points(x.len(), |start| {
+                // Padding of 100 would show in the total.
+                [load(&x, start)
+                    + live_lanes(x.len() - start).blend(f64x4::ZERO, f64x4::splat(100.0))]
+            });
+        assert_eq!(sums, [21.0]);
     }
 }

@@ -3,7 +3,7 @@
 
 pub mod cpu;
 pub mod gpu;
-pub mod lanes;
+pub(crate) mod lanes;
 pub mod plan;
 pub(crate) mod sequence;
 pub mod subset;
