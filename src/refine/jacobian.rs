@@ -108,8 +108,19 @@ impl DerivativesAt {
 
     /// ln f and its derivatives at one point.
     pub fn at(&mut self, channel: Channel, pt: &PointTerms) -> LnFDerivatives {
-        let (spec, p) = (self.spec, self.p);
         let parts = self.model.parts(channel, pt);
+        self.at_parts(channel, pt, parts)
+    }
+
+    /// `at` from the model's parts at the point (`ModelAt::parts` of the same parameters),
+    /// formed already: the same values.
+    pub fn at_parts(
+        &mut self,
+        channel: Channel,
+        pt: &PointTerms,
+        parts: LnFParts,
+    ) -> LnFDerivatives {
+        let (spec, p) = (self.spec, self.p);
         let LnFParts {
             ln_d,
             ln_1p_u,

@@ -156,7 +156,7 @@ pub fn refine(problem: &FitProblem, start: Params, config: &LmConfig) -> LmOutco
     let u0 = problem.to_internal(&start);
     let finish =
         |params: Params, iterations, evaluations, stop, trace: Vec<(f64, DVector<f64>, f64)>| {
-            let final_delta = problem.delta(&params);
+            let (final_delta, cost) = problem.delta_and_cost(&params);
             // The best point of the path by the trace's deltas; its delta is then formed exactly
             // (`log_error`), so that the reported figure never carries the trace's rounding.
             let mut best_iterate = (params, final_delta);
@@ -175,7 +175,7 @@ pub fn refine(problem: &FitProblem, start: Params, config: &LmConfig) -> LmOutco
                 params,
                 best_iterate,
                 log_error: final_delta,
-                cost: problem.cost(&params),
+                cost,
                 iterations,
                 evaluations,
                 stop,
@@ -208,7 +208,7 @@ pub fn refine(problem: &FitProblem, start: Params, config: &LmConfig) -> LmOutco
         weights: problem.weights.clone(),
         points: Arc::clone(&trace),
     };
-    let result = Executor::new(problem, solver)
+    let result = Executor::new(problem::Remembering::new(problem), solver)
         .configure(|state| state.param(u0.clone()).max_iters(config.max_iters))
         .add_observer(observer, ObserverMode::Always)
         .ctrlc(false)

@@ -47,6 +47,7 @@
 //! Fixed parameters are not coordinates at all; a free parameter whose box is a single point
 //! (or empty) is treated as fixed at its lower bound.
 
+use std::cell::RefCell;
 use std::sync::Arc;
 
 use argmin::core::{Error, Jacobian, Operator};
@@ -54,8 +55,8 @@ use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 
 use super::jacobian::{DerivativesAt, ln_f_gradient};
-use crate::model::brdf::ModelAt;
 use crate::model::brdf::abs_log_error;
+use crate::model::brdf::{LnFParts, ModelAt};
 use crate::model::params::KAPPA;
 use crate::model::{EvalPoint, ModelSpec, ParamSpace, Params, log_error};
 
@@ -63,6 +64,19 @@ use crate::model::{EvalPoint, ModelSpec, ParamSpace, Params, log_error};
 fn cost_of_residuals(r: &DVector<f64>) -> f64 {
     let c = 0.5 * r.norm_squared();
     if c.is_finite() { c } else { f64::INFINITY }
+}
+
+/// The mean of delta's terms |ln f_k - ln x_k| (weighted ones too), summed in order as
+/// `log_error` sums them: +inf once the sum is not finite.
+fn mean_of_terms(terms: &[f64]) -> f64 {
+    let mut sum = 0.0;
+    for &a in terms {
+        sum += a;
+        if !sum.is_finite() {
+            return f64::INFINITY;
+        }
+    }
+    sum / terms.len() as f64
 }
 
 /// Problems of at least this many points evaluate their residuals, Jacobian and delta in
@@ -237,14 +251,7 @@ impl FitProblem {
                 w.map_or(a, |w| w[k] * a)
             },
         );
-        let mut sum = 0.0;
-        for a in terms {
-            sum += a;
-            if !sum.is_finite() {
-                return f64::INFINITY;
-            }
-        }
-        sum / self.points.len() as f64
+        mean_of_terms(&terms)
     }
 
     /// f(state, k, point) at every point in order, with `init()` as the state (a `ModelAt` or
@@ -394,13 +401,26 @@ impl FitProblem {
     pub fn residuals(&self, p: &Params) -> DVector<f64> {
         DVector::from_vec(self.map_points(
             || ModelAt::new(self.spec, p),
-            |model, k, pt| {
-                self.root_weight(k)
-                    * self
-                        .transform(model.ln_f(pt.channel, &pt.terms) - pt.ln_x)
-                        .0
-            },
+            |model, k, pt| self.residual(k, model.ln_f(pt.channel, &pt.terms)),
         ))
+    }
+
+    /// The solver's residual of point k where the model gives ln f.
+    fn residual(&self, k: usize, ln_f: f64) -> f64 {
+        self.root_weight(k) * self.transform(ln_f - self.points[k].ln_x).0
+    }
+
+    /// `residuals` and the model's parts at every point they are formed from.
+    fn residuals_and_parts(&self, p: &Params) -> (DVector<f64>, Vec<LnFParts>) {
+        let rows = self.map_points(
+            || ModelAt::new(self.spec, p),
+            |model, k, pt| {
+                let parts = model.parts(pt.channel, &pt.terms);
+                (self.residual(k, parts.ln_f), parts)
+            },
+        );
+        let (r, parts): (Vec<f64>, Vec<LnFParts>) = rows.into_iter().unzip();
+        (DVector::from_vec(r), parts)
     }
 
     /// 0.5 sum r_k^2 (+inf when the model is not finite somewhere).
@@ -408,17 +428,25 @@ impl FitProblem {
         cost_of_residuals(&self.residuals(p))
     }
 
-    /// (`delta`, `cost`) from one evaluation of the model where the residuals are plain
-    /// (no soft-L1 transform, no weights): the same values, bit for bit, as the two calls.
+    /// (`delta`, `cost`) from one evaluation of the model: the same values, bit for bit, as
+    /// the two calls.
     pub fn delta_and_cost(&self, p: &Params) -> (f64, f64) {
-        if self.soft_l1.is_some() || self.weights.is_some() || self.points.is_empty() {
+        if self.points.is_empty() {
             return (self.delta(p), self.cost(p));
         }
-        let r = self.residuals(p);
-        // Plain residuals: |r_k| summed in order, +inf at a non-finite one, as `log_error`.
+        let w = self.weights.as_deref();
+        let rows = self.map_points(
+            || ModelAt::new(self.spec, p),
+            |model, k, pt| {
+                let ln_f = model.ln_f(pt.channel, &pt.terms);
+                let a = abs_log_error(ln_f, pt.ln_x);
+                (w.map_or(a, |w| w[k] * a), self.residual(k, ln_f))
+            },
+        );
+        let (terms, r): (Vec<f64>, Vec<f64>) = rows.into_iter().unzip();
         (
-            weighted_delta_of_residuals(None, None, &r),
-            cost_of_residuals(&r),
+            mean_of_terms(&terms),
+            cost_of_residuals(&DVector::from_vec(r)),
         )
     }
 
@@ -437,6 +465,12 @@ impl FitProblem {
 
     /// d r_k / d u_j in the internal coordinates of the free parameters (N x p).
     pub fn jacobian_internal(&self, u: &DVector<f64>) -> DMatrix<f64> {
+        self.jacobian_with(u, None)
+    }
+
+    /// `jacobian_internal`, from the model's parts at every point where they are formed
+    /// already (`residuals_and_parts` at the same u): the same values.
+    fn jacobian_with(&self, u: &DVector<f64>, parts: Option<&[LnFParts]>) -> DMatrix<f64> {
         let p = self.to_params(u);
         let a = p.to_array();
         let free = self.free();
@@ -449,7 +483,10 @@ impl FitProblem {
         let rows = self.map_points(
             || DerivativesAt::new(self.spec, &p),
             |at, k, pt| {
-                let d = at.at(pt.channel, &pt.terms);
+                let d = match parts {
+                    Some(parts) => at.at_parts(pt.channel, &pt.terms, parts[k]),
+                    None => at.at(pt.channel, &pt.terms),
+                };
                 let w = self.transform(d.ln_f - pt.ln_x).1 * self.root_weight(k);
                 let mut row = [0.0; 6];
                 for (c, &i) in free.iter().enumerate() {
@@ -484,22 +521,112 @@ impl Jacobian for FitProblem {
     }
 }
 
-/// A borrowed problem is a problem too, so `refine` can hand argmin's `Executor` (which takes
-/// its problem by value) a reference instead of a copy of the points.
-impl Operator for &FitProblem {
+/// One refinement's view of a problem, for argmin's `Executor` (which takes its problem by
+/// value): borrowed, not a copy of the points, and keeping the model's parts at every point
+/// from the last residuals it formed, so that the Jacobian at that same u (the solver asks for
+/// it right after the residuals of its start and of each accepted trial) does not form the
+/// model again. The values are those of `FitProblem`'s own `apply` and `jacobian`.
+pub(crate) struct Remembering<'a> {
+    problem: &'a FitProblem,
+    last: RefCell<Option<(DVector<f64>, Vec<LnFParts>)>>,
+}
+
+impl<'a> Remembering<'a> {
+    pub(crate) fn new(problem: &'a FitProblem) -> Self {
+        Self {
+            problem,
+            last: RefCell::new(None),
+        }
+    }
+}
+
+impl Operator for Remembering<'_> {
     type Param = DVector<f64>;
     type Output = DVector<f64>;
 
     fn apply(&self, u: &DVector<f64>) -> Result<DVector<f64>, Error> {
-        (**self).apply(u)
+        let (r, parts) = self.problem.residuals_and_parts(&self.problem.to_params(u));
+        *self.last.borrow_mut() = Some((u.clone(), parts));
+        Ok(r)
     }
 }
 
-impl Jacobian for &FitProblem {
+impl Jacobian for Remembering<'_> {
     type Param = DVector<f64>;
     type Jacobian = DMatrix<f64>;
 
     fn jacobian(&self, u: &DVector<f64>) -> Result<DMatrix<f64>, Error> {
-        (**self).jacobian(u)
+        // Bit for bit the same u: the same parameters, so the same parts.
+        let same = |v: &DVector<f64>| {
+            v.len() == u.len()
+                && v.iter()
+                    .zip(u.iter())
+                    .all(|(a, b)| a.to_bits() == b.to_bits())
+        };
+        let last = self.last.borrow_mut().take();
+        let parts = last
+            .as_ref()
+            .filter(|(v, _)| same(v))
+            .map(|(_, p)| p.as_slice());
+        Ok(self.problem.jacobian_with(u, parts))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{Channel, Geometry, PointTerms, ln_f};
+
+    /// Two incidences, ss and pp, in and out of the plane, ln x off the model by a wave.
+    fn problem() -> FitProblem {
+        let spec = ModelSpec::default();
+        let truth = Params::from_array([0.05, 2.0, 0.15, 2.5, 1.6, 0.05]);
+        let mut points = Vec::new();
+        for (k, ts) in (-80..=80).step_by(5).enumerate() {
+            for (ti, phi, channel) in [(20.0, 0.0, Channel::Ss), (50.0, 30.0, Channel::Pp)] {
+                let terms = PointTerms::new(Geometry::from_degrees(ti, ts as f64, phi));
+                let ln_x = ln_f(spec, &truth, channel, &terms) + 0.1 * (k as f64).sin();
+                points.push(EvalPoint {
+                    terms,
+                    channel,
+                    ln_x,
+                });
+            }
+        }
+        FitProblem {
+            soft_l1: Some(0.05),
+            ..FitProblem::new(spec, points, ParamSpace::default())
+        }
+    }
+
+    fn bits<'a>(m: impl IntoIterator<Item = &'a f64>) -> Vec<u64> {
+        m.into_iter().map(|x| x.to_bits()).collect()
+    }
+
+    #[test]
+    fn the_kept_parts_serve_only_the_u_they_were_formed_at() {
+        let fp = problem();
+        let u1 = fp.to_internal(&Params::from_array([0.04, 3.0, 0.2, 3.0, 1.5, 0.1]));
+        let u2 = fp.to_internal(&Params::from_array([0.06, 1.0, 0.1, 2.0, 1.8, 0.0]));
+        let view = Remembering::new(&fp);
+        let r = view.apply(&u1).unwrap();
+        assert_eq!(bits(&r), bits(&fp.residuals(&fp.to_params(&u1))));
+        assert_eq!(
+            bits(&view.jacobian(&u1).unwrap()),
+            bits(&fp.jacobian_internal(&u1))
+        );
+        // Residuals at u1, the Jacobian asked at u2: formed afresh there.
+        view.apply(&u1).unwrap();
+        assert_eq!(
+            bits(&view.jacobian(&u2).unwrap()),
+            bits(&fp.jacobian_internal(&u2))
+        );
+        // A second Jacobian at one u: the parts went to the first, the second forms its own.
+        view.apply(&u2).unwrap();
+        view.jacobian(&u2).unwrap();
+        assert_eq!(
+            bits(&view.jacobian(&u2).unwrap()),
+            bits(&fp.jacobian_internal(&u2))
+        );
     }
 }
