@@ -15,6 +15,7 @@ use std::f64::consts::{LN_2, PI};
 use std::fmt;
 use std::str::FromStr;
 
+use super::angle_cache::AngleCache;
 use super::channel::{Channel, Convention};
 use super::complex::C64;
 use super::distribution::{ln_d_consts, ln_d_point_and_ln_1p_u};
@@ -22,7 +23,10 @@ use super::facet::ln_t2_channel;
 use super::geometry::PointTerms;
 use super::params::Params;
 pub use super::q::log_sum_exp;
-use super::q::{IncidenceQ, channel_needs, eps_minus_one, ln_fresnel_channel, ln_q_channel_at};
+use super::q::{
+    IncidenceQ, ScatterQ, channel_needs, eps_minus_one, ln_fresnel_channel, ln_q_channel_at,
+    ln_q_channel_with,
+};
 
 /// Which model is fitted.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -131,10 +135,7 @@ pub fn ln_index_term_at(
     pt: &PointTerms,
 ) -> f64 {
     match spec.kind {
-        ModelKind::Rr => {
-            ln_q_channel_at(channel, inc, pt) + ln_spec_scale(spec.kind, spec.convention, channel)
-                - pt.ln_cos_sum2
-        }
+        ModelKind::Rr => rr_index_term(spec, channel, ln_q_channel_at(channel, inc, pt), pt),
         ModelKind::Classic => {
             ln_fresnel_channel(channel, inc.em1, pt.cos_td, pt.cos_2td) + pt.ln_g_sigma
         }
@@ -143,6 +144,11 @@ pub fn ln_index_term_at(
             ln_t2_channel(channel, inc.em1, k[0], x, pt.cos_td, pt.cos_2td) + pt.ln_sigma
         }
     }
+}
+
+/// Eq. 27's index term from ln Q_ab: ln(c_s Q_ab) - 2 ln(cos ti + cos ts).
+fn rr_index_term(spec: ModelSpec, channel: Channel, ln_q: f64, pt: &PointTerms) -> f64 {
+    ln_q + ln_spec_scale(spec.kind, spec.convention, channel) - pt.ln_cos_sum2
 }
 
 /// The model at one parameter set, for evaluation at many points: what depends on the
@@ -158,6 +164,8 @@ pub struct ModelAt {
     ln_level: f64,
     em1: C64,
     inc: Option<IncidenceQ>,
+    /// The scattering angles' parts of Q (Eq. 27 only).
+    scatter: AngleCache<ScatterQ>,
 }
 
 impl ModelAt {
@@ -171,19 +179,21 @@ impl ModelAt {
             ln_level: ln_diffuse_level(p.rho_d),
             em1: eps_minus_one(p.n - 1.0, p.kappa),
             inc: None,
+            scatter: AngleCache::default(),
         }
     }
 
     /// The incidence's parts of Q at `pt` (every channel's), formed when the angle changes.
-    fn incidence(&mut self, pt: &PointTerms) -> IncidenceQ {
+    /// Whether they were formed already (the last point had the same incident angle).
+    fn incidence(&mut self, pt: &PointTerms) -> (IncidenceQ, bool) {
         match self.inc {
-            Some(inc) if inc.cos_ti.to_bits() == pt.cos_ti.to_bits() => inc,
+            Some(inc) if inc.cos_ti.to_bits() == pt.cos_ti.to_bits() => (inc, true),
             _ => {
                 // The facet model needs none of Q's parts.
                 let need = [self.spec.kind != ModelKind::PriestGermer; 4];
                 let inc = IncidenceQ::new(self.em1, pt.cos_ti, need);
                 self.inc = Some(inc);
-                inc
+                (inc, false)
             }
         }
     }
@@ -195,9 +205,25 @@ impl ModelAt {
 
     /// ln f at one point with the parts it is formed from (the Jacobian needs them).
     pub fn parts(&mut self, channel: Channel, pt: &PointTerms) -> LnFParts {
-        let inc = self.incidence(pt);
+        let (inc, grouped) = self.incidence(pt);
         let (ln_d, ln_1p_u) = ln_d_point_and_ln_1p_u(self.dc, self.q, pt.tan2_th, pt.ln_1p_tan2);
-        let ln_index = ln_index_term_at(self.spec, channel, &inc, pt);
+        // Points grouped by incidence share their scattering angles across the groups (grids);
+        // scattered ones (each its own incidence) rarely do, and skip the table.
+        let ln_index = match self.spec.kind {
+            ModelKind::Rr if grouped => {
+                let em1 = self.em1;
+                let sc = self.scatter.get(channel, pt.cos_ts, || {
+                    ScatterQ::new(em1, pt.cos_ts, channel_needs(channel))
+                });
+                rr_index_term(
+                    self.spec,
+                    channel,
+                    ln_q_channel_with(channel, &inc, &sc, pt),
+                    pt,
+                )
+            }
+            _ => ln_index_term_at(self.spec, channel, &inc, pt),
+        };
         let ln_c_d = ln_diffuse_scale(self.spec.convention, channel);
         let ln_diffuse = self.ln_level + ln_c_d;
         LnFParts {

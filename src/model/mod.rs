@@ -1,6 +1,7 @@
 //! The f64 reference model (MODEL.md). Every formula here has a WGSL twin in `shaders/shared/`
 //! with the same function name, in the same order; tests hold the two together.
 
+pub(crate) mod angle_cache;
 pub mod brdf;
 pub(crate) mod channel;
 pub mod complex;

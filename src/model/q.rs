@@ -108,25 +108,60 @@ fn ln_q_some(em1: C64, pt: &PointTerms, need: [bool; 4]) -> [f64; 4] {
     ln_q_some_at(&IncidenceQ::new(em1, pt.cos_ti, need), pt, need)
 }
 
+/// The parts of the Q factors that depend on the index and the scattering polar angle alone
+/// (the s-side twins of `IncidenceQ`'s): the same at every point of one theta_s, so a fit
+/// whose points share scattering angles across incidences or azimuths forms them once per
+/// angle (`ModelAt`). `need` as in `ln_q_some`: the parts no factor needs are NaN.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ScatterQ {
+    /// cos ts of the scattering angle they belong to.
+    pub cos_ts: f64,
+    a_s: C64,
+    /// ln |cos ts + A_s|^2 (s-type denominator).
+    ln_ds_s: f64,
+    /// ln |eps cos ts + A_s|^2 (p-type denominator).
+    ln_dp_s: f64,
+    /// ln |A_s|^2 (the numerator of Q_sp).
+    ln_a2_s: f64,
+}
+
+impl ScatterQ {
+    /// The parts at cos ts for the index eps - 1 = `em1`.
+    #[inline]
+    pub fn new(em1: C64, cos_ts: f64, need: [bool; 4]) -> Self {
+        let eps = c_add_re(em1, 1.0);
+        let a_s = root_a(em1, cos_ts);
+        Self {
+            cos_ts,
+            a_s,
+            ln_ds_s: when(need[0] || need[2], || c_ln_abs2(c_add_re(a_s, cos_ts))),
+            ln_dp_s: when(need[1] || need[3], || {
+                c_ln_abs2(c_add(c_scale(eps, cos_ts), a_s))
+            }),
+            ln_a2_s: when(need[1], || c_ln_abs2(a_s)),
+        }
+    }
+}
+
 /// `ln_q_some` from the incidence's parts (formed with at least `need`).
 fn ln_q_some_at(inc: &IncidenceQ, pt: &PointTerms, need: [bool; 4]) -> [f64; 4] {
+    ln_q_some_with(inc, &ScatterQ::new(inc.em1, pt.cos_ts, need), pt, need)
+}
+
+/// `ln_q_some` from the incidence's and the scattering angle's parts (each formed with at
+/// least `need`, `sc` at `pt`'s cos ts).
+fn ln_q_some_with(inc: &IncidenceQ, sc: &ScatterQ, pt: &PointTerms, need: [bool; 4]) -> [f64; 4] {
     let em1 = inc.em1;
-    let eps = c_add_re(em1, 1.0);
-    let a_i = inc.a_i;
-    let a_s = root_a(em1, pt.cos_ts);
+    let (a_i, a_s) = (inc.a_i, sc.a_s);
     // Denominator factors: s-type (cos t + A) and p-type (eps cos t + A).
-    let ln_ds_i = inc.ln_ds_i;
-    let ln_ds_s = when(need[0] || need[2], || c_ln_abs2(c_add_re(a_s, pt.cos_ts)));
-    let ln_dp_i = inc.ln_dp_i;
-    let ln_dp_s = when(need[1] || need[3], || {
-        c_ln_abs2(c_add(c_scale(eps, pt.cos_ts), a_s))
-    });
+    let (ln_ds_i, ln_ds_s) = (inc.ln_ds_i, sc.ln_ds_s);
+    let (ln_dp_i, ln_dp_s) = (inc.ln_dp_i, sc.ln_dp_s);
     let ln_e2 = inc.ln_e2;
     let ln_sin2_ps = pt.ln_sin2_ps;
     [
         when(need[0], || ln_e2 + pt.ln_cos2_ps - ln_ds_i - ln_ds_s),
         when(need[1], || {
-            ln_e2 + c_ln_abs2(a_s) + ln_sin2_ps - ln_ds_i - ln_dp_s
+            ln_e2 + sc.ln_a2_s + ln_sin2_ps - ln_ds_i - ln_dp_s
         }),
         when(need[2], || {
             ln_e2 + c_ln_abs2(a_i) + ln_sin2_ps - ln_dp_i - ln_ds_s
@@ -169,8 +204,19 @@ pub fn channel_needs(channel: Channel) -> [bool; 4] {
 
 /// `ln_q_channel` from the incidence's parts (formed with at least the channel's needs).
 pub fn ln_q_channel_at(channel: Channel, inc: &IncidenceQ, pt: &PointTerms) -> f64 {
-    let need = channel_needs(channel);
-    let q = ln_q_some_at(inc, pt, need);
+    let sc = ScatterQ::new(inc.em1, pt.cos_ts, channel_needs(channel));
+    ln_q_channel_with(channel, inc, &sc, pt)
+}
+
+/// `ln_q_channel` from the incidence's and the scattering angle's parts (each formed with at
+/// least the channel's needs, `sc` at `pt`'s cos ts).
+pub fn ln_q_channel_with(
+    channel: Channel,
+    inc: &IncidenceQ,
+    sc: &ScatterQ,
+    pt: &PointTerms,
+) -> f64 {
+    let q = ln_q_some_with(inc, sc, pt, channel_needs(channel));
     match channel {
         Channel::Ss => q[0],
         Channel::Sp => q[1],

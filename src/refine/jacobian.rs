@@ -35,10 +35,11 @@
 
 use std::f64::consts::PI;
 
+use crate::model::angle_cache::AngleCache;
 use crate::model::brdf::{LnFParts, ModelAt};
 use crate::model::complex::{C64, c_abs2, c_add, c_add_re, c_mul, c_scale, c_sqrt};
 use crate::model::params::{KAPPA, N, Q, RHO_D, RHO_S, S};
-use crate::model::q::{fresnel, q_all};
+use crate::model::q::{channel_needs, fresnel, q_all};
 use crate::model::{Channel, ModelKind, ModelSpec, Params, PointTerms};
 
 /// ln f at one point with its derivatives.
@@ -81,6 +82,7 @@ pub struct DerivativesAt {
     p: Params,
     model: ModelAt,
     inc: Option<(u64, IncidenceH)>,
+    scatter: AngleCache<ScatterH>,
 }
 
 impl DerivativesAt {
@@ -92,16 +94,18 @@ impl DerivativesAt {
             p: *p,
             model: ModelAt::new(spec, p),
             inc: None,
+            scatter: AngleCache::default(),
         }
     }
 
-    fn incidence_h(&mut self, cos_ti: f64) -> IncidenceH {
+    /// Whether they were formed already (the last point had the same incident angle).
+    fn incidence_h(&mut self, cos_ti: f64) -> (IncidenceH, bool) {
         match self.inc {
-            Some((bits, h)) if bits == cos_ti.to_bits() => h,
+            Some((bits, h)) if bits == cos_ti.to_bits() => (h, true),
             _ => {
                 let h = IncidenceH::new(self.model.em1(), cos_ti);
                 self.inc = Some((cos_ti.to_bits(), h));
-                h
+                (h, false)
             }
         }
     }
@@ -159,8 +163,15 @@ impl DerivativesAt {
                 let em1 = self.model.em1();
                 let h = match spec.kind {
                     ModelKind::Rr => {
-                        let inc = self.incidence_h(pt.cos_ti);
-                        q_log_derivative(channel, em1, pt, &inc)
+                        let (inc, grouped) = self.incidence_h(pt.cos_ti);
+                        // As in `ModelAt::parts`: the table for points grouped by incidence.
+                        let form = || ScatterH::new(&inc, pt.cos_ts, channel_needs(channel));
+                        let sc = if grouped {
+                            self.scatter.get(channel, pt.cos_ts, form)
+                        } else {
+                            form()
+                        };
+                        q_log_derivative(channel, em1, pt, &inc, &sc)
                     }
                     ModelKind::Classic => {
                         fresnel_log_derivative(channel, em1, pt.cos_td, pt.cos_2td)
@@ -325,7 +336,53 @@ fn h_dp(eps: Dd, a: Dd, a1: Dd, c: f64) -> Dd {
 /// Called where w_A > 0, i.e. where the channel's Q is positive and finite: a single channel's
 /// Q is not formed again (it would only say that the channel is live); the unpolarized sum
 /// forms all four, its weights.
-fn q_log_derivative(channel: Channel, em1: C64, pt: &PointTerms, inc: &IncidenceH) -> Option<Dd> {
+/// The scattering angle's parts of h at one index (the s-side twins of `IncidenceH`'s): A_s,
+/// A_s' and the log-derivatives of the factors of Q that depend on ts alone, formed for the
+/// factors `need` asks for (the others NaN). Kept per angle by `DerivativesAt`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ScatterH {
+    a_s: Dd,
+    a1_s: Dd,
+    h_ds_s: Dd,
+    h_dp_s: Dd,
+    h_a_s: Dd,
+}
+
+impl ScatterH {
+    /// The parts at cos ts for the index of `inc`.
+    #[inline]
+    pub fn new(inc: &IncidenceH, cos_ts: f64, need: [bool; 4]) -> Self {
+        let (a_s, a1_s) = root(inc.e, cos_ts);
+        Self {
+            a_s,
+            a1_s,
+            h_ds_s: when(need[0] || need[2], || h_ds(a_s, a1_s, cos_ts)),
+            h_dp_s: when(need[1] || need[3], || h_dp(inc.eps, a_s, a1_s, cos_ts)),
+            h_a_s: when(need[1], || Dd::log_derivative(a_s, a1_s)),
+        }
+    }
+}
+
+/// f() where needed, NaN (not formed) otherwise.
+#[inline(always)]
+fn when(needed: bool, f: impl FnOnce() -> Dd) -> Dd {
+    if needed {
+        f()
+    } else {
+        Dd {
+            v: C64::new(f64::NAN, f64::NAN),
+            dd: f64::NAN,
+        }
+    }
+}
+
+fn q_log_derivative(
+    channel: Channel,
+    em1: C64,
+    pt: &PointTerms,
+    inc: &IncidenceH,
+    sc: &ScatterH,
+) -> Option<Dd> {
     let one = |k: usize| {
         let mut q = [0.0; 4];
         q[k] = 1.0;
@@ -339,18 +396,12 @@ fn q_log_derivative(channel: Channel, em1: C64, pt: &PointTerms, inc: &Incidence
         Channel::Unpolarized => q_all(em1, pt),
     };
     let (eps, h_e, a_i, a1_i) = (inc.eps, inc.h_e, inc.a_i, inc.a1_i);
-    let (a_s, a1_s) = root(inc.e, pt.cos_ts);
+    let (a_s, a1_s) = (sc.a_s, sc.a1_s);
     let factors = |k: usize| -> Dd {
         match k {
-            0 => h_e.sub(inc.h_ds_i).sub(h_ds(a_s, a1_s, pt.cos_ts)),
-            1 => h_e
-                .add(Dd::log_derivative(a_s, a1_s))
-                .sub(inc.h_ds_i)
-                .sub(h_dp(eps, a_s, a1_s, pt.cos_ts)),
-            2 => h_e
-                .add(inc.h_a_i)
-                .sub(inc.h_dp_i)
-                .sub(h_ds(a_s, a1_s, pt.cos_ts)),
+            0 => h_e.sub(inc.h_ds_i).sub(sc.h_ds_s),
+            1 => h_e.add(sc.h_a_s).sub(inc.h_ds_i).sub(sc.h_dp_s),
+            2 => h_e.add(inc.h_a_i).sub(inc.h_dp_i).sub(sc.h_ds_s),
             _ => {
                 // x = A_i A_s cos ps - eps sin ti sin ts, x' = cos ps (A_i' A_s + A_i A_s') - sin ti sin ts.
                 let ss = pt.sin_ti * pt.sin_ts;
@@ -362,7 +413,7 @@ fn q_log_derivative(channel: Channel, em1: C64, pt: &PointTerms, inc: &Incidence
                     .add_re(-ss);
                 h_e.add(Dd::log_derivative(x, x1))
                     .sub(inc.h_dp_i)
-                    .sub(h_dp(eps, a_s, a1_s, pt.cos_ts))
+                    .sub(sc.h_dp_s)
             }
         }
     };
