@@ -184,16 +184,15 @@ impl ModelAt {
     }
 
     /// The incidence's parts of Q at `pt` (every channel's), formed when the angle changes.
-    /// Whether they were formed already (the last point had the same incident angle).
-    fn incidence(&mut self, pt: &PointTerms) -> (IncidenceQ, bool) {
+    fn incidence(&mut self, pt: &PointTerms) -> IncidenceQ {
         match self.inc {
-            Some(inc) if inc.cos_ti.to_bits() == pt.cos_ti.to_bits() => (inc, true),
+            Some(inc) if inc.cos_ti.to_bits() == pt.cos_ti.to_bits() => inc,
             _ => {
                 // The facet model needs none of Q's parts.
                 let need = [self.spec.kind != ModelKind::PriestGermer; 4];
                 let inc = IncidenceQ::new(self.em1, pt.cos_ti, need);
                 self.inc = Some(inc);
-                (inc, false)
+                inc
             }
         }
     }
@@ -205,12 +204,10 @@ impl ModelAt {
 
     /// ln f at one point with the parts it is formed from (the Jacobian needs them).
     pub fn parts(&mut self, channel: Channel, pt: &PointTerms) -> LnFParts {
-        let (inc, grouped) = self.incidence(pt);
+        let inc = self.incidence(pt);
         let (ln_d, ln_1p_u) = ln_d_point_and_ln_1p_u(self.dc, self.q, pt.tan2_th, pt.ln_1p_tan2);
-        // Points grouped by incidence share their scattering angles across the groups (grids);
-        // scattered ones (each its own incidence) rarely do, and skip the table.
         let ln_index = match self.spec.kind {
-            ModelKind::Rr if grouped => {
+            ModelKind::Rr => {
                 let em1 = self.em1;
                 let sc = self.scatter.get(channel, pt.cos_ts, || {
                     ScatterQ::new(em1, pt.cos_ts, channel_needs(channel))

@@ -114,8 +114,6 @@ fn ln_q_some(em1: C64, pt: &PointTerms, need: [bool; 4]) -> [f64; 4] {
 /// angle (`ModelAt`). `need` as in `ln_q_some`: the parts no factor needs are NaN.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ScatterQ {
-    /// cos ts of the scattering angle they belong to.
-    pub cos_ts: f64,
     a_s: C64,
     /// ln |cos ts + A_s|^2 (s-type denominator).
     ln_ds_s: f64,
@@ -132,7 +130,6 @@ impl ScatterQ {
         let eps = c_add_re(em1, 1.0);
         let a_s = root_a(em1, cos_ts);
         Self {
-            cos_ts,
             a_s,
             ln_ds_s: when(need[0] || need[2], || c_ln_abs2(c_add_re(a_s, cos_ts))),
             ln_dp_s: when(need[1] || need[3], || {

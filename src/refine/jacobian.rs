@@ -98,14 +98,14 @@ impl DerivativesAt {
         }
     }
 
-    /// Whether they were formed already (the last point had the same incident angle).
-    fn incidence_h(&mut self, cos_ti: f64) -> (IncidenceH, bool) {
+    /// The incidence's parts of H at cos ti, formed when the angle changes.
+    fn incidence_h(&mut self, cos_ti: f64) -> IncidenceH {
         match self.inc {
-            Some((bits, h)) if bits == cos_ti.to_bits() => (h, true),
+            Some((bits, h)) if bits == cos_ti.to_bits() => h,
             _ => {
                 let h = IncidenceH::new(self.model.em1(), cos_ti);
                 self.inc = Some((cos_ti.to_bits(), h));
-                (h, false)
+                h
             }
         }
     }
@@ -163,14 +163,10 @@ impl DerivativesAt {
                 let em1 = self.model.em1();
                 let h = match spec.kind {
                     ModelKind::Rr => {
-                        let (inc, grouped) = self.incidence_h(pt.cos_ti);
-                        // As in `ModelAt::parts`: the table for points grouped by incidence.
-                        let form = || ScatterH::new(&inc, pt.cos_ts, channel_needs(channel));
-                        let sc = if grouped {
-                            self.scatter.get(channel, pt.cos_ts, form)
-                        } else {
-                            form()
-                        };
+                        let inc = self.incidence_h(pt.cos_ti);
+                        let sc = self.scatter.get(channel, pt.cos_ts, || {
+                            ScatterH::new(&inc, pt.cos_ts, channel_needs(channel))
+                        });
                         q_log_derivative(channel, em1, pt, &inc, &sc)
                     }
                     ModelKind::Classic => {

@@ -243,15 +243,17 @@ impl FitProblem {
         }
         // The same terms summed in the same order as `log_error` (bit for bit), formed in
         // parallel chunks on a large problem.
-        let w = self.weights.as_deref();
         let terms = self.map_points(
             || ModelAt::new(self.spec, p),
-            |model, k, pt| {
-                let a = abs_log_error(model.ln_f(pt.channel, &pt.terms), pt.ln_x);
-                w.map_or(a, |w| w[k] * a)
-            },
+            |model, k, pt| self.delta_term(k, model.ln_f(pt.channel, &pt.terms)),
         );
         mean_of_terms(&terms)
+    }
+
+    /// Point k's term of `delta` at ln f: |ln f - ln x|, times its weight when there are weights.
+    fn delta_term(&self, k: usize, ln_f: f64) -> f64 {
+        let a = abs_log_error(ln_f, self.points[k].ln_x);
+        self.weights.as_ref().map_or(a, |w| w[k] * a)
     }
 
     /// f(state, k, point) at every point in order, with `init()` as the state (a `ModelAt` or
@@ -434,13 +436,11 @@ impl FitProblem {
         if self.points.is_empty() {
             return (self.delta(p), self.cost(p));
         }
-        let w = self.weights.as_deref();
         let rows = self.map_points(
             || ModelAt::new(self.spec, p),
             |model, k, pt| {
                 let ln_f = model.ln_f(pt.channel, &pt.terms);
-                let a = abs_log_error(ln_f, pt.ln_x);
-                (w.map_or(a, |w| w[k] * a), self.residual(k, ln_f))
+                (self.delta_term(k, ln_f), self.residual(k, ln_f))
             },
         );
         let (terms, r): (Vec<f64>, Vec<f64>) = rows.into_iter().unzip();
