@@ -94,7 +94,13 @@ pub(super) fn continue_probes(
                 ..*lm
             };
             let mut c = match (&p.coarse, p.large) {
-                (Some(cfp), true) => on_all_points(&p.fp, refine::refine(cfp, o.params, &rest)),
+                (Some(cfp), true) => {
+                    let coarse = LmConfig {
+                        ftol: lm.ftol.max(s.coarse_continue_ftol),
+                        ..rest
+                    };
+                    on_all_points(&p.fp, refine::refine(cfp, o.params, &coarse))
+                }
                 _ => refine::refine(&p.refine, o.params, &rest),
             };
             c.iterations += o.iterations;

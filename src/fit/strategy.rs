@@ -16,6 +16,10 @@ pub struct Strategy {
     pub diverse_delta_factor: f64,
     /// The continuations take the geodesic acceleration (`refine::lm`), except on small scenes.
     pub continue_geodesic: bool,
+    /// The cost-change tolerance (`LmConfig::ftol`, at least the solver's own) of continuations
+    /// on a large scene's coarse subset: their ends are ranked and polished on every point, so
+    /// the subset's own optimum is not worth the last digits.
+    pub coarse_continue_ftol: f64,
     /// eps of the smoothed absolute deviation that probes and continuations minimize, as a
     /// fraction of the best start's delta (small scenes: least squares).
     pub refine_eps: f64,
@@ -52,6 +56,7 @@ impl Default for Strategy {
             diverse_starts: 2,
             diverse_delta_factor: 3.0,
             continue_geodesic: true,
+            coarse_continue_ftol: 1e-5,
             refine_eps: 0.1,
             small_scene_points: 64,
             large_scene_points: 1_024,
