@@ -44,9 +44,13 @@ import time
 import zlib
 from dataclasses import dataclass
 
-import numpy as np
-import scipy
-from scipy.optimize import least_squares
+# The peer is single-threaded: OpenBLAS' worker threads, left to spin after the peer's calls,
+# took CPU time from the rrfit runs between them (bench/README.md, session 17).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+import scipy  # noqa: E402
+from scipy.optimize import least_squares  # noqa: E402
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PARAM_NAMES = ("rho_d", "rho_s", "s", "q", "n", "kappa")
@@ -829,7 +833,8 @@ def main():
         + (f"; --backend {args.backend}" if args.backend else ""))
     log(f"peer: scipy least_squares(method='trf', bounds=Table 2, x_scale={args.peer_x_scale!r}, "
         f"jac={args.peer_jac!r}, default tolerances) from {starts} seeded uniform starts, "
-        f"best by delta; single process"
+        f"best by delta; single process, OPENBLAS_NUM_THREADS="
+        f"{os.environ.get('OPENBLAS_NUM_THREADS')}"
         + (f"; capped at {args.peer_max_time:g} s per fit" if args.peer_max_time else "")
         + ("; 'all' fits only" if args.peer_per_angle == "none" else ""))
 
