@@ -24,6 +24,9 @@ const FRESNEL_REL_TOL: f64 = 1e-12;
 const LN_ABS2_TOL: f64 = 1e-15;
 /// `c_sqrt` against num-complex's principal square root, relative to |z|^(1/2).
 const SQRT_TOL: f64 = 4.0 * f64::EPSILON;
+/// The classic model against its factors formed from the directions (rounding through the
+/// half vector and acos of the local angle).
+const CLASSIC_REL_TOL: f64 = 1e-12;
 
 fn rel_err(got: f64, want: f64) -> f64 {
     if want == 0.0 {
@@ -397,4 +400,73 @@ fn conventions_scale_channels_as_model_md_says() {
         .map(|&c| f(Convention::Mueller, c))
         .sum();
     assert!(rel_err(sum / 2.0, unp) < 1e-13);
+}
+
+/// The classic model (thesis Eqs. 13-15, docs/MODELS.md) formed here from the directions:
+/// f = rho_s G D(th) F_ab(td) / (4 cos ti cos ts) + c_d rho_d / pi, Blinn's G, the textbook
+/// reflectances at the local angle, in and out of the plane, both conventions.
+#[test]
+fn the_classic_model_is_the_product_of_its_factors() {
+    let p = Params {
+        rho_d: 0.2,
+        rho_s: 3.0,
+        s: 0.3,
+        q: 2.5,
+        n: 1.6,
+        kappa: 0.05,
+    };
+    let pi = std::f64::consts::PI;
+    for &(ti, ts, phi) in &[
+        (40.0_f64, 20.0_f64, 0.0_f64),
+        (60.0, 75.0, 0.0),
+        (30.0, 50.0, 140.0),
+        (70.0, 80.0, 30.0),
+        (10.0, 85.0, 90.0),
+    ] {
+        let (ti_r, ts_r, phi_r) = (ti.to_radians(), ts.to_radians(), phi.to_radians());
+        let wi = [-ti_r.sin(), 0.0, ti_r.cos()];
+        let ws = [
+            ts_r.sin() * phi_r.cos(),
+            ts_r.sin() * phi_r.sin(),
+            ts_r.cos(),
+        ];
+        let sum: Vec<f64> = (0..3).map(|k| wi[k] + ws[k]).collect();
+        let norm = sum.iter().map(|x| x * x).sum::<f64>().sqrt();
+        let h: Vec<f64> = sum.iter().map(|x| x / norm).collect();
+        let cos_td = (0..3).map(|k| wi[k] * h[k]).sum::<f64>();
+        let cos_th = h[2];
+        let g = 1f64
+            .min(2.0 * cos_th * ts_r.cos() / cos_td)
+            .min(2.0 * cos_th * ti_r.cos() / cos_td);
+        let tan2_th = (1.0 - cos_th * cos_th) / (cos_th * cos_th);
+        let d = ln_d(p.s, p.q, tan2_th).exp();
+        let (rs, rp) = textbook_fresnel(p.n, p.kappa, cos_td.acos());
+        let sigma = 1.0 / (4.0 * ti_r.cos() * ts_r.cos());
+        let pt = PointTerms::new(Geometry::from_degrees(ti, ts, phi));
+        for conv in [Convention::Thesis, Convention::Mueller] {
+            for (ch, fresnel) in [
+                (Channel::Ss, rs),
+                (Channel::Pp, rp),
+                (Channel::Unpolarized, 0.5 * (rs + rp)),
+                (Channel::Sp, 0.0),
+                (Channel::Ps, 0.0),
+            ] {
+                let c_d = if conv == Convention::Mueller && ch.is_polarized() {
+                    0.5
+                } else {
+                    1.0
+                };
+                let want = p.rho_s * g * d * fresnel * sigma + c_d * p.rho_d / pi;
+                let spec = ModelSpec {
+                    kind: ModelKind::Classic,
+                    convention: conv,
+                };
+                let got = ln_f(spec, &p, ch, &pt).exp();
+                assert!(
+                    rel_err(got, want) < CLASSIC_REL_TOL,
+                    "{ch:?} {conv:?} at ({ti}, {ts}, {phi}): {got} against {want}"
+                );
+            }
+        }
+    }
 }

@@ -198,15 +198,10 @@ fn ln_d(s: f32, q: f32, tan2_th: f32) -> f32 {
 
 // ---- brdf.rs ----
 
-// Rust: ln_spec_scale. model: 0 rr, 1 classic, 2 priest-germer; convention: 0 thesis, 1 mueller.
-fn ln_spec_scale(model: u32, convention: u32, channel: u32) -> f32 {
-    if model == 1u || model == 2u {
-        return 0.0;
-    }
-    if convention == 1u && channel != 4u {
-        return 0.0;
-    }
-    return -LN_2;
+// Rust: ln_spec_scale (Eq. 27's; the classic and facet models have none). convention: 0 thesis,
+// 1 mueller.
+fn ln_spec_scale(convention: u32, channel: u32) -> f32 {
+    return select(-LN_2, 0.0, convention == 1u && channel != 4u);
 }
 
 // Rust: ln_diffuse_scale (the search receives it per point, formed on the CPU).
@@ -217,7 +212,7 @@ fn ln_diffuse_scale(convention: u32, channel: u32) -> f32 {
 // Rust: ln_index_term
 fn ln_index_term(model: u32, convention: u32, channel: u32, em1: vec2<f32>, pt: GpuPoint) -> f32 {
     if model == 0u {
-        return ln_q_channel(channel, em1, pt) + ln_spec_scale(model, convention, channel)
+        return ln_q_channel(channel, em1, pt) + ln_spec_scale(convention, channel)
             - pt.ln_cos_sum2;
     }
     if model == 2u {

@@ -62,7 +62,7 @@ impl ModelKind {
             ModelKind::PriestGermer => "Priest-Germer facet",
         }
     }
-    /// Keep in sync with the `MODEL` override in `shaders/shared/model.wgsl`.
+    /// The `MODEL` override of the shaders (`shaders/search.wgsl`, `shaders/evaluate.wgsl`).
     pub fn code(self) -> u32 {
         match self {
             ModelKind::Rr => 0,
@@ -98,11 +98,11 @@ pub struct ModelSpec {
     pub convention: Convention,
 }
 
-/// ln c_s, the specular channel scale. WGSL: `ln_spec_scale`.
-pub fn ln_spec_scale(kind: ModelKind, convention: Convention, channel: Channel) -> f64 {
-    match (kind, convention, channel) {
-        (ModelKind::Classic | ModelKind::PriestGermer, _, _) => 0.0,
-        (ModelKind::Rr, Convention::Mueller, c) if c.is_polarized() => 0.0,
+/// ln c_s, Eq. 27's specular channel scale (the classic and facet models have none).
+/// WGSL: `ln_spec_scale`.
+pub fn ln_spec_scale(convention: Convention, channel: Channel) -> f64 {
+    match convention {
+        Convention::Mueller if channel.is_polarized() => 0.0,
         _ => -LN_2,
     }
 }
@@ -148,7 +148,7 @@ pub fn ln_index_term_at(
 
 /// Eq. 27's index term from ln Q_ab: ln(c_s Q_ab) - 2 ln(cos ti + cos ts).
 fn rr_index_term(spec: ModelSpec, channel: Channel, ln_q: f64, pt: &PointTerms) -> f64 {
-    ln_q + ln_spec_scale(spec.kind, spec.convention, channel) - pt.ln_cos_sum2
+    ln_q + ln_spec_scale(spec.convention, channel) - pt.ln_cos_sum2
 }
 
 /// The model at one parameter set, for evaluation at many points: what depends on the
@@ -380,4 +380,88 @@ pub fn ln_f(spec: ModelSpec, p: &Params, channel: Channel, pt: &PointTerms) -> f
 pub fn abs_log_error(ln_f: f64, ln_x: f64) -> f64 {
     let e = (ln_f - ln_x).abs();
     if e.is_finite() { e } else { f64::INFINITY }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every model's name (and its display, padded) reads back as that model; the labels are
+    /// distinct; an unknown name is an error that lists the names.
+    #[test]
+    fn model_names_read_back() {
+        for k in ModelKind::ALL {
+            assert_eq!(k.name().parse::<ModelKind>(), Ok(k));
+            assert_eq!(format!(" {k} ").parse::<ModelKind>(), Ok(k));
+        }
+        let labels: Vec<&str> = ModelKind::ALL.iter().map(|k| k.label()).collect();
+        assert!(labels.iter().all(|l| !l.is_empty()));
+        assert!((1..labels.len()).all(|i| !labels[..i].contains(&labels[i])));
+        let err = "rr2".parse::<ModelKind>().unwrap_err();
+        assert!(
+            err.contains("'rr2'") && err.contains("priest-germer"),
+            "{err}"
+        );
+    }
+
+    /// `ln_index_term` (the search's tables) is ln f's index factor: f = rho_s D e^index +
+    /// c_d rho_d / pi for every model, convention and channel, in and out of the plane.
+    #[test]
+    fn the_index_term_is_that_of_ln_f() {
+        use crate::model::Geometry;
+        use crate::model::distribution::ln_d;
+        let p = Params {
+            rho_d: 0.2,
+            rho_s: 3.0,
+            s: 0.3,
+            q: 2.5,
+            n: 1.6,
+            kappa: 0.05,
+        };
+        let em1 = eps_minus_one(p.n - 1.0, p.kappa);
+        for (ti, ts, phi) in [(40.0, 20.0, 0.0), (30.0, 50.0, 140.0), (70.0, 80.0, 30.0)] {
+            let pt = PointTerms::new(Geometry::from_degrees(ti, ts, phi));
+            for kind in ModelKind::ALL {
+                for convention in [Convention::Thesis, Convention::Mueller] {
+                    let spec = ModelSpec { kind, convention };
+                    for ch in Channel::ALL {
+                        let index = ln_index_term(spec, ch, em1, &pt);
+                        let diffuse = p.rho_d / PI * ln_diffuse_scale(convention, ch).exp();
+                        let want =
+                            p.rho_s * ln_d(p.s, p.q, pt.tan2_th).exp() * index.exp() + diffuse;
+                        let got = ln_f(spec, &p, ch, &pt).exp();
+                        assert!(
+                            (got - want).abs() <= 1e-13 * want,
+                            "{kind} {convention:?} {ch:?} at ({ti}, {ts}, {phi}): {got} against {want}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    /// The codes are those the shaders' `MODEL` override documents ("0 rr (Eq. 27), 1 classic,
+    /// 2 priest-germer"), in both shaders.
+    #[test]
+    fn model_codes_are_the_shaders() {
+        for source in [
+            include_str!("../../shaders/search.wgsl"),
+            include_str!("../../shaders/evaluate.wgsl"),
+        ] {
+            let line = source
+                .lines()
+                .find(|l| l.contains("override MODEL:"))
+                .expect("a MODEL override");
+            let doc = line.split("//").nth(1).expect("its comment");
+            let mut seen = 0;
+            for pair in doc.split(',') {
+                let mut words = pair.split_whitespace();
+                let code: u32 = words.next().unwrap().parse().expect("a code");
+                let kind: ModelKind = words.next().unwrap().parse().expect("a model name");
+                assert_eq!(kind.code(), code, "{kind} in `{line}`");
+                seen += 1;
+            }
+            assert_eq!(seen, ModelKind::ALL.len(), "`{line}`");
+        }
+    }
 }
