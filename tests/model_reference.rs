@@ -360,16 +360,14 @@ fn ln_f_is_finite_on_the_extreme_grid() {
     assert!(checked > 100_000);
 }
 
+/// rho_d, rho_s, s, q, n, kappa of a moderate lobe over a moderate diffuse level.
+fn moderate_params() -> Params {
+    Params::from_array([0.2, 3.0, 0.3, 2.5, 1.6, 0.05])
+}
+
 #[test]
 fn conventions_scale_channels_as_model_md_says() {
-    let p = Params {
-        rho_d: 0.2,
-        rho_s: 3.0,
-        s: 0.3,
-        q: 2.5,
-        n: 1.6,
-        kappa: 0.05,
-    };
+    let p = moderate_params();
     let pt = PointTerms::new(Geometry::from_degrees(40.0, 20.0, 0.0));
     let q = q_all(eps_minus_one(p.n - 1.0, p.kappa), &pt);
     let d = ln_d(p.s, p.q, pt.tan2_th).exp();
@@ -407,14 +405,7 @@ fn conventions_scale_channels_as_model_md_says() {
 /// reflectances at the local angle, in and out of the plane, both conventions.
 #[test]
 fn the_classic_model_is_the_product_of_its_factors() {
-    let p = Params {
-        rho_d: 0.2,
-        rho_s: 3.0,
-        s: 0.3,
-        q: 2.5,
-        n: 1.6,
-        kappa: 0.05,
-    };
+    let p = moderate_params();
     let pi = std::f64::consts::PI;
     for &(ti, ts, phi) in &[
         (40.0_f64, 20.0_f64, 0.0_f64),

@@ -410,14 +410,7 @@ mod tests {
     fn the_index_term_is_that_of_ln_f() {
         use crate::model::Geometry;
         use crate::model::distribution::ln_d;
-        let p = Params {
-            rho_d: 0.2,
-            rho_s: 3.0,
-            s: 0.3,
-            q: 2.5,
-            n: 1.6,
-            kappa: 0.05,
-        };
+        let p = Params::from_array([0.2, 3.0, 0.3, 2.5, 1.6, 0.05]);
         let em1 = eps_minus_one(p.n - 1.0, p.kappa);
         for (ti, ts, phi) in [(40.0, 20.0, 0.0), (30.0, 50.0, 140.0), (70.0, 80.0, 30.0)] {
             let pt = PointTerms::new(Geometry::from_degrees(ti, ts, phi));
