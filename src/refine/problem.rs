@@ -603,6 +603,20 @@ mod tests {
         m.into_iter().map(|x| x.to_bits()).collect()
     }
 
+    /// A value is on a bound within 1e-9 of its box's width: rho_s in [0, 1000] to 1e-6, n in
+    /// [1, 100] to 9.9e-8, each side of the tolerance.
+    #[test]
+    fn at_bound_is_within_a_billionth_of_the_box() {
+        let fp = problem();
+        let (rho_s, n) = (1, 4);
+        assert!(fp.at_bound(rho_s, 1000.0 - 0.9e-6));
+        assert!(!fp.at_bound(rho_s, 1000.0 - 1.1e-6));
+        assert!(fp.at_bound(rho_s, 0.9e-6));
+        assert!(fp.at_bound(n, 1.0 + 0.98e-7));
+        assert!(!fp.at_bound(n, 1.0 + 1.0e-7));
+        assert!(!fp.at_bound(n, 1.6));
+    }
+
     #[test]
     fn the_kept_parts_serve_only_the_u_they_were_formed_at() {
         let fp = problem();
