@@ -45,7 +45,7 @@ import zlib
 from dataclasses import dataclass
 
 # The peer is single-threaded: OpenBLAS' worker threads, left to spin after the peer's calls,
-# took CPU time from the rrfit runs between them (bench/README.md, session 17).
+# take CPU time from the rrfit runs between them (bench/README.md).
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402

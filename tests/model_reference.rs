@@ -1,7 +1,7 @@
 //! The f64 reference model against independent references: SCATMECH vectors, Fresnel limits,
 //! normalization of D, and finiteness on an extreme grid.
 
-use nalgebra::Complex;
+use nalgebra::{Complex, Vector3};
 use rrfit::model::brdf::{ModelKind, ModelSpec, ln_f};
 use rrfit::model::complex::{C64, c_ln_abs2, c_sqrt};
 use rrfit::model::distribution::ln_d;
@@ -415,17 +415,14 @@ fn the_classic_model_is_the_product_of_its_factors() {
         (10.0, 85.0, 90.0),
     ] {
         let (ti_r, ts_r, phi_r) = (ti.to_radians(), ts.to_radians(), phi.to_radians());
-        let wi = [-ti_r.sin(), 0.0, ti_r.cos()];
-        let ws = [
+        let wi = Vector3::new(-ti_r.sin(), 0.0, ti_r.cos());
+        let ws = Vector3::new(
             ts_r.sin() * phi_r.cos(),
             ts_r.sin() * phi_r.sin(),
             ts_r.cos(),
-        ];
-        let sum: Vec<f64> = (0..3).map(|k| wi[k] + ws[k]).collect();
-        let norm = sum.iter().map(|x| x * x).sum::<f64>().sqrt();
-        let h: Vec<f64> = sum.iter().map(|x| x / norm).collect();
-        let cos_td = (0..3).map(|k| wi[k] * h[k]).sum::<f64>();
-        let cos_th = h[2];
+        );
+        let h = (wi + ws).normalize();
+        let (cos_td, cos_th) = (wi.dot(&h), h.z);
         let g = 1f64
             .min(2.0 * cos_th * ts_r.cos() / cos_td)
             .min(2.0 * cos_th * ti_r.cos() / cos_td);
