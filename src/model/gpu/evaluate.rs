@@ -193,7 +193,8 @@ impl<'c> Evaluator<'c> {
         if np == 0 || params.is_empty() {
             return Ok(Vec::new());
         }
-        let per_chunk = self.params_per_chunk(np, params.len())?;
+        let max_binding = self.ctx.limits.max_storage_buffer_binding_size;
+        let per_chunk = rows_per_chunk(np, params.len(), self.chunk_pairs, max_binding)?;
         let pipeline =
             self.kernel
                 .pipeline(self.ctx, EvalSpecialization::new(spec, channel), "evaluate")?;
@@ -205,21 +206,6 @@ impl<'c> Evaluator<'c> {
             self.ctx.read_mapped(&buffers.staging, bytes, &mut out)?;
         }
         Ok(out)
-    }
-
-    /// Parameter sets per chunk: whole rows of points, within the chunk size and the device's
-    /// buffer limit.
-    fn params_per_chunk(&self, np: u64, n_params: usize) -> Result<usize, GpuError> {
-        let max = self.ctx.limits.max_storage_buffer_binding_size;
-        let points_bytes = np * std::mem::size_of::<GpuPoint>() as u64;
-        if points_bytes > max || np * OUT_BYTES > max {
-            return Err(GpuError::TooBig(format!(
-                "{np} points need {} bytes, the device allows {max} per buffer (evaluate fewer points, or use the CPU reference)",
-                points_bytes.max(np * OUT_BYTES)
-            )));
-        }
-        let max_pairs = self.chunk_pairs.min(max / OUT_BYTES).max(np);
-        Ok((max_pairs / np).clamp(1, n_params as u64) as usize)
     }
 
     /// The points uploaded, the config, params, results and staging buffers sized for
@@ -299,6 +285,30 @@ impl<'c> Evaluator<'c> {
 
 /// Bytes of one result.
 const OUT_BYTES: u64 = std::mem::size_of::<GpuEvalOut>() as u64;
+/// Bytes of one point.
+const POINT_BYTES: u64 = std::mem::size_of::<GpuPoint>() as u64;
+// A row of results is smaller than the points, so the points' buffer is the one to check.
+const _: () = assert!(OUT_BYTES <= POINT_BYTES);
+
+/// Parameter sets per dispatch: whole rows of `np` points, at most `chunk_pairs` pairs (one
+/// row at least) and within the device's storage-binding limit `max_binding`; an error when
+/// the points alone exceed that limit.
+pub fn rows_per_chunk(
+    np: u64,
+    n_params: usize,
+    chunk_pairs: u64,
+    max_binding: u64,
+) -> Result<usize, GpuError> {
+    let points_bytes = np * POINT_BYTES;
+    if points_bytes > max_binding {
+        return Err(GpuError::TooBig(format!(
+            "{np} points need {points_bytes} bytes, the device allows {max_binding} per buffer \
+             (evaluate fewer points, or use the CPU reference)"
+        )));
+    }
+    let max_pairs = chunk_pairs.min(max_binding / OUT_BYTES).max(np);
+    Ok((max_pairs / np).clamp(1, n_params as u64) as usize)
+}
 
 /// The buffers of one `evaluate` call.
 struct EvalBuffers {
@@ -307,4 +317,59 @@ struct EvalBuffers {
     results: wgpu::Buffer,
     staging: wgpu::Buffer,
     group: wgpu::BindGroup,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A device limit far above every chunk below.
+    const ROOMY: u64 = 1 << 30;
+
+    #[test]
+    fn a_chunk_holds_whole_rows_within_its_pair_count() {
+        assert_eq!(rows_per_chunk(10, 100, 35, ROOMY).unwrap(), 3);
+        assert_eq!(rows_per_chunk(10, 100, 40, ROOMY).unwrap(), 4);
+        // Fewer sets than fit: one chunk of all of them.
+        assert_eq!(rows_per_chunk(10, 2, 35, ROOMY).unwrap(), 2);
+        // A row longer than the chunk still goes whole.
+        assert_eq!(rows_per_chunk(50, 100, 35, ROOMY).unwrap(), 1);
+    }
+
+    #[test]
+    fn the_default_chunk_takes_a_search_sized_batch_in_one_dispatch() {
+        // 2^22 pairs: 4,096 sets of 1,000 points, 2^16 sets of 64.
+        assert_eq!(
+            rows_per_chunk(1_000, 10_000, CHUNK_PAIRS, ROOMY).unwrap(),
+            4_194
+        );
+        assert_eq!(
+            rows_per_chunk(64, 1 << 16, CHUNK_PAIRS, ROOMY).unwrap(),
+            1 << 16
+        );
+    }
+
+    #[test]
+    fn the_device_limit_bounds_a_chunk_by_its_results() {
+        // 60 results' bytes hold the 5 points too: 12 rows of 5.
+        assert_eq!(rows_per_chunk(5, 100, 1_000, 60 * OUT_BYTES).unwrap(), 12);
+        // 62 results' bytes and a few: still 12 rows (whole rows only).
+        assert_eq!(
+            rows_per_chunk(5, 100, 1_000, 62 * OUT_BYTES + 3).unwrap(),
+            12
+        );
+    }
+
+    #[test]
+    fn points_beyond_the_device_limit_are_too_big() {
+        let exact = 10 * POINT_BYTES;
+        assert_eq!(rows_per_chunk(10, 4, 1_000, exact).unwrap(), 4);
+        let e = rows_per_chunk(10, 4, 1_000, exact - 1).unwrap_err();
+        assert!(matches!(e, GpuError::TooBig(_)), "{e}");
+        assert!(
+            e.to_string()
+                .contains(&format!("10 points need {exact} bytes")),
+            "{e}"
+        );
+    }
 }
