@@ -56,6 +56,42 @@ fn quick() -> FitOptions {
 }
 
 #[test]
+fn a_scenes_fits_side_by_side_are_those_run_one_at_a_time() {
+    let ds = synthetic(vec![Channel::Ss], Convention::Thesis, 0.05);
+    let scene = ds.select(&SceneSelector::default()).expect("one scene");
+    let run = |side_by_side: bool| {
+        let mut order = Vec::new();
+        let opts = FitOptions {
+            candidates: 1 << 10,
+            top_k: 8,
+            side_by_side,
+            ..quick()
+        };
+        let sf = fit_scene(
+            &Backend::Cpu,
+            &scene,
+            ModelSpec::default(),
+            &ParamSpace::default(),
+            FitMode::Both,
+            &opts,
+            &mut |f| order.push(f.label.clone()),
+        )
+        .expect("fit");
+        (sf, order)
+    };
+    let (alone, alone_order) = run(false);
+    let (side, side_order) = run(true);
+    assert_eq!(alone_order, ["20", "40", "60", "80", "all"]);
+    assert_eq!(side_order, alone_order, "progress sees the fits in order");
+    assert_eq!(side.fits.len(), alone.fits.len());
+    for (a, b) in alone.fits.iter().zip(&side.fits) {
+        assert_eq!(a.label, b.label);
+        assert_eq!(a.log_error.to_bits(), b.log_error.to_bits(), "{}", a.label);
+        assert_eq!(a.params, b.params, "{}", a.label);
+    }
+}
+
+#[test]
 fn noise_free_scene_is_fitted_to_the_truth() {
     let ds = synthetic(vec![Channel::Pp], Convention::Thesis, 0.0);
     let scene = ds.select(&SceneSelector::default()).expect("one scene");

@@ -10,6 +10,7 @@ use super::InputError;
 use super::args::{ModelArgs, SearchSettings, parse_channels};
 use super::fit::progress_bar;
 use crate::data::LoadOptions;
+use crate::fit::FitOptions;
 use crate::report::compare::ModelList;
 use crate::study::compare::{fit_other_models_with, planned_fits};
 use crate::study::report::{Timing, Written, write_study};
@@ -199,7 +200,11 @@ fn study_options(a: &StudyArgs) -> anyhow::Result<StudyOptions> {
         channels: parse_channels(a.channels.as_deref().unwrap_or("ss,pp"))?,
         spec,
         space: a.model.space()?,
-        fit: a.search.fit_options()?,
+        // A study's fits are many: its throughput, not each fit's own time, is what counts.
+        fit: FitOptions {
+            side_by_side: true,
+            ..a.search.fit_options()?
+        },
         truncate,
         cross_out_of_plane: a.channels.is_none(),
     })
@@ -246,15 +251,11 @@ fn note_backend(study: &mut Study, why: &str, lost: Option<String>) {
 /// The terminal summary: the fit count and time, and the comparisons across materials.
 fn print_summary(study: &Study, written: &Written) {
     println!(
-        "rrfit study: {} material(s) at one wavelength each, {} fits in {:.1} s ({:.3} s per fit; search on {})",
+        "rrfit study: {} material(s) at one wavelength each, {} fits in {:.1} s ({:.1} fits/s; search on {})",
         study.scenes.len(),
         study.n_fits,
         written.total_s,
-        if study.n_fits > 0 {
-            study.fit_time_s / study.n_fits as f64
-        } else {
-            0.0
-        },
+        study.fits_per_s().unwrap_or(0.0),
         study.search_on
     );
     for c in comparisons(study) {

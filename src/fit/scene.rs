@@ -2,6 +2,8 @@
 
 use std::collections::BTreeMap;
 
+use rayon::prelude::*;
+
 use super::{
     FitError, FitOptions, FitResult, FitScope, Weights, check_cross_in_plane, fit_points_weighted,
 };
@@ -181,22 +183,24 @@ pub fn fit_scene(
         space,
         opts,
     };
-    let mut fits = Vec::new();
+    let groups = scene.groups();
+    let mut jobs = Vec::new();
     let mut skipped = Vec::new();
     if matches!(mode, FitMode::PerAngle | FitMode::Both) {
-        for g in &scene.groups() {
+        for g in &groups {
             match too_few_points(&g.label, g.points.len(), space) {
                 Some(s) => skipped.push(s),
-                None => fits.push(job.fit_group(g, progress)?),
+                None => jobs.push(FitJob::Group(g)),
             }
         }
     }
     if matches!(mode, FitMode::All | FitMode::Both) {
         match too_few_points(FitScope::ALL_LABEL, scene.points.len(), space) {
             Some(s) => skipped.push(s),
-            None => fits.push(job.fit_all(progress)?),
+            None => jobs.push(FitJob::All),
         }
     }
+    let fits = job.run_all(&jobs, progress)?;
     Ok(SceneFits {
         material: scene.material.clone(),
         wavelength_um: scene.wavelength_um,
@@ -210,6 +214,15 @@ pub fn fit_scene(
     })
 }
 
+/// One fit of a scene.
+#[derive(Clone, Copy)]
+enum FitJob<'g> {
+    /// The fit of one incidence group.
+    Group(&'g IncidenceGroup),
+    /// The fit over every point.
+    All,
+}
+
 /// What every fit of one scene shares.
 struct SceneJob<'a, 'b> {
     backend: &'a Backend<'b>,
@@ -220,12 +233,41 @@ struct SceneJob<'a, 'b> {
 }
 
 impl SceneJob<'_, '_> {
-    /// The fit of one incidence group.
-    fn fit_group(
+    /// Every job's fit, in order; `progress` sees them in order. With
+    /// `FitOptions::side_by_side` on the CPU twin they run side by side on rayon's pool (each
+    /// is independent and deterministic, so each is the same as when run alone); otherwise one
+    /// at a time. The first error in job order ends the scene.
+    fn run_all(
         &self,
-        g: &IncidenceGroup,
+        jobs: &[FitJob<'_>],
         progress: &mut dyn FnMut(&FitResult),
-    ) -> Result<FitResult, FitError> {
+    ) -> Result<Vec<FitResult>, FitError> {
+        let mut fits = Vec::with_capacity(jobs.len());
+        if !self.opts.side_by_side || matches!(self.backend, Backend::Gpu(_)) {
+            for &j in jobs {
+                fits.push(self.fit_one(j)?);
+                progress(fits.last().expect("just pushed"));
+            }
+            return Ok(fits);
+        }
+        let results: Vec<Result<FitResult, FitError>> =
+            jobs.par_iter().map(|&j| self.fit_one(j)).collect();
+        for r in results {
+            fits.push(r?);
+            progress(fits.last().expect("just pushed"));
+        }
+        Ok(fits)
+    }
+
+    fn fit_one(&self, job: FitJob<'_>) -> Result<FitResult, FitError> {
+        match job {
+            FitJob::Group(g) => self.fit_group(g),
+            FitJob::All => self.fit_all(),
+        }
+    }
+
+    /// The fit of one incidence group.
+    fn fit_group(&self, g: &IncidenceGroup) -> Result<FitResult, FitError> {
         let sub = self.scene.group_scene(g);
         let mut r = fit_points_weighted(
             self.backend,
@@ -239,12 +281,11 @@ impl SceneJob<'_, '_> {
         )?;
         r.theta_i_range = Some(g.range);
         r.log_error_by_angle = vec![(g.angle_deg(), r.log_error)];
-        progress(&r);
         Ok(r)
     }
 
     /// The 'all' fit, with its delta on each incidence group alone.
-    fn fit_all(&self, progress: &mut dyn FnMut(&FitResult)) -> Result<FitResult, FitError> {
+    fn fit_all(&self) -> Result<FitResult, FitError> {
         let scene = self.scene;
         let mut r = fit_points_weighted(
             self.backend,
@@ -266,7 +307,6 @@ impl SceneJob<'_, '_> {
                 )
             })
             .collect();
-        progress(&r);
         Ok(r)
     }
 }

@@ -77,6 +77,7 @@ pub fn fit_other_models_with(
     progress: &mut dyn FnMut(Progress<'_>),
     control: &mut Control<'_>,
 ) {
+    let t0 = std::time::Instant::now();
     let opts = study.options.clone();
     let missing_before = control.missing.len();
     let mut all = Vec::new();
@@ -125,6 +126,7 @@ pub fn fit_other_models_with(
     study.n_fits = study.fit_results().count() + other_fits(study).count();
     study.fit_time_s = study.fit_results().map(|f| f.time_s).sum::<f64>()
         + other_fits(study).map(|f| f.time_s).sum::<f64>();
+    study.run_time_s += t0.elapsed().as_secs_f64();
 }
 
 /// Every fit of the other models.

@@ -734,9 +734,10 @@ pub struct Study {
     pub search_on: String,
     /// Fits made (successful).
     pub n_fits: usize,
-    /// The sum of the fits' own times (search + refinement).
+    /// The sum of the fits' own times (search + refinement); fits that ran side by side
+    /// (`FitOptions::side_by_side`) overlap in it.
     pub fit_time_s: f64,
-    /// The wall time of [`run_study`] (fits and cross terms).
+    /// The wall time of [`run_study`] (fits and cross terms) and of the other models' fits.
     pub run_time_s: f64,
     /// The other models' fits (`rrfit study --models`, `compare::fit_other_models`).
     pub models: compare::ModelComparison,
@@ -760,6 +761,11 @@ impl Study {
     /// Whether every planned unit was fitted or failed (not interrupted).
     pub fn complete(&self) -> bool {
         self.missing.is_empty()
+    }
+
+    /// Fits per second of wall time ([`Study::run_time_s`]); None before any fit.
+    pub fn fits_per_s(&self) -> Option<f64> {
+        (self.n_fits > 0 && self.run_time_s > 0.0).then(|| self.n_fits as f64 / self.run_time_s)
     }
 
     /// Whether the searches of some units ran on another backend than others' (a device loss).

@@ -269,6 +269,13 @@ fn run_time_text(study: &Study, run: RunTimes) -> String {
         }
         s.push_str(").");
     }
+    if let Some(r) = study.fits_per_s() {
+        s.push_str(&format!(" {r:.1} fits per second of wall time"));
+        if study.options.fit.side_by_side {
+            s.push_str(" (on the CPU twin a scene's fits run side by side, each fit's time with its share of the machine)");
+        }
+        s.push('.');
+    }
     s
 }
 
@@ -711,6 +718,8 @@ fn time_json(study: &Study, times: RunTimes) -> Value {
         "n_fits": fits.len(),
         "fit_time_s": study.fit_time_s,
         "mean_fit_s": mean(&fit_times),
+        "fits_per_s": study.fits_per_s(),
+        "side_by_side": study.options.fit.side_by_side,
     })
 }
 
