@@ -554,7 +554,9 @@ fn a_study_on_one_gpu_context_equals_single_gpu_fits() {
         failures: Vec::new(),
         notes: Vec::new(),
     };
-    let opts = quick_options(vec![Channel::Pp]);
+    // The study's fits side by side on the one device, the single fits one at a time.
+    let mut opts = quick_options(vec![Channel::Pp]);
+    opts.fit.side_by_side = true;
     let plan = plan_study(&inputs, &opts).expect("plan");
     let backend = Backend::Gpu(&gpu);
     let study = run_study(&backend, plan, &opts, &mut |_| {});
@@ -589,7 +591,10 @@ fn a_study_on_one_gpu_context_equals_single_gpu_fits() {
             opts.spec,
             &opts.space,
             FitMode::Both,
-            &opts.fit,
+            &FitOptions {
+                side_by_side: false,
+                ..opts.fit
+            },
             &mut |_| {},
         )
         .expect("fit");

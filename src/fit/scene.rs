@@ -234,16 +234,16 @@ struct SceneJob<'a, 'b> {
 
 impl SceneJob<'_, '_> {
     /// Every job's fit, in order; `progress` sees them in order. With
-    /// `FitOptions::side_by_side` on the CPU twin they run side by side on rayon's pool (each
-    /// is independent and deterministic, so each is the same as when run alone); otherwise one
-    /// at a time. The first error in job order ends the scene.
+    /// `FitOptions::side_by_side` they run side by side on rayon's pool (each is independent
+    /// and deterministic, and a GPU search has its own buffers, so each is the same as when
+    /// run alone); otherwise one at a time. The first error in job order ends the scene.
     fn run_all(
         &self,
         jobs: &[FitJob<'_>],
         progress: &mut dyn FnMut(&FitResult),
     ) -> Result<Vec<FitResult>, FitError> {
         let mut fits = Vec::with_capacity(jobs.len());
-        if !self.opts.side_by_side || matches!(self.backend, Backend::Gpu(_)) {
+        if !self.opts.side_by_side {
             for &j in jobs {
                 fits.push(self.fit_one(j)?);
                 progress(fits.last().expect("just pushed"));

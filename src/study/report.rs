@@ -272,7 +272,9 @@ fn run_time_text(study: &Study, run: RunTimes) -> String {
     if let Some(r) = study.fits_per_s() {
         s.push_str(&format!(" {r:.1} fits per second of wall time"));
         if study.options.fit.side_by_side {
-            s.push_str(" (on the CPU twin a scene's fits run side by side, each fit's time with its share of the machine)");
+            s.push_str(
+                " (a scene's fits run side by side, each fit's time with its share of the machine)",
+            );
         }
         s.push('.');
     }
