@@ -158,6 +158,11 @@ fn study_of_several_materials_matches_single_fits_and_reports_a_bad_file() {
     assert!(!stderr.contains("panicked"), "{stderr}");
     assert!(stderr.contains("bad.csv:5"), "{stderr}");
     assert!(stdout.contains("has lower error than"), "{stdout}");
+    // A scene is a material at one wavelength; the fit count is the report's.
+    assert!(
+        stdout.starts_with("rrfit study: 3 scenes (3 materials, 2 wavelengths), 27 fits in "),
+        "{stdout}"
+    );
 
     let md = std::fs::read_to_string(out.join("report.md")).expect("report.md");
     let report: Value =
