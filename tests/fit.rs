@@ -5,8 +5,8 @@ mod common;
 
 use std::process::Command;
 
-use rrfit::data::{SceneSelector, parse_bytes};
-use rrfit::fit::{FitMode, FitOptions, FitResult, fit_scene};
+use rrfit::data::{Scene, SceneSelector, parse_bytes};
+use rrfit::fit::{FitError, FitMode, FitOptions, FitResult, SceneFits, fit_scene};
 use rrfit::model::{
     Channel, Convention, EvalPoint, ModelKind, ModelSpec, PARAM_NAMES, ParamSpace, Params,
 };
@@ -55,6 +55,17 @@ fn quick() -> FitOptions {
     FitOptions::default()
 }
 
+/// The fits of `scene` on the CPU twin with the default model and bounds.
+fn fit_cpu(
+    scene: &Scene,
+    mode: FitMode,
+    opts: &FitOptions,
+    progress: &mut dyn FnMut(&FitResult),
+) -> Result<SceneFits, FitError> {
+    let (spec, space) = (ModelSpec::default(), ParamSpace::default());
+    fit_scene(&Backend::Cpu, scene, spec, &space, mode, opts, progress)
+}
+
 #[test]
 fn a_scenes_fits_side_by_side_are_those_run_one_at_a_time() {
     let ds = synthetic(vec![Channel::Ss], Convention::Thesis, 0.05);
@@ -67,15 +78,9 @@ fn a_scenes_fits_side_by_side_are_those_run_one_at_a_time() {
             side_by_side,
             ..quick()
         };
-        let sf = fit_scene(
-            &Backend::Cpu,
-            &scene,
-            ModelSpec::default(),
-            &ParamSpace::default(),
-            FitMode::Both,
-            &opts,
-            &mut |f| order.push(f.label.clone()),
-        )
+        let sf = fit_cpu(&scene, FitMode::Both, &opts, &mut |f| {
+            order.push(f.label.clone())
+        })
         .expect("fit");
         (sf, order)
     };
@@ -284,16 +289,7 @@ fn check_report_values(v: &serde_json::Value, data: &str, ch: &str) {
         top_k: 4,
         ..FitOptions::default()
     };
-    let library = fit_scene(
-        &Backend::Cpu,
-        &scene,
-        ModelSpec::default(),
-        &ParamSpace::default(),
-        FitMode::Both,
-        &opts,
-        &mut |_| {},
-    )
-    .expect("library fit");
+    let library = fit_cpu(&scene, FitMode::Both, &opts, &mut |_| {}).expect("library fit");
     let fits = v["fits"].as_array().expect("fits");
     assert_eq!(fits.len(), library.fits.len());
     let angles: [&[f64]; 3] = [&[20.0], &[60.0], &[20.0, 60.0]];
@@ -531,11 +527,8 @@ fn a_valley_towards_a_bound_does_not_take_every_continuation() {
     let points = scene.eval_points();
     let truth_delta = rrfit::model::log_error(ModelSpec::default(), &truth, &points);
     for seed in 1..=10 {
-        let sf = fit_scene(
-            &Backend::Cpu,
+        let sf = fit_cpu(
             &scene,
-            ModelSpec::default(),
-            &ParamSpace::default(),
             FitMode::PerAngle,
             &FitOptions {
                 seed,
@@ -608,16 +601,7 @@ fn fit_synthetic_all(set: impl Fn(&mut rrfit::fit::Strategy)) -> (FitResult, Vec
     let scene = ds.select(&SceneSelector::default()).expect("one scene");
     let mut opts = FitOptions::default();
     set(&mut opts.strategy);
-    let sf = fit_scene(
-        &Backend::Cpu,
-        &scene,
-        ModelSpec::default(),
-        &ParamSpace::default(),
-        FitMode::All,
-        &opts,
-        &mut |_| {},
-    )
-    .expect("fit");
+    let sf = fit_cpu(&scene, FitMode::All, &opts, &mut |_| {}).expect("fit");
     (
         sf.all_fit().expect("'all' fit").clone(),
         scene.eval_points(),
