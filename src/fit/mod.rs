@@ -92,8 +92,9 @@ pub struct FitOptions {
     /// The rules of the stages after the search.
     pub strategy: Strategy,
     /// Run a scene's fits side by side on rayon's pool (a study's throughput: one fit's GPU
-    /// search or serial stretch beside another's refinement); off, they run one at a time and
-    /// each fit's `time_s` is its own.
+    /// search or serial stretch beside another's refinement), on scenes of fewer than
+    /// `refine::PARALLEL_POINTS` points; off, they run one at a time and each fit's `time_s`
+    /// is its own.
     pub side_by_side: bool,
 }
 

@@ -9,6 +9,7 @@ use super::{
 };
 use crate::data::{IncidenceGroup, Scene};
 use crate::model::{Channel, Convention, ModelSpec, ParamSpace, log_error};
+use crate::refine::PARALLEL_POINTS;
 use crate::search::{self, Backend, SearchProblem};
 
 /// Which fits to run on a scene.
@@ -234,16 +235,19 @@ struct SceneJob<'a, 'b> {
 
 impl SceneJob<'_, '_> {
     /// Every job's fit, in order; `progress` sees them in order. With
-    /// `FitOptions::side_by_side` they run side by side on rayon's pool (each is independent
-    /// and deterministic, and a GPU search has its own buffers, so each is the same as when
-    /// run alone); otherwise one at a time. The first error in job order ends the scene.
+    /// `FitOptions::side_by_side` on a scene of fewer than `PARALLEL_POINTS` points they run
+    /// side by side on rayon's pool (each is independent and deterministic, and a GPU search
+    /// has its own buffers, so each is the same as when run alone); otherwise one at a time.
+    /// The first error in job order ends the scene.
     fn run_all(
         &self,
         jobs: &[FitJob<'_>],
         progress: &mut dyn FnMut(&FitResult),
     ) -> Result<Vec<FitResult>, FitError> {
         let mut fits = Vec::with_capacity(jobs.len());
-        if !self.opts.side_by_side {
+        // A scene of PARALLEL_POINTS or more keeps both threads busy within each fit, and its
+        // fits side by side would hold several large problems in memory at once.
+        if !self.opts.side_by_side || self.scene.points.len() >= PARALLEL_POINTS {
             for &j in jobs {
                 fits.push(self.fit_one(j)?);
                 progress(fits.last().expect("just pushed"));
