@@ -405,6 +405,14 @@ fn sigint_during_a_study_keeps_its_finished_fits_and_resume_matches_a_straight_r
     assert!(o.status.success(), "resumed study: {}", stderr(&o));
     let resumed = read_json(&cut.join("report.json"));
     assert_eq!(resumed["complete"], true);
+    // Its speed counts only the fits it made, not those it took from the interrupted run.
+    let (n_all, n_kept) = (&resumed["time"]["n_fits"], &part["time"]["n_fits"]);
+    let made = n_all.as_u64().expect("n_fits") - n_kept.as_u64().expect("kept n_fits");
+    assert_eq!(
+        resumed["time"]["fits_made"], made,
+        "{n_all} fits, {n_kept} kept"
+    );
+    assert_eq!(part["time"]["fits_made"], part["time"]["n_fits"]);
     assert_eq!(
         without_times(&resumed["scenes"]),
         without_times(&full["scenes"])

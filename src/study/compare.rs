@@ -126,6 +126,7 @@ pub fn fit_other_models_with(
     study.n_fits = study.fit_results().count() + other_fits(study).count();
     study.fit_time_s = study.fit_results().map(|f| f.time_s).sum::<f64>()
         + other_fits(study).map(|f| f.time_s).sum::<f64>();
+    study.fits_made = study.n_fits - control.fits_resumed;
     study.run_time_s += t0.elapsed().as_secs_f64();
 }
 

@@ -734,6 +734,8 @@ pub struct Study {
     pub search_on: String,
     /// Fits made (successful).
     pub n_fits: usize,
+    /// Of those, the fits made in this run (not taken from a resumed study's checkpoint).
+    pub fits_made: usize,
     /// The sum of the fits' own times (search + refinement); fits that ran side by side
     /// (`FitOptions::side_by_side`) overlap in it.
     pub fit_time_s: f64,
@@ -763,9 +765,11 @@ impl Study {
         self.missing.is_empty()
     }
 
-    /// Fits per second of wall time ([`Study::run_time_s`]); None before any fit.
+    /// Fits made in this run per second of its wall time ([`Study::run_time_s`]); None when
+    /// it made none.
     pub fn fits_per_s(&self) -> Option<f64> {
-        (self.n_fits > 0 && self.run_time_s > 0.0).then(|| self.n_fits as f64 / self.run_time_s)
+        (self.fits_made > 0 && self.run_time_s > 0.0)
+            .then(|| self.fits_made as f64 / self.run_time_s)
     }
 
     /// Whether the searches of some units ran on another backend than others' (a device loss).
@@ -882,12 +886,14 @@ pub fn run_study_with(
         notes: plan.notes,
         search_on: searched_on(backend),
         n_fits: 0,
+        fits_made: 0,
         fit_time_s: 0.0,
         run_time_s: 0.0,
         models: Default::default(),
         missing: control.missing.clone(),
     };
     study.n_fits = study.fit_results().count();
+    study.fits_made = study.n_fits - control.fits_resumed;
     study.fit_time_s = study.fit_results().map(|f| f.time_s).sum();
     study.run_time_s = t0.elapsed().as_secs_f64();
     study

@@ -720,6 +720,7 @@ fn time_json(study: &Study, times: RunTimes) -> Value {
         "n_fits": fits.len(),
         "fit_time_s": study.fit_time_s,
         "mean_fit_s": mean(&fit_times),
+        "fits_made": study.fits_made,
         "fits_per_s": study.fits_per_s(),
         "side_by_side": study.options.fit.side_by_side,
     })

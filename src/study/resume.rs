@@ -198,6 +198,8 @@ pub struct Control<'a> {
     pub lost: Option<String>,
     /// Fits made so far (not those taken from the checkpoint).
     pub fits_done: usize,
+    /// Fits taken from the checkpoint so far.
+    pub fits_resumed: usize,
     /// The units not started because the study was stopped.
     pub missing: Vec<Missing>,
 }
@@ -216,6 +218,7 @@ impl<'a> Control<'a> {
             lose_device_after: None,
             lost: None,
             fits_done: 0,
+            fits_resumed: 0,
             missing: Vec::new(),
         }
     }
@@ -254,6 +257,7 @@ impl Control<'_> {
         progress: &mut dyn FnMut(Progress<'_>),
     ) -> Option<FinishedUnit> {
         if let Some(done) = self.checkpoint.find(&unit.key) {
+            self.fits_resumed += done.fits.fits.len();
             for f in &done.fits.fits {
                 progress(Progress::Fit {
                     scene: &unit.label,
