@@ -3,7 +3,8 @@
 
 For every scene (the bundled data sets in examples/data/ and synthetic scenes written by
 `rrfit synth` from the thesis' parameter tables) and every fit of the thesis protocol
-(one per incident angle and the 'all' fit, channels ss and pp) this script
+(one per incident angle and the 'all' fit, channels ss and pp, and their joint fit ss+pp in
+the Mueller-consistent convention) this script
 
   * runs `rrfit fit ... --mode both --seed S` for seeds 1..N (default N = 10) with the default
     candidates / top-k, and once with 10x the candidates (rrfit rounds that up to a power of two),
@@ -82,11 +83,12 @@ class Scene:
 
 # Bundled data sets (examples/data/).
 DATA_SCENES = [
-    Scene("glossy_paint_rr_abc", "examples/data/glossy_paint_rr_abc.csv", ("ss", "pp")),
-    Scene("polished_metal_rr_gauss", "examples/data/polished_metal_rr_gauss.csv", ("ss", "pp")),
+    Scene("glossy_paint_rr_abc", "examples/data/glossy_paint_rr_abc.csv", ("ss", "pp", "ss+pp")),
+    Scene("polished_metal_rr_gauss", "examples/data/polished_metal_rr_gauss.csv",
+          ("ss", "pp", "ss+pp")),
     Scene("rough_dielectric_facet_cauchy", "examples/data/rough_dielectric_facet_cauchy.csv",
-          ("ss", "pp")),
-    Scene("nist_ptfe_0.633", "examples/data/nist_ptfe_inplane.csv", ("ss", "pp"),
+          ("ss", "pp", "ss+pp")),
+    Scene("nist_ptfe_0.633", "examples/data/nist_ptfe_inplane.csv", ("ss", "pp", "ss+pp"),
           material="NIST PTFE", wavelength=0.633),
 ]
 
@@ -188,6 +190,9 @@ def _ln(v):
 
 CHANNELS = ("ss", "sp", "ps", "pp", "unpolarized")
 POLARIZED = ("ss", "sp", "ps", "pp")
+# The joint fit of the in-plane suite: one parameter set for ss and pp together, in the
+# Mueller-consistent convention (`rrfit fit --channels ss,pp`).
+JOINT = "ss+pp"
 
 
 class Model:
@@ -200,10 +205,14 @@ class Model:
     (identically) as ln(q-1) - ln(2 pi s^2) + 2 ln(1 + tan^2 th) - q ln(1 + tan^2 th / (2 s^2)).
     """
 
-    def __init__(self, ti_deg, ts_deg, ps_deg, channel, ln_x=None):
+    def __init__(self, ti_deg, ts_deg, ps_deg, channel, ln_x=None, convention="thesis"):
         if channel not in CHANNELS:
             raise ValueError(f"unknown channel {channel!r} (expected one of {CHANNELS})")
         self.channel = channel
+        # ln c_s and ln c_d (MODEL.md): thesis c_s = 1/2, c_d = 1; Mueller-consistent polarized
+        # channels c_s = 1, c_d = 1/2 (unpolarized as in the thesis).
+        mueller = convention == "mueller" and channel in POLARIZED
+        self.ln_cs, self.ln_cd = (0.0, -LN_2) if mueller else (-LN_2, 0.0)
         ti, ts, ps = np.radians(ti_deg), np.radians(ts_deg), np.radians(ps_deg)
         self.ci, self.si = np.cos(ti), np.sin(ti)
         self.cs, self.ss = np.cos(ts), np.sin(ts)
@@ -286,8 +295,8 @@ class Model:
             ln_d = math.log(q - 1.0) - math.log(math.pi * two_s2) + 2.0 * self.ln1p_tan2 \
                 - q * log1p_u
             # rho = 0 (a bound rrfit may report) gives ln = -inf, which logaddexp handles.
-            ln_spec = _ln(rho_s) + ln_d + ln_q - LN_2 - self.ln_cos_sum2
-            ln_diff = _ln(rho_d) - LN_PI
+            ln_spec = _ln(rho_s) + ln_d + ln_q + self.ln_cs - self.ln_cos_sum2
+            ln_diff = _ln(rho_d) - LN_PI + self.ln_cd
             ln_f = np.logaddexp(ln_spec, ln_diff)
             if not want_jac:
                 return ln_f, None
@@ -337,6 +346,30 @@ class Model:
         return float(np.mean(e)) if np.all(np.isfinite(e)) else math.inf
 
 
+class JointModel:
+    """One parameter set over several channels' points (rrfit fit --channels ss,pp): the
+    channels' residuals and Jacobians stacked, delta the mean over all their points."""
+
+    def __init__(self, models):
+        self.models = models
+
+    def ln_f(self, p):
+        return np.concatenate([m.ln_f(p) for m in self.models])
+
+    def resid(self, p):
+        return np.concatenate([m.resid(p) for m in self.models])
+
+    def jac(self, p):
+        return np.vstack([m.jac(p) for m in self.models])
+
+    def resid_only(self, p):
+        return np.concatenate([m.resid_only(p) for m in self.models])
+
+    def delta(self, p):
+        e = np.abs(self.ln_f(p) - np.concatenate([m.ln_x for m in self.models]))
+        return float(np.mean(e)) if np.all(np.isfinite(e)) else math.inf
+
+
 # ---------------------------------------------------------------------------------------------
 # rrfit
 # ---------------------------------------------------------------------------------------------
@@ -356,7 +389,9 @@ class Rrfit:
         return p.stdout
 
     def fit(self, scene: Scene, channel, seed, json_path, candidates=None):
-        a = ["fit", scene.file, "--polarization", channel, "--mode", scene.mode,
+        chs = ["--channels", ",".join(channel.split("+"))] if channel == JOINT \
+            else ["--polarization", channel]
+        a = ["fit", scene.file, *chs, "--mode", scene.mode,
              "--seed", str(seed), "--json", json_path, "--quiet"]
         if scene.material:
             a += ["--material", scene.material]
@@ -373,12 +408,13 @@ class Rrfit:
             rep = json.load(fh)
         return rep, wall
 
-    def eval_f(self, file, params, channel):
-        return self.eval_columns(file, params, channel)["f"]
+    def eval_f(self, file, params, channel, convention="thesis"):
+        return self.eval_columns(file, params, channel, convention)["f"]
 
-    def eval_columns(self, file, params, channel):
+    def eval_columns(self, file, params, channel, convention="thesis"):
         """Every column of `rrfit eval` (q_ss .. q_pp, d, f, ...) as arrays by name."""
-        out = self.run(["eval", "--params", params_arg(params), "--polarization", channel, file])
+        out = self.run(["eval", "--params", params_arg(params), "--polarization", channel,
+                        "--convention", convention, file])
         lines = out.strip().splitlines()
         hdr = lines[0].split(",")
         vals = np.array([[float(v) for v in l.split(",")] for l in lines[1:]])
@@ -459,25 +495,25 @@ CHECK_PARAMS = [
 ]
 
 
-def check_model(rr: Rrfit, file, log, channels=("ss", "pp")):
+def check_model(rr: Rrfit, file, log, channels=("ss", "pp"), conventions=("thesis",)):
     ti, ts, ps = read_geometry(file)
     worst = 0.0
-    for ch in channels:
-        m = Model(ti, ts, ps, ch)
+    for ch, conv in ((c, v) for c in channels for v in conventions):
+        m = Model(ti, ts, ps, ch, convention=conv)
         for p in CHECK_PARAMS:
-            ref = rr.eval_f(file, p, ch)
+            ref = rr.eval_f(file, p, ch, conv)
             mine = m.f(np.array(p))
             rel = np.max(np.abs(mine - ref) / np.abs(ref))
             worst = max(worst, float(rel))
             if not rel <= 1e-9:
                 i = int(np.argmax(np.abs(mine - ref) / np.abs(ref)))
                 raise SystemExit(
-                    f"model check FAILED: {ch} {params_arg(p)}: max rel diff {rel:.3e} at row {i} "
+                    f"model check FAILED: {ch} ({conv}) {params_arg(p)}: max rel diff {rel:.3e} at row {i} "
                     f"(theta_i {ti[i]}, theta_s {ts[i]}, phi_s {ps[i]}): numpy {mine[i]!r} vs "
                     f"rrfit {ref[i]!r}")
     chs = " and ".join(channels) if len(channels) == 2 else ", ".join(channels)
     shown = os.path.relpath(file, REPO) if file.startswith(REPO + os.sep) else file
-    log(f"model check: numpy vs `rrfit eval` on {shown}, {chs}, "
+    log(f"model check: numpy vs `rrfit eval` on {shown}, {chs} ({' and '.join(conventions)}), "
         f"{len(CHECK_PARAMS)} parameter sets x {len(ti)} rows: max rel diff {worst:.2e} "
         f"(<= 1e-9) OK")
     return worst
@@ -691,20 +727,31 @@ class Bench:
         return row
 
 
-def fit_model(pts: Points, ch, fit0):
-    """The numpy model of one rrfit fit: the rows of its incident angles."""
-    sub = pts.select(np.isin(np.round(pts.ti, 9), fit_key(fit0["theta_i_deg"])))
-    return Model(sub.ti, sub.ts, sub.ps, ch, ln_x=np.log(sub.x)), sub
+def fit_model(pts, ch, fit0):
+    """The numpy model of one rrfit fit: the rows of its incident angles (`pts` a dict of
+    Points by channel for the joint fit) and those rows (all channels' together)."""
+    key = fit_key(fit0["theta_i_deg"])
+    if ch != JOINT:
+        sub = pts.select(np.isin(np.round(pts.ti, 9), key))
+        return Model(sub.ti, sub.ts, sub.ps, ch, ln_x=np.log(sub.x)), sub
+    subs = {c: p.select(np.isin(np.round(p.ti, 9), key)) for c, p in pts.items()}
+    model = JointModel([Model(q.ti, q.ts, q.ps, c, ln_x=np.log(q.x), convention="mueller")
+                        for c, q in subs.items()])
+    cat = [np.concatenate([getattr(q, f) for q in subs.values()]) for f in ("ti", "ts", "ps", "x")]
+    return model, Points(*cat)
 
 
-CLASSES = ("per-angle", "all", "out-of-plane all")
+CLASSES = ("per-angle", "all", "joint", "out-of-plane all")
 
 
 def fit_class(row):
-    """Fit class of issue 17: per-angle, 'all' (in-plane suite) or out-of-plane 'all'
-    (hemisphere suite). Results written before the class was recorded are in-plane."""
+    """Fit class of issue 17: per-angle, 'all', joint (ss+pp, per-angle and 'all'; in-plane
+    suite) or out-of-plane 'all' (hemisphere suite). Results written before the class was
+    recorded are in-plane."""
     if "class" in row:
         return row["class"]
+    if row["channel"] == JOINT:
+        return "joint"
     return "all" if row["label"] == "all" else "per-angle"
 
 
@@ -764,7 +811,7 @@ def main():
     scenes = list(DATA_SCENES)
     synth_scenes = []
     for name, p, angles, note in SYNTH_SETS:
-        synth_scenes.append(Scene(name, "", ("ss", "pp"),
+        synth_scenes.append(Scene(name, "", ("ss", "pp", JOINT),
                                   synth={"params": p, "theta_i": angles}, note=note))
     scenes += synth_scenes
     scenes += HEMI_SCENES
@@ -791,9 +838,10 @@ def main():
     channels = None
     if args.channels:
         channels = [c.strip() for c in args.channels.split(",") if c.strip()]
-        bad = [c for c in channels if c not in CHANNELS]
+        bad = [c for c in channels if c not in CHANNELS + (JOINT,)]
         if bad:
-            raise SystemExit(f"unknown channel(s): {', '.join(bad)} (expected {', '.join(CHANNELS)})")
+            raise SystemExit(f"unknown channel(s): {', '.join(bad)} "
+                             f"(expected {', '.join(CHANNELS + (JOINT,))})")
 
     rr_path = os.path.abspath(args.rrfit)
     if not os.access(rr_path, os.X_OK):
@@ -854,7 +902,7 @@ def main():
     if inplane:
         first = (inplane[0].file if os.path.isabs(inplane[0].file)
                  else os.path.join(REPO, inplane[0].file))
-        model_check = check_model(rr, first, log)
+        model_check = check_model(rr, first, log, conventions=("thesis", "mueller"))
         check_jacobian(first, log)
     hemi_check = None
     if hemi:
@@ -886,7 +934,8 @@ def main():
         for ch in s.channels:
             if channels is not None and ch not in channels:
                 continue
-            pts = load_channel(path, ch, s.material, s.wavelength)
+            pts = ({c: load_channel(path, c, s.material, s.wavelength) for c in ch.split("+")}
+                   if ch == JOINT else load_channel(path, ch, s.material, s.wavelength))
             run = bench.interleaved if s.mode == "all" else bench.sequential
             for row in run(s, ch, pts):
                 rows.append(row)
