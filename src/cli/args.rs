@@ -278,7 +278,8 @@ pub fn backend(gpu: &Option<crate::search::GpuSearcher>) -> crate::search::Backe
 /// `search`, `fit` and `study`.
 #[derive(Args, Debug, Clone)]
 pub struct SearchSettings {
-    /// Candidates of the search (rounded up to a power of two, at most 2^30)
+    /// Candidates of the search (rounded up to a power of two, at most 2^30; a joint fit over
+    /// several channels searches twice as many)
     #[arg(long, default_value_t = crate::fit::FitOptions::default().candidates)]
     pub candidates: u64,
     /// How many of the best basins to keep (and, in a fit, to refine)

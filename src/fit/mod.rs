@@ -99,13 +99,30 @@ pub struct FitOptions {
 }
 
 impl FitOptions {
-    /// The options of a fit's search.
+    /// The options of a fit's search (of one channel; see `search_for`).
     pub fn search(&self) -> SearchOptions {
         SearchOptions {
             candidates: self.candidates,
             top_k: self.top_k,
             seed: self.seed,
             all: false,
+        }
+    }
+
+    /// The options of the search of a fit over `n_channels` channels: a joint fit searches
+    /// `Strategy::joint_search_factor` times the candidates.
+    pub fn search_for(&self, n_channels: usize) -> SearchOptions {
+        let factor = if n_channels > 1 {
+            self.strategy.joint_search_factor.max(1)
+        } else {
+            1
+        };
+        SearchOptions {
+            candidates: self
+                .candidates
+                .saturating_mul(factor)
+                .min(1 << search::plan::MAX_CANDIDATE_BITS),
+            ..self.search()
         }
     }
 }
@@ -364,7 +381,7 @@ pub fn fit_points_weighted(
     let channels = distinct_channels(&points);
     let (search_points, split) = Split::of(points, weights);
     let problem = SearchProblem::new(spec, search_points, space.clone());
-    let found = search::run(backend, &problem, &opts.search())?;
+    let found = search::run(backend, &problem, &opts.search_for(channels.len()))?;
     let (fp, coarse) = split.problems(spec, space, problem.points);
     let starts = Starts::of(&found, &fp, coarse.is_some());
     let problems = Problems::new(fp, coarse, starts.best, s);

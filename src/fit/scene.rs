@@ -175,7 +175,7 @@ pub fn fit_scene(
     let setup_s = search::prepare(
         backend,
         &SearchProblem::new(spec, scene.eval_points(), space.clone()),
-        &opts.search(),
+        &opts.search_for(scene.channels.len()),
     )?;
     let job = SceneJob {
         backend,

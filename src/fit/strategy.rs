@@ -45,6 +45,9 @@ pub struct Strategy {
     pub polish_subset_points: usize,
     /// Refinements whose best delta lies within this factor of the best count as one basin.
     pub basin_tolerance: f64,
+    /// Joint fits (several channels) search this many times `FitOptions::candidates`: one
+    /// parameter set for channels that pull the index apart leaves more basins to find.
+    pub joint_search_factor: u64,
 }
 
 impl Default for Strategy {
@@ -67,6 +70,7 @@ impl Default for Strategy {
             polish_iters: 300,
             polish_subset_points: 65_536,
             basin_tolerance: 1.01,
+            joint_search_factor: 2,
         }
     }
 }
