@@ -9,7 +9,7 @@ use clap::Args;
 use super::InputError;
 use super::args::{ModelArgs, SearchSettings, parse_channels};
 use super::fit::progress_bar;
-use crate::data::{LoadOptions, same_wavelength};
+use crate::data::{LoadOptions, distinct_sorted, plural, same_wavelength};
 use crate::fit::FitOptions;
 use crate::report::compare::ModelList;
 use crate::study::compare::{fit_other_models_with, planned_fits};
@@ -250,24 +250,18 @@ fn note_backend(study: &mut Study, why: &str, lost: Option<String>) {
 
 /// "7 scenes (4 materials, 7 wavelengths)": a scene is a material at one wavelength.
 fn scene_count(study: &Study) -> String {
-    let plural = |n: usize, one: &str| format!("{n} {one}{}", if n == 1 { "" } else { "s" });
     let mut materials: Vec<&str> = study.scenes.iter().map(|s| s.material.as_str()).collect();
     materials.sort_unstable();
     materials.dedup();
-    let mut wavelengths: Vec<f64> = Vec::new();
-    for s in &study.scenes {
-        if !wavelengths
-            .iter()
-            .any(|&w| same_wavelength(w, s.wavelength_um))
-        {
-            wavelengths.push(s.wavelength_um);
-        }
-    }
+    let wavelengths = distinct_sorted(
+        study.scenes.iter().map(|s| s.wavelength_um),
+        same_wavelength,
+    );
     format!(
         "{} ({}, {})",
-        plural(study.scenes.len(), "scene"),
-        plural(materials.len(), "material"),
-        plural(wavelengths.len(), "wavelength")
+        plural(study.scenes.len(), "scene", "scenes"),
+        plural(materials.len(), "material", "materials"),
+        plural(wavelengths.len(), "wavelength", "wavelengths")
     )
 }
 

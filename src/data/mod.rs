@@ -286,6 +286,11 @@ impl Dataset {
     }
 }
 
+/// "1 material", "4 materials".
+pub(crate) fn plural(n: usize, one: &str, many: &str) -> String {
+    format!("{n} {}", if n == 1 { one } else { many })
+}
+
 /// Whether two wavelengths are the same within [`WAVELENGTH_REL_TOL`].
 pub fn same_wavelength(a: f64, b: f64) -> bool {
     (a - b).abs() <= WAVELENGTH_REL_TOL * a.abs().max(b.abs())

@@ -3,7 +3,8 @@
 
 use super::groups::{GroupRule, IncidenceGroup, resolve_rule, selected_rows};
 use super::{
-    DataError, Dataset, Row, distinct_sorted, fmt_num, join_nums, same_angle, same_wavelength,
+    DataError, Dataset, Row, distinct_sorted, fmt_num, join_nums, plural, same_angle,
+    same_wavelength,
 };
 use crate::model::{Channel, EvalPoint, Geometry, PointTerms};
 
@@ -242,10 +243,6 @@ fn quoted_list(items: &[String]) -> String {
 
 fn channel_list(chs: &[Channel]) -> String {
     chs.iter().map(|c| c.name()).collect::<Vec<_>>().join(", ")
-}
-
-fn plural(n: usize, one: &str, many: &str) -> String {
-    format!("{n} {}", if n == 1 { one } else { many })
 }
 
 impl Dataset {

@@ -14,7 +14,8 @@ use std::collections::HashMap;
 use std::fmt::Write as _;
 
 use super::{
-    Dataset, Layout, Loaded, distinct_sorted, fmt_num, is_in_plane, same_angle, same_wavelength,
+    Dataset, Layout, Loaded, distinct_sorted, fmt_num, is_in_plane, plural, same_angle,
+    same_wavelength,
 };
 use crate::model::Channel;
 
@@ -153,10 +154,6 @@ fn render(ds: &Dataset, suffix: &str) -> String {
 fn fits(text: &str) -> bool {
     text.lines().count() <= MAX_SUMMARY_LINES
         && text.lines().all(|l| l.chars().count() <= MAX_SUMMARY_WIDTH)
-}
-
-fn plural(n: usize, one: &str, many: &str) -> String {
-    format!("{n} {}", if n == 1 { one } else { many })
 }
 
 /// `text` cut to `max` characters (the end kept for long ones, after `...`).

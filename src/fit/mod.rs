@@ -113,15 +113,13 @@ impl FitOptions {
     /// `Strategy::joint_search_factor` times the candidates.
     pub fn search_for(&self, n_channels: usize) -> SearchOptions {
         let factor = if n_channels > 1 {
-            self.strategy.joint_search_factor.max(1)
+            self.strategy.joint_search_factor
         } else {
             1
         };
+        // The plan rounds up and caps the count (`SearchPlan::new`).
         SearchOptions {
-            candidates: self
-                .candidates
-                .saturating_mul(factor)
-                .min(1 << search::plan::MAX_CANDIDATE_BITS),
+            candidates: self.candidates.saturating_mul(factor),
             ..self.search()
         }
     }

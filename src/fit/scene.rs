@@ -2,6 +2,7 @@
 
 use std::collections::BTreeMap;
 
+use rayon::iter::Either;
 use rayon::prelude::*;
 
 use super::{
@@ -244,21 +245,21 @@ impl SceneJob<'_, '_> {
         jobs: &[FitJob<'_>],
         progress: &mut dyn FnMut(&FitResult),
     ) -> Result<Vec<FitResult>, FitError> {
-        let mut fits = Vec::with_capacity(jobs.len());
         // A scene of PARALLEL_POINTS or more keeps both threads busy within each fit, and its
         // fits side by side would hold several large problems in memory at once.
-        if !self.opts.side_by_side || self.scene.points.len() >= PARALLEL_POINTS {
-            for &j in jobs {
-                fits.push(self.fit_one(j)?);
-                progress(fits.last().expect("just pushed"));
-            }
-            return Ok(fits);
-        }
-        let results: Vec<Result<FitResult, FitError>> =
-            jobs.par_iter().map(|&j| self.fit_one(j)).collect();
+        let side_by_side = self.opts.side_by_side && self.scene.points.len() < PARALLEL_POINTS;
+        // One at a time, lazily: a fit that fails stops the rest.
+        let results = if side_by_side {
+            let done: Vec<_> = jobs.par_iter().map(|&j| self.fit_one(j)).collect();
+            Either::Left(done.into_iter())
+        } else {
+            Either::Right(jobs.iter().map(|&j| self.fit_one(j)))
+        };
+        let mut fits = Vec::with_capacity(jobs.len());
         for r in results {
-            fits.push(r?);
-            progress(fits.last().expect("just pushed"));
+            let fit = r?;
+            progress(&fit);
+            fits.push(fit);
         }
         Ok(fits)
     }
