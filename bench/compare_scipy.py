@@ -81,14 +81,18 @@ class Scene:
     suite: str = "inplane"  # "inplane" (the default run) or "hemisphere" (--suite)
 
 
+# The joint fit of the in-plane suite: one parameter set for ss and pp together, in the
+# Mueller-consistent convention (`rrfit fit --channels ss,pp`).
+JOINT = "ss+pp"
+
 # Bundled data sets (examples/data/).
 DATA_SCENES = [
-    Scene("glossy_paint_rr_abc", "examples/data/glossy_paint_rr_abc.csv", ("ss", "pp", "ss+pp")),
+    Scene("glossy_paint_rr_abc", "examples/data/glossy_paint_rr_abc.csv", ("ss", "pp", JOINT)),
     Scene("polished_metal_rr_gauss", "examples/data/polished_metal_rr_gauss.csv",
-          ("ss", "pp", "ss+pp")),
+          ("ss", "pp", JOINT)),
     Scene("rough_dielectric_facet_cauchy", "examples/data/rough_dielectric_facet_cauchy.csv",
-          ("ss", "pp", "ss+pp")),
-    Scene("nist_ptfe_0.633", "examples/data/nist_ptfe_inplane.csv", ("ss", "pp", "ss+pp"),
+          ("ss", "pp", JOINT)),
+    Scene("nist_ptfe_0.633", "examples/data/nist_ptfe_inplane.csv", ("ss", "pp", JOINT),
           material="NIST PTFE", wavelength=0.633),
 ]
 
@@ -190,9 +194,6 @@ def _ln(v):
 
 CHANNELS = ("ss", "sp", "ps", "pp", "unpolarized")
 POLARIZED = ("ss", "sp", "ps", "pp")
-# The joint fit of the in-plane suite: one parameter set for ss and pp together, in the
-# Mueller-consistent convention (`rrfit fit --channels ss,pp`).
-JOINT = "ss+pp"
 
 
 class Model:
@@ -352,6 +353,7 @@ class JointModel:
 
     def __init__(self, models):
         self.models = models
+        self.ln_x = np.concatenate([m.ln_x for m in models])
 
     def ln_f(self, p):
         return np.concatenate([m.ln_f(p) for m in self.models])
@@ -365,9 +367,7 @@ class JointModel:
     def resid_only(self, p):
         return np.concatenate([m.resid_only(p) for m in self.models])
 
-    def delta(self, p):
-        e = np.abs(self.ln_f(p) - np.concatenate([m.ln_x for m in self.models]))
-        return float(np.mean(e)) if np.all(np.isfinite(e)) else math.inf
+    delta = Model.delta
 
 
 # ---------------------------------------------------------------------------------------------
