@@ -90,7 +90,8 @@ d = json.load(open(sys.argv[1]))
 for b in d["bench"]:
     cpu = b["cpu"]["evals_per_s"]
     print(f"search 2^{round(math.log2(b['candidates']))}: gpu {b['gpu']['evals_per_s']:.3e}/s"
-          + (f", cpu {cpu:.3e}/s, ratio {b['gpu']['evals_per_s'] / cpu:.1f}" if cpu else ""))
+          + (f", cpu {cpu:.3e}/s ({b['cpu'].get('lanes', '?')} lanes), "
+             f"ratio {b['gpu']['evals_per_s'] / cpu:.1f}" if cpu else ""))
 for f in d["fit"]:
     fits = f["report"]["fits"]
     print(f"fit on {f['backend']}: wall {f['wall_s']} s, fits {sum(x['time_s'] for x in fits):.3f} s, "

@@ -79,13 +79,14 @@ pub fn run(mut a: BenchArgs) -> anyhow::Result<()> {
         gpu_rate * MODEL_EVALS_PER_SOLVE
     );
     let threads = rayon::current_num_threads();
+    let lanes = crate::search::lanes::instructions();
     let (cpu_rate, ratio) = if a.gpu_only {
         (None, None)
     } else {
         let out = search::run(&Backend::Cpu, &problem, &opts)?;
         let cpu_rate = candidates * np / out.times.dispatch;
         println!(
-            "cpu  f64, {threads} threads: {cpu_rate:.3e} candidate-point evaluations/s ({:.3e} model evaluations/s, {:.3} s)",
+            "cpu  f64, {threads} threads, {lanes} lanes: {cpu_rate:.3e} candidate-point evaluations/s ({:.3e} model evaluations/s, {:.3} s)",
             cpu_rate * MODEL_EVALS_PER_SOLVE,
             out.times.dispatch
         );
@@ -111,7 +112,7 @@ pub fn run(mut a: BenchArgs) -> anyhow::Result<()> {
             "model_evals_per_candidate_point": MODEL_EVALS_PER_SOLVE,
             "gpu": {"adapter": adapter, "evals_per_s": gpu_rate,
                     "model_evals_per_s": gpu_rate * MODEL_EVALS_PER_SOLVE},
-            "cpu": {"threads": threads, "evals_per_s": cpu_rate,
+            "cpu": {"threads": threads, "lanes": lanes, "evals_per_s": cpu_rate,
                     "model_evals_per_s": cpu_rate.map(|r| r * MODEL_EVALS_PER_SOLVE)},
             "cpu_direct": {"threads": threads, "model_evals_per_s": direct_rate},
             "ratio": ratio,

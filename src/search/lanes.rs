@@ -11,6 +11,20 @@ use crate::model::brdf::EXP_ARG_MAX;
 /// Points per lane vector.
 pub const WIDTH: usize = 4;
 
+/// The instructions the lanes take in this build: `wide` picks its layout when it is
+/// compiled, from the target features (`.cargo/config.toml` builds for the CPU at hand).
+pub const fn instructions() -> &'static str {
+    if cfg!(target_feature = "avx") {
+        "256-bit AVX"
+    } else if cfg!(target_feature = "sse2") {
+        "2 x 128-bit SSE2"
+    } else if cfg!(target_feature = "neon") {
+        "2 x 128-bit NEON"
+    } else {
+        "scalar"
+    }
+}
+
 const LN2_HI: f64 = 0.693_145_751_953_125;
 const LN2_LO: f64 = 1.428_606_820_309_417_2e-6;
 /// `wide`'s e^x agrees with libm's on this range (normal results; it gives 0 past 708.39).
