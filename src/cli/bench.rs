@@ -94,6 +94,9 @@ pub fn run(mut a: BenchArgs) -> anyhow::Result<()> {
             eprintln!("rrfit: warning: the GPU and CPU paths found different best candidates");
         }
         println!("ratio gpu/cpu: {:.1}", gpu_rate / cpu_rate);
+        if let Some(note) = crate::search::lanes::build_note() {
+            println!("note: {note}");
+        }
         (Some(cpu_rate), Some(gpu_rate / cpu_rate))
     };
     // For scale: the f64 model evaluated directly (Q and D formed anew for every candidate and
@@ -112,7 +115,8 @@ pub fn run(mut a: BenchArgs) -> anyhow::Result<()> {
             "model_evals_per_candidate_point": MODEL_EVALS_PER_SOLVE,
             "gpu": {"adapter": adapter, "evals_per_s": gpu_rate,
                     "model_evals_per_s": gpu_rate * MODEL_EVALS_PER_SOLVE},
-            "cpu": {"threads": threads, "lanes": lanes, "evals_per_s": cpu_rate,
+            "cpu": {"threads": threads, "lanes": lanes,
+                    "build_note": crate::search::lanes::build_note(), "evals_per_s": cpu_rate,
                     "model_evals_per_s": cpu_rate.map(|r| r * MODEL_EVALS_PER_SOLVE)},
             "cpu_direct": {"threads": threads, "model_evals_per_s": direct_rate},
             "ratio": ratio,

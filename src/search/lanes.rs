@@ -25,6 +25,27 @@ pub const fn instructions() -> &'static str {
     }
 }
 
+/// A note when the CPU has AVX but this build's lanes do not take it (RUSTFLAGS set in the
+/// environment replaces `.cargo/config.toml`'s flags): such a build searches about half as
+/// fast (bench/README.md, "Session 19").
+pub fn build_note() -> Option<String> {
+    #[cfg(target_arch = "x86_64")]
+    let cpu_has_avx = std::arch::is_x86_feature_detected!("avx");
+    #[cfg(not(target_arch = "x86_64"))]
+    let cpu_has_avx = false;
+    missed_avx_note(cpu_has_avx, cfg!(target_feature = "avx"))
+}
+
+fn missed_avx_note(cpu_has_avx: bool, build_has_avx: bool) -> Option<String> {
+    (cpu_has_avx && !build_has_avx).then(|| {
+        format!(
+            "this CPU has AVX but this build's lanes are {}: built for the CPU (.cargo/config.toml, \
+             which a RUSTFLAGS setting replaces) the CPU twin searches about twice as fast",
+            instructions()
+        )
+    })
+}
+
 const LN2_HI: f64 = 0.693_145_751_953_125;
 const LN2_LO: f64 = 1.428_606_820_309_417_2e-6;
 /// `wide`'s e^x agrees with libm's on this range (normal results; it gives 0 past 708.39).
@@ -246,6 +267,18 @@ mod tests {
             assert!(
                 ulps(w.to_array()[0], want_w) <= EXP_ULPS + 1.0,
                 "w({s}, {t}): {w:?} against {want_w}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_build_note_is_given_only_where_the_cpu_has_avx_and_the_build_not() {
+        assert!(missed_avx_note(true, false).is_some_and(|n| n.contains("RUSTFLAGS")));
+        for (cpu, build) in [(true, true), (false, false), (false, true)] {
+            assert_eq!(
+                missed_avx_note(cpu, build),
+                None,
+                "cpu {cpu}, build {build}"
             );
         }
     }
