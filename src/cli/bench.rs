@@ -79,7 +79,10 @@ pub fn run(mut a: BenchArgs) -> anyhow::Result<()> {
         gpu_rate * MODEL_EVALS_PER_SOLVE
     );
     let threads = rayon::current_num_threads();
-    let lanes = crate::search::lanes::instructions();
+    let (lanes, build_note) = (
+        crate::search::lanes::instructions(),
+        crate::search::lanes::build_note(),
+    );
     let (cpu_rate, ratio) = if a.gpu_only {
         (None, None)
     } else {
@@ -94,7 +97,7 @@ pub fn run(mut a: BenchArgs) -> anyhow::Result<()> {
             eprintln!("rrfit: warning: the GPU and CPU paths found different best candidates");
         }
         println!("ratio gpu/cpu: {:.1}", gpu_rate / cpu_rate);
-        if let Some(note) = crate::search::lanes::build_note() {
+        if let Some(note) = &build_note {
             println!("note: {note}");
         }
         (Some(cpu_rate), Some(gpu_rate / cpu_rate))
@@ -116,7 +119,7 @@ pub fn run(mut a: BenchArgs) -> anyhow::Result<()> {
             "gpu": {"adapter": adapter, "evals_per_s": gpu_rate,
                     "model_evals_per_s": gpu_rate * MODEL_EVALS_PER_SOLVE},
             "cpu": {"threads": threads, "lanes": lanes,
-                    "build_note": crate::search::lanes::build_note(), "evals_per_s": cpu_rate,
+                    "build_note": build_note, "evals_per_s": cpu_rate,
                     "model_evals_per_s": cpu_rate.map(|r| r * MODEL_EVALS_PER_SOLVE)},
             "cpu_direct": {"threads": threads, "model_evals_per_s": direct_rate},
             "ratio": ratio,

@@ -248,11 +248,11 @@ impl SceneJob<'_, '_> {
         // A scene of PARALLEL_POINTS or more keeps both threads busy within each fit, and its
         // fits side by side would hold several large problems in memory at once.
         let side_by_side = self.opts.side_by_side && self.scene.points.len() < PARALLEL_POINTS;
-        // One at a time, lazily: a fit that fails stops the rest.
         let results = if side_by_side {
             let done: Vec<_> = jobs.par_iter().map(|&j| self.fit_one(j)).collect();
             Either::Left(done.into_iter())
         } else {
+            // One at a time, lazily: a fit that fails stops the rest.
             Either::Right(jobs.iter().map(|&j| self.fit_one(j)))
         };
         let mut fits = Vec::with_capacity(jobs.len());

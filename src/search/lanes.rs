@@ -18,8 +18,10 @@ pub const fn instructions() -> &'static str {
         "256-bit AVX"
     } else if cfg!(target_feature = "sse2") {
         "2 x 128-bit SSE2"
-    } else if cfg!(target_feature = "neon") {
+    } else if cfg!(all(target_feature = "neon", target_arch = "aarch64")) {
         "2 x 128-bit NEON"
+    } else if cfg!(target_feature = "simd128") {
+        "2 x 128-bit WebAssembly SIMD"
     } else {
         "scalar"
     }
