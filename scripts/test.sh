@@ -145,6 +145,21 @@ log "RRFIT_REQUIRE_GPU=${RRFIT_REQUIRE_GPU:-} WGPU_BACKEND=${WGPU_BACKEND:-} WGP
 
 # ----- checks -------------------------------------------------------------------------------
 
+# A run from a clean clone writes about 4 GB under target/ (bench/README.md, "Disk"), and the
+# crates it downloads come on top: a nearly full disk is said here, not found by a build's
+# "No space left on device" minutes later.
+need_mb=5000
+free_mb="$(df -Pm . | awk 'NR == 2 { print $4 }')"
+log "disk: ${free_mb} MB free here (a run from a clean clone needs about ${need_mb} MB)"
+if [ "${free_mb:-0}" -lt "$need_mb" ]; then
+    warn "only ${free_mb} MB free on $(df -P . | awk 'NR == 2 { print $6 }'): the builds may run out of space"
+fi
+# Incremental compilation only pays off on a rebuild, which a clean clone on CI never does; off,
+# it leaves out about 0.8 GB of incremental state.
+if [ -n "${CI:-}" ]; then
+    export CARGO_INCREMENTAL=0
+fi
+
 log "cargo fmt --all --check"
 cargo fmt --all --check
 
@@ -203,13 +218,13 @@ python_venv() {
             python3 -m venv "$venv"
         fi
     fi
-    "$venv/bin/pip" install -q -r python/requirements-test.txt
+    "$venv/bin/pip" install -q --no-cache-dir -r python/requirements-test.txt
 }
 
 log "Python package: pip install . (with clippy -D warnings on the module and the headless library)"
 python_venv
 MATURIN_PEP517_ARGS="--profile python-test" \
-    target/python-venv/bin/pip install -q --force-reinstall --no-deps .
+    target/python-venv/bin/pip install -q --no-cache-dir --force-reinstall --no-deps .
 # The headless CLI (no viewer): built beside the module, so that its dependencies' features are
 # the module's and it reuses the build above.
 log "cargo build --no-default-features -p rrfit -p rrfit-python (with clippy -D warnings)"

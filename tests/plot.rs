@@ -249,7 +249,8 @@ fn fit_plot_draws_each_marker_in_its_colour_where_its_angle_is() {
 
 #[test]
 fn example_fit_plot() {
-    let path = std::env::temp_dir().join("rrfit_plot_example.png");
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("example.png");
     let (data, solid, dashed) = example();
     fit_plot(
         &path,
