@@ -640,9 +640,9 @@ fn a_large_scene_continued_on_its_subset_reaches_the_same_delta() {
 /// standard error.
 const POLISH_AGREEMENT: f64 = 0.05;
 
-/// A large scene's polish runs its first stages on an even thinning of the points
-/// (`Strategy::polish_subset_points`) and the last on all of them: as good an answer as the
-/// polish on all the points, with the delta of all the points.
+/// A large scene's polish runs first on an even thinning of the points
+/// (`Strategy::polish_subset_points`), then on all of them: as good an answer as the polish on
+/// all the points, with the delta of all the points.
 #[test]
 fn a_large_scene_polished_on_a_thinning_reaches_the_same_delta() {
     let (full, points) = fit_synthetic_all(|s| s.polish_subset_points = usize::MAX);

@@ -1,5 +1,5 @@
 //! The polish: from the best refinement ends, minimize delta itself (a smoothed absolute
-//! deviation with shrinking eps), on small scenes also from the specular-only face.
+//! deviation with a small eps), on small scenes also from the specular-only face.
 
 use std::time::Instant;
 
@@ -103,8 +103,8 @@ pub(super) fn polish(
         .collect()
 }
 
-/// The points the polish's stages run on: all of them, or on a large scene an even thinning
-/// for every stage but the last (`Strategy::polish_subset_points`).
+/// The points the polish's stages run on: all of them in one stage, or on a large scene an
+/// even thinning first and all of them in a second stage (`Strategy::polish_subset_points`).
 struct Stages<'a> {
     all: &'a FitProblem,
     thinned: Option<FitProblem>,
@@ -118,9 +118,15 @@ impl<'a> Stages<'a> {
         }
     }
 
-    /// The thinning stage `k` of `count` runs on, None when it runs on all the points.
-    fn thinning(&self, k: usize, count: usize) -> Option<&FitProblem> {
-        self.thinned.as_ref().filter(|_| k + 1 < count)
+    /// How many stages a polish runs: one on a thinning first, where there is one, and one
+    /// on all the points.
+    fn count(&self) -> usize {
+        1 + usize::from(self.thinned.is_some())
+    }
+
+    /// The thinning stage `k` runs on, None when it runs on all the points.
+    fn thinning(&self, k: usize) -> Option<&FitProblem> {
+        self.thinned.as_ref().filter(|_| k + 1 < self.count())
     }
 
     /// The same stages with rho_d held at `rho_d` (the specular-only face).
@@ -154,10 +160,9 @@ fn thinned(fp: &FitProblem, max: usize) -> Option<FitProblem> {
     })
 }
 
-/// Minimizes delta = mean |r_k| itself from a least-squares result: Levenberg-Marquardt on the
-/// smoothed absolute deviation sum (sqrt(r_k^2 + eps^2) - eps) (`refine::soft_l1`), with eps
-/// shrinking over the stages of `Strategy::polish_eps` (fractions of the start's mean |r_k|),
-/// so that each stage starts near its own optimum. Keeps the lowest delta seen.
+/// Minimizes delta = mean |r_k| itself from a refinement's end: Levenberg-Marquardt on the
+/// smoothed absolute deviation sum (sqrt(r_k^2 + eps^2) - eps) (`refine::soft_l1`), eps
+/// `Strategy::polish_eps` of the start's mean |r_k|. Keeps the lowest delta seen.
 fn l1_polish(
     stages: &Stages<'_>,
     start: Answer,
@@ -165,7 +170,7 @@ fn l1_polish(
     s: &Strategy,
     t0: Instant,
 ) -> (Answer, Steps) {
-    let all = 0..s.polish_eps.len();
+    let all = 0..stages.count();
     l1_stages(stages, start, start.log_error, all, lm, s, t0)
 }
 
@@ -189,11 +194,10 @@ fn l1_stages(
     if !mean_abs.is_finite() {
         return (best, trace);
     }
-    let count = s.polish_eps.len();
     for k in range {
-        let thinning = stages.thinning(k, count);
+        let thinning = stages.thinning(k);
         let smoothed = FitProblem {
-            soft_l1: Some((s.polish_eps[k] * mean_abs).max(1e-12)),
+            soft_l1: Some((s.polish_eps * mean_abs).max(1e-12)),
             ..thinning.unwrap_or(stages.all).clone()
         };
         let offset = t0.elapsed().as_secs_f64();
@@ -240,7 +244,7 @@ fn thinned_polish(
     s: &Strategy,
     t0: Instant,
 ) -> Vec<(Answer, Steps)> {
-    let last = s.polish_eps.len() - 1;
+    let last = stages.count() - 1;
     let midways: Vec<Midway> = starts
         .into_par_iter()
         .map(|a| {

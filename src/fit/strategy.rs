@@ -35,13 +35,13 @@ pub struct Strategy {
     pub polish_starts: usize,
     /// Refinement ends whose deltas agree to this fraction are one optimum: one polish.
     pub polish_same_delta: f64,
-    /// The polish's stages: eps of the smoothed absolute deviation, as fractions of the
-    /// start's delta, each a short Levenberg-Marquardt run.
-    pub polish_eps: [f64; 3],
+    /// eps of the smoothed absolute deviation the polish minimizes, as a fraction of the
+    /// start's delta.
+    pub polish_eps: f64,
     /// Iterations of each polish stage at most.
     pub polish_iters: u64,
-    /// On scenes of more points, every polish stage but the last runs on an even thinning of
-    /// the points to at most this many; the last runs on all of them.
+    /// On scenes of more points, the polish runs first on an even thinning of the points to
+    /// at most this many, then on all of them.
     pub polish_subset_points: usize,
     /// Refinements whose best delta lies within this factor of the best count as one basin.
     pub basin_tolerance: f64,
@@ -66,7 +66,7 @@ impl Default for Strategy {
             small_scene_face_starts: 2,
             polish_starts: 2,
             polish_same_delta: 1e-7,
-            polish_eps: [0.1, 0.01, 0.001],
+            polish_eps: 0.001,
             polish_iters: 300,
             polish_subset_points: 65_536,
             basin_tolerance: 1.01,
