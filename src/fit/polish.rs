@@ -87,6 +87,13 @@ pub(super) fn polish(
         .chain(starts.into_iter().map(|a| (a, false)))
         .collect();
     let stages = Stages::of(fp, s);
+    // A small scene's ends are least-squares optima (`Strategy::small_scene_points`), so their
+    // polish needs every stage too.
+    let ends_plan = if small {
+        Stages::every(s)
+    } else {
+        stages.for_end(s)
+    };
     if stages.thinned.is_some() {
         // A large scene is never small: no face polishes.
         let starts = jobs.into_iter().map(|(a, _)| a).collect();
@@ -97,17 +104,25 @@ pub(super) fn polish(
             if on_face {
                 face_polish(&stages, a, lm, s, t0)
             } else {
-                l1_polish(&stages, a, lm, s, t0)
+                l1_polish(&stages, a, &ends_plan, lm, s, t0)
             }
         })
         .collect()
 }
 
-/// The points the polish's stages run on: all of them in one stage, or on a large scene an
-/// even thinning first and all of them in a second stage (`Strategy::polish_subset_points`).
+/// The points the polish's stages run on: all of them, or on a large scene an even thinning
+/// first (`Strategy::polish_subset_points`).
 struct Stages<'a> {
     all: &'a FitProblem,
     thinned: Option<FitProblem>,
+}
+
+/// One stage of a polish: eps as a fraction of the delta the polish started from, and whether
+/// it runs on the thinning.
+#[derive(Clone, Copy, Debug)]
+struct Stage {
+    eps: f64,
+    on_thinning: bool,
 }
 
 impl<'a> Stages<'a> {
@@ -118,15 +133,31 @@ impl<'a> Stages<'a> {
         }
     }
 
-    /// How many stages a polish runs: one on a thinning first, where there is one, and one
-    /// on all the points.
-    fn count(&self) -> usize {
-        1 + usize::from(self.thinned.is_some())
+    /// The stages of a polish from a refinement's end: the last eps of `Strategy::polish_eps`,
+    /// on a large scene first on the thinning, then on all the points.
+    fn for_end(&self, s: &Strategy) -> Vec<Stage> {
+        let eps = s.polish_eps[s.polish_eps.len() - 1];
+        let thinning = self.thinned.as_ref().map(|_| Stage {
+            eps,
+            on_thinning: true,
+        });
+        let all = Stage {
+            eps,
+            on_thinning: false,
+        };
+        thinning.into_iter().chain([all]).collect()
     }
 
-    /// The thinning stage `k` runs on, None when it runs on all the points.
-    fn thinning(&self, k: usize) -> Option<&FitProblem> {
-        self.thinned.as_ref().filter(|_| k + 1 < self.count())
+    /// Every stage of `Strategy::polish_eps` on all the points (the polishes of small scenes,
+    /// whose starts are not optima of a smoothed deviation).
+    fn every(s: &Strategy) -> Vec<Stage> {
+        s.polish_eps
+            .iter()
+            .map(|&eps| Stage {
+                eps,
+                on_thinning: false,
+            })
+            .collect()
     }
 
     /// The same stages with rho_d held at `rho_d` (the specular-only face).
@@ -160,27 +191,28 @@ fn thinned(fp: &FitProblem, max: usize) -> Option<FitProblem> {
     })
 }
 
-/// Minimizes delta = mean |r_k| itself from a refinement's end: Levenberg-Marquardt on the
-/// smoothed absolute deviation sum (sqrt(r_k^2 + eps^2) - eps) (`refine::soft_l1`), eps
-/// `Strategy::polish_eps` of the start's mean |r_k|. Keeps the lowest delta seen.
+/// Minimizes delta = mean |r_k| itself: Levenberg-Marquardt on the smoothed absolute
+/// deviation sum (sqrt(r_k^2 + eps^2) - eps) (`refine::soft_l1`) over the `plan`'s stages, eps
+/// a fraction of the start's mean |r_k|, shrinking where there are several, so that each
+/// stage starts near its own optimum. Keeps the lowest delta seen.
 fn l1_polish(
     stages: &Stages<'_>,
     start: Answer,
+    plan: &[Stage],
     lm: &LmConfig,
     s: &Strategy,
     t0: Instant,
 ) -> (Answer, Steps) {
-    let all = 0..stages.count();
-    l1_stages(stages, start, start.log_error, all, lm, s, t0)
+    l1_stages(stages, start, start.log_error, plan, lm, s, t0)
 }
 
-/// The polish stages `range` from `start`, eps scaled by `mean_abs` (the delta the polish
+/// The polish stages `plan` from `start`, eps scaled by `mean_abs` (the delta the polish
 /// started from); a stage on a thinning is scored by its best iterate on all the points.
 fn l1_stages(
     stages: &Stages<'_>,
     start: Answer,
     mean_abs: f64,
-    range: std::ops::Range<usize>,
+    plan: &[Stage],
     lm: &LmConfig,
     s: &Strategy,
     t0: Instant,
@@ -194,10 +226,10 @@ fn l1_stages(
     if !mean_abs.is_finite() {
         return (best, trace);
     }
-    for k in range {
-        let thinning = stages.thinning(k);
+    for stage in plan {
+        let thinning = stages.thinned.as_ref().filter(|_| stage.on_thinning);
         let smoothed = FitProblem {
-            soft_l1: Some((s.polish_eps * mean_abs).max(1e-12)),
+            soft_l1: Some((stage.eps * mean_abs).max(1e-12)),
             ..thinning.unwrap_or(stages.all).clone()
         };
         let offset = t0.elapsed().as_secs_f64();
@@ -234,9 +266,9 @@ struct Midway {
     steps: Steps,
 }
 
-/// A large scene's polish: every start's stages on the thinning in parallel, then the last
-/// stage on all the points once per optimum they reached (ends within `polish_same_delta` are
-/// one), so that a single last stage has every thread (`refine::PARALLEL_POINTS`).
+/// A large scene's polish: every start's stage on the thinning in parallel, then the stage on
+/// all the points once per optimum they reached (ends within `polish_same_delta` are one), so
+/// that a single run on all the points has every thread (`refine::PARALLEL_POINTS`).
 fn thinned_polish(
     stages: &Stages<'_>,
     starts: Vec<Answer>,
@@ -244,11 +276,12 @@ fn thinned_polish(
     s: &Strategy,
     t0: Instant,
 ) -> Vec<(Answer, Steps)> {
-    let last = stages.count() - 1;
+    let plan = stages.for_end(s);
+    let (midway, last) = plan.split_at(plan.len() - 1);
     let midways: Vec<Midway> = starts
         .into_par_iter()
         .map(|a| {
-            let (answer, steps) = l1_stages(stages, a, a.log_error, 0..last, lm, s, t0);
+            let (answer, steps) = l1_stages(stages, a, a.log_error, midway, lm, s, t0);
             Midway {
                 answer,
                 mean_abs: a.log_error,
@@ -267,7 +300,7 @@ fn thinned_polish(
     distinct
         .into_par_iter()
         .map(|mut m| {
-            let (end, rest) = l1_stages(stages, m.answer, m.mean_abs, last..last + 1, lm, s, t0);
+            let (end, rest) = l1_stages(stages, m.answer, m.mean_abs, last, lm, s, t0);
             m.steps.extend(rest);
             (end, m.steps)
         })
@@ -314,8 +347,9 @@ fn face_polish(
         all: &face_all,
         thinned: face_thinned,
     };
-    let (on_face, mut trace) = l1_polish(&face, start, lm, s, t0);
-    let (best, rest) = l1_polish(stages, on_face, lm, s, t0);
+    let plan = Stages::every(s);
+    let (on_face, mut trace) = l1_polish(&face, start, &plan, lm, s, t0);
+    let (best, rest) = l1_polish(stages, on_face, &plan, lm, s, t0);
     trace.extend(rest);
     (best, trace)
 }

@@ -35,13 +35,15 @@ pub struct Strategy {
     pub polish_starts: usize,
     /// Refinement ends whose deltas agree to this fraction are one optimum: one polish.
     pub polish_same_delta: f64,
-    /// eps of the smoothed absolute deviation the polish minimizes, as a fraction of the
-    /// start's delta.
-    pub polish_eps: f64,
+    /// The polish's stages: eps of the smoothed absolute deviation, as fractions of the
+    /// start's delta, each a short Levenberg-Marquardt run. A polish from a refinement's end
+    /// that minimized that deviation at `refine_eps` already runs the last stage only; on
+    /// small scenes (least-squares ends, and the specular-only face) it runs them all.
+    pub polish_eps: [f64; 3],
     /// Iterations of each polish stage at most.
     pub polish_iters: u64,
-    /// On scenes of more points, the polish runs first on an even thinning of the points to
-    /// at most this many, then on all of them.
+    /// On scenes of more points, a polish from a refinement's end runs its stage first on an
+    /// even thinning of the points to at most this many, then on all of them.
     pub polish_subset_points: usize,
     /// Refinements whose best delta lies within this factor of the best count as one basin.
     pub basin_tolerance: f64,
@@ -66,7 +68,7 @@ impl Default for Strategy {
             small_scene_face_starts: 2,
             polish_starts: 2,
             polish_same_delta: 1e-7,
-            polish_eps: 0.001,
+            polish_eps: [0.1, 0.01, 0.001],
             polish_iters: 300,
             polish_subset_points: 65_536,
             basin_tolerance: 1.01,
