@@ -145,14 +145,14 @@ log "RRFIT_REQUIRE_GPU=${RRFIT_REQUIRE_GPU:-} WGPU_BACKEND=${WGPU_BACKEND:-} WGP
 
 # ----- checks -------------------------------------------------------------------------------
 
-# A run from a clean clone writes about 4 GB under target/ (bench/README.md, "Disk"), and the
+# A run from a clean clone writes about 3.4 GB under target/ (bench/README.md, "Disk"), and the
 # crates it downloads come on top: a nearly full disk is said here, not found by a build's
 # "No space left on device" minutes later.
 need_mb=5000
-free_mb="$(df -Pm . | awk 'NR == 2 { print $4 }')"
+read -r free_mb mount < <(df -Pm . | awk 'NR == 2 { print $4, $6 }')
 log "disk: ${free_mb} MB free here (a run from a clean clone needs about ${need_mb} MB)"
 if [ "${free_mb:-0}" -lt "$need_mb" ]; then
-    warn "only ${free_mb} MB free on $(df -P . | awk 'NR == 2 { print $6 }'): the builds may run out of space"
+    warn "only ${free_mb} MB free on ${mount}: the builds may run out of space"
 fi
 # Incremental compilation only pays off on a rebuild, which a clean clone on CI never does; off,
 # it leaves out about 0.8 GB of incremental state.

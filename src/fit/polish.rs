@@ -1,5 +1,6 @@
 //! The polish: from the best refinement ends, minimize delta itself (a smoothed absolute
-//! deviation with a small eps), on small scenes also from the specular-only face.
+//! deviation, its eps shrinking over stages where the start is not near its optimum yet), on
+//! small scenes also from the specular-only face.
 
 use std::time::Instant;
 
@@ -97,7 +98,7 @@ pub(super) fn polish(
     if stages.thinned.is_some() {
         // A large scene is never small: no face polishes.
         let starts = jobs.into_iter().map(|(a, _)| a).collect();
-        return thinned_polish(&stages, starts, lm, s, t0);
+        return thinned_polish(&stages, starts, &ends_plan, lm, s, t0);
     }
     jobs.into_par_iter()
         .map(|(a, on_face)| {
@@ -266,17 +267,18 @@ struct Midway {
     steps: Steps,
 }
 
-/// A large scene's polish: every start's stage on the thinning in parallel, then the stage on
-/// all the points once per optimum they reached (ends within `polish_same_delta` are one), so
-/// that a single run on all the points has every thread (`refine::PARALLEL_POINTS`).
+/// A large scene's polish (`plan`: its stage on the thinning, then on all the points): every
+/// start's stage on the thinning in parallel, then the stage on all the points once per optimum
+/// they reached (ends within `polish_same_delta` are one), so that a single run on all the
+/// points has every thread (`refine::PARALLEL_POINTS`).
 fn thinned_polish(
     stages: &Stages<'_>,
     starts: Vec<Answer>,
+    plan: &[Stage],
     lm: &LmConfig,
     s: &Strategy,
     t0: Instant,
 ) -> Vec<(Answer, Steps)> {
-    let plan = stages.for_end(s);
     let (midway, last) = plan.split_at(plan.len() - 1);
     let midways: Vec<Midway> = starts
         .into_par_iter()
