@@ -21,12 +21,16 @@ use super::complex::C64;
 use super::distribution::{ln_d_consts, ln_d_point_and_ln_1p_u};
 use super::facet::ln_t2_channel;
 use super::geometry::PointTerms;
+use super::log_error::EvalPoint;
 use super::params::Params;
 pub use super::q::log_sum_exp;
+use super::q::log_sum_exp_and_ratio;
 use super::q::{
     IncidenceQ, ScatterQ, channel_needs, eps_minus_one, ln_fresnel_channel, ln_q_channel_at,
     ln_q_channel_with,
 };
+use crate::search::lanes;
+use wide::f64x4;
 
 /// Which model is fitted.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -204,25 +208,11 @@ impl ModelAt {
 
     /// ln f at one point with the parts it is formed from (the Jacobian needs them).
     pub fn parts(&mut self, channel: Channel, pt: &PointTerms) -> LnFParts {
-        let inc = self.incidence(pt);
+        let ln_index = self.ln_index(channel, pt);
         let (ln_d, ln_1p_u) = ln_d_point_and_ln_1p_u(self.dc, self.q, pt.tan2_th, pt.ln_1p_tan2);
-        let ln_index = match self.spec.kind {
-            ModelKind::Rr => {
-                let em1 = self.em1;
-                let sc = self.scatter.get(channel, pt.cos_ts, || {
-                    ScatterQ::new(em1, pt.cos_ts, channel_needs(channel))
-                });
-                rr_index_term(
-                    self.spec,
-                    channel,
-                    ln_q_channel_with(channel, &inc, &sc, pt),
-                    pt,
-                )
-            }
-            _ => ln_index_term_at(self.spec, channel, &inc, pt),
-        };
         let ln_c_d = ln_diffuse_scale(self.spec.convention, channel);
-        let ln_diffuse = self.ln_level + ln_c_d;
+        let (ln_f, shares) =
+            ln_f_and_shares(self.ln_rho_s + ln_d + ln_index, self.ln_level + ln_c_d);
         LnFParts {
             ln_d,
             ln_1p_u,
@@ -230,7 +220,73 @@ impl ModelAt {
             ln_c_d,
             ln_rho_s: self.ln_rho_s,
             u_per_tan2: self.dc[1],
-            ln_f: ln_f_parts(self.ln_rho_s, ln_d, ln_index, ln_diffuse),
+            ln_f,
+            shares,
+        }
+    }
+
+    /// `ln_index_term` at one point, from the incidence's and scattering angle's parts.
+    fn ln_index(&mut self, channel: Channel, pt: &PointTerms) -> f64 {
+        let inc = self.incidence(pt);
+        match self.spec.kind {
+            ModelKind::Rr => {
+                let em1 = self.em1;
+                let sc = self.scatter.get(channel, pt.cos_ts, || {
+                    ScatterQ::new(em1, pt.cos_ts, channel_needs(channel))
+                });
+                let ln_q = ln_q_channel_with(channel, &inc, &sc, pt);
+                rr_index_term(self.spec, channel, ln_q, pt)
+            }
+            _ => ln_index_term_at(self.spec, channel, &inc, pt),
+        }
+    }
+
+    /// `parts` at a run of points, four at a time: the index term point by point as there,
+    /// ln D, ln f and the shares in lanes (`search::lanes`), which agree with `parts` to a few
+    /// units in the last place (the refinement's model; `ln_f` stays the reference).
+    pub fn parts_run(&mut self, points: &[EvalPoint], out: &mut Vec<LnFParts>) {
+        for four in points.chunks(lanes::WIDTH) {
+            let ln_index: [f64; lanes::WIDTH] = std::array::from_fn(|k| {
+                four.get(k)
+                    .map_or(0.0, |pt| self.ln_index(pt.channel, &pt.terms))
+            });
+            let at = |f: &dyn Fn(&EvalPoint) -> f64| {
+                f64x4::from(std::array::from_fn(|k| four.get(k).map_or(0.0, f)))
+            };
+            let tan2 = at(&|pt| pt.terms.tan2_th);
+            let ln_1p_tan2 = at(&|pt| pt.terms.ln_1p_tan2);
+            let ln_c_d = at(&|pt| ln_diffuse_scale(self.spec.convention, pt.channel));
+            let (c0, c1, q) = (f64x4::splat(self.dc[0]), self.dc[1], f64x4::splat(self.q));
+            let ln_1p_u = lanes::ln_1p(tan2 * c1);
+            let ln_d = c0 + (ln_1p_tan2 + ln_1p_tan2) - q * ln_1p_u;
+            let spec = f64x4::splat(self.ln_rho_s) + ln_d + f64x4::from(ln_index);
+            let diffuse = f64x4::splat(self.ln_level) + ln_c_d;
+            let (ln_f, [ws, wd]) = lanes::ln_f_shares(spec, diffuse);
+            let lanes_of = |x: f64x4| x.to_array();
+            let (ln_d, ln_1p_u, ln_c_d) = (lanes_of(ln_d), lanes_of(ln_1p_u), lanes_of(ln_c_d));
+            let (ln_f, ws, wd, nan) = (
+                lanes_of(ln_f),
+                lanes_of(ws),
+                lanes_of(wd),
+                lanes_of(spec - diffuse),
+            );
+            for (k, pt) in four.iter().enumerate() {
+                if nan[k].is_nan() {
+                    // Both terms -inf (or a NaN): the scalar rules decide.
+                    out.push(self.parts(pt.channel, &pt.terms));
+                    continue;
+                }
+                out.push(LnFParts {
+                    ln_d: ln_d[k],
+                    ln_1p_u: ln_1p_u[k],
+                    ln_index: ln_index[k],
+                    ln_c_d: ln_c_d[k],
+                    ln_rho_s: self.ln_rho_s,
+                    u_per_tan2: c1,
+                    ln_f: ln_f[k],
+                    shares: [ws[k], wd[k]],
+                });
+            }
         }
     }
 
@@ -257,12 +313,29 @@ pub struct LnFParts {
     pub u_per_tan2: f64,
     /// ln f, the whole model (specular and diffuse terms) at the point.
     pub ln_f: f64,
+    /// The specular and diffuse terms' shares of f: d ln f / d ln rho_s and / d ln rho_d.
+    pub shares: [f64; 2],
 }
 
 /// ln f from its parts: ln rho_s + ln D + ln_index_term and the diffuse term
 /// ln(c_d rho_d / pi). WGSL: `ln_f_parts`.
 pub fn ln_f_parts(ln_rho_s: f64, ln_d: f64, ln_index: f64, ln_diffuse: f64) -> f64 {
     log_sum_exp(ln_rho_s + ln_d + ln_index, ln_diffuse)
+}
+
+/// `ln_f_parts`'s ln f from the specular and diffuse terms in log form, a and b (the same
+/// value, bit for bit), with their shares [e^a / f, e^b / f] from the same e^-|a - b|.
+pub fn ln_f_and_shares(a: f64, b: f64) -> (f64, [f64; 2]) {
+    let (ln_f, e) = log_sum_exp_and_ratio(a, b);
+    let (large, small) = (1.0 / (1.0 + e), e / (1.0 + e));
+    (
+        ln_f,
+        if a >= b {
+            [large, small]
+        } else {
+            [small, large]
+        },
+    )
 }
 
 /// Damping of the scale solve's Gauss-Newton steps (Marquardt, relative to the diagonal).

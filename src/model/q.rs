@@ -261,15 +261,21 @@ const LN_1P_IS_IDENTITY: f64 = 5.551_115_123_125_783e-17;
 
 /// ln(e^a + e^b) without overflow; -inf when both are -inf. WGSL: `log_sum_exp`.
 pub fn log_sum_exp(a: f64, b: f64) -> f64 {
+    log_sum_exp_and_ratio(a, b).0
+}
+
+/// `log_sum_exp` and the ratio e^-|a - b| of the smaller term to the larger one (0 when
+/// both are -inf).
+pub fn log_sum_exp_and_ratio(a: f64, b: f64) -> (f64, f64) {
     let m = a.max(b);
     if m == f64::NEG_INFINITY {
-        return m;
+        return (m, 0.0);
     }
     let e = (-(a - b).abs()).exp();
     // One term far below the other (the tails of a narrow lobe): no log needed.
     if e < LN_1P_IS_IDENTITY {
-        m + e
+        (m + e, e)
     } else {
-        m + e.ln_1p()
+        (m + e.ln_1p(), e)
     }
 }

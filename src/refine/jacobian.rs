@@ -130,9 +130,10 @@ impl DerivativesAt {
             ln_1p_u,
             ln_index,
             ln_c_d,
-            ln_rho_s,
+            ln_rho_s: _,
             u_per_tan2,
             ln_f,
+            shares: [w_spec, w_diffuse],
         } = parts;
         let mut out = LnFDerivatives {
             ln_f,
@@ -144,15 +145,23 @@ impl DerivativesAt {
         }
         let grad = &mut out.grad;
 
-        // Diffuse term: d ln f / d rho_d = (c_d / pi) / f.
-        grad[RHO_D] = (ln_c_d - PI.ln() - ln_f).exp();
+        // Diffuse term: d ln f / d rho_d = (c_d / pi) / f, the diffuse share over rho_d.
+        grad[RHO_D] = if p.rho_d > 0.0 {
+            w_diffuse / p.rho_d
+        } else {
+            (ln_c_d - PI.ln() - ln_f).exp()
+        };
 
         // Specular term per unit rho_s; -inf when D or the index factor vanishes.
         let ln_spec_unit = ln_d + ln_index;
         if ln_spec_unit.is_finite() {
-            grad[RHO_S] = (ln_spec_unit - ln_f).exp();
-            // w_A = e^(A - ln f); 0 at rho_s = 0.
-            let w_a = (ln_rho_s + ln_d + ln_index - ln_f).exp();
+            grad[RHO_S] = if p.rho_s > 0.0 {
+                w_spec / p.rho_s
+            } else {
+                (ln_spec_unit - ln_f).exp()
+            };
+            // w_A = e^(A - ln f), the specular share; 0 at rho_s = 0.
+            let w_a = w_spec;
             if w_a > 0.0 {
                 let u = pt.tan2_th * u_per_tan2;
                 // u / (1 + u) written so that u = 0 and u = inf are both exact.

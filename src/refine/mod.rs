@@ -154,34 +154,45 @@ pub fn refine(problem: &FitProblem, start: Params, config: &LmConfig) -> LmOutco
     let t0 = Instant::now();
     let start = problem.clamp(&start);
     let u0 = problem.to_internal(&start);
-    let finish =
-        |params: Params, iterations, evaluations, stop, trace: Vec<(f64, DVector<f64>, f64)>| {
-            let (final_delta, cost) = problem.delta_and_cost(&params);
-            // The best point of the path by the trace's deltas; its delta is then formed exactly
-            // (`log_error`), so that the reported figure never carries the trace's rounding.
-            let mut best_iterate = (params, final_delta);
-            if let Some((_, u, _)) = trace
-                .iter()
-                .filter(|(_, _, d)| *d < final_delta)
-                .min_by(|a, b| a.2.total_cmp(&b.2))
-            {
-                let p = problem.to_params(u);
-                let d = problem.delta(&p);
-                if d < final_delta {
-                    best_iterate = (p, d);
-                }
+    let finish = |params: Params,
+                  iterations,
+                  evaluations,
+                  stop,
+                  mut trace: Vec<(f64, DVector<f64>, f64)>| {
+        let (final_delta, cost) = problem.delta_and_cost(&params);
+        // The trace's deltas come from the solver's residuals; its entry at the returned
+        // point (the last) carries the exact delta.
+        if let Some(last) = trace
+            .last_mut()
+            .filter(|l| problem.to_params(&l.1) == params)
+        {
+            last.2 = final_delta;
+        }
+        // The best point of the path by the trace's deltas; its delta is then formed exactly
+        // (`log_error`), so that the reported figure never carries the trace's rounding.
+        let mut best_iterate = (params, final_delta);
+        if let Some((_, u, _)) = trace
+            .iter()
+            .filter(|(_, _, d)| *d < final_delta)
+            .min_by(|a, b| a.2.total_cmp(&b.2))
+        {
+            let p = problem.to_params(u);
+            let d = problem.delta(&p);
+            if d < final_delta {
+                best_iterate = (p, d);
             }
-            LmOutcome {
-                params,
-                best_iterate,
-                log_error: final_delta,
-                cost,
-                iterations,
-                evaluations,
-                stop,
-                trace: trace.into_iter().map(|(t, _, d)| (t, d)).collect(),
-            }
-        };
+        }
+        LmOutcome {
+            params,
+            best_iterate,
+            log_error: final_delta,
+            cost,
+            iterations,
+            evaluations,
+            stop,
+            trace: trace.into_iter().map(|(t, _, d)| (t, d)).collect(),
+        }
+    };
 
     // The one-entry trace of a refinement that never started.
     let at_start = || vec![(0.0, u0.clone(), problem.delta(&start))];

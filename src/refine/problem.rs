@@ -283,6 +283,23 @@ impl FitProblem {
             .collect()
     }
 
+    /// The model's parts at every point (`ModelAt::parts_run`, four points at a time), in
+    /// parallel chunks as `map_points` takes them, so the values are the same either way.
+    fn parts_at(&self, p: &Params) -> Vec<LnFParts> {
+        let run = |chunk: &[EvalPoint]| {
+            let mut out = Vec::with_capacity(chunk.len());
+            ModelAt::new(self.spec, p).parts_run(chunk, &mut out);
+            out
+        };
+        if self.points.len() < PARALLEL_POINTS {
+            return run(&self.points);
+        }
+        self.points
+            .par_chunks(PARALLEL_POINTS)
+            .flat_map_iter(run)
+            .collect()
+    }
+
     /// sqrt(w_k), the factor of point k's solver residual (1 without weights).
     fn root_weight(&self, k: usize) -> f64 {
         self.weights.as_ref().map_or(1.0, |w| w[k].sqrt())
@@ -399,7 +416,7 @@ impl FitProblem {
         (x - lo).abs() <= tol || (hi - x).abs() <= tol
     }
 
-    /// r_k = ln f_k - ln x_k.
+    /// r_k = ln f_k - ln x_k, with ln f the reference `ln_f` (bit for bit).
     pub fn residuals(&self, p: &Params) -> DVector<f64> {
         DVector::from_vec(self.map_points(
             || ModelAt::new(self.spec, p),
@@ -412,17 +429,19 @@ impl FitProblem {
         self.root_weight(k) * self.transform(ln_f - self.points[k].ln_x).0
     }
 
-    /// `residuals` and the model's parts at every point they are formed from.
+    /// The solver's residuals and the model's parts at every point they are formed from:
+    /// `residuals` from the refinement's model (`parts_at`), the same to a few units in the
+    /// last place of ln f.
     fn residuals_and_parts(&self, p: &Params) -> (DVector<f64>, Vec<LnFParts>) {
-        let rows = self.map_points(
-            || ModelAt::new(self.spec, p),
-            |model, k, pt| {
-                let parts = model.parts(pt.channel, &pt.terms);
-                (self.residual(k, parts.ln_f), parts)
-            },
+        let parts = self.parts_at(p);
+        let r = DVector::from_iterator(
+            parts.len(),
+            parts
+                .iter()
+                .enumerate()
+                .map(|(k, x)| self.residual(k, x.ln_f)),
         );
-        let (r, parts): (Vec<f64>, Vec<LnFParts>) = rows.into_iter().unzip();
-        (DVector::from_vec(r), parts)
+        (r, parts)
     }
 
     /// 0.5 sum r_k^2 (+inf when the model is not finite somewhere).
@@ -472,6 +491,14 @@ impl FitProblem {
     /// already (`residuals_and_parts` at the same u): the same values.
     fn jacobian_with(&self, u: &DVector<f64>, parts: Option<&[LnFParts]>) -> DMatrix<f64> {
         let p = self.to_params(u);
+        let formed;
+        let parts = match parts {
+            Some(parts) => parts,
+            None => {
+                formed = self.parts_at(&p);
+                &formed
+            }
+        };
         let a = p.to_array();
         let free = self.free();
         let coords: Vec<Coord> = free.iter().map(|&i| self.coord(i)).collect();
@@ -483,10 +510,7 @@ impl FitProblem {
         let rows = self.map_points(
             || DerivativesAt::new(self.spec, &p),
             |at, k, pt| {
-                let d = match parts {
-                    Some(parts) => at.at_parts(pt.channel, &pt.terms, parts[k]),
-                    None => at.at(pt.channel, &pt.terms),
-                };
+                let d = at.at_parts(pt.channel, &pt.terms, parts[k]);
                 let w = self.transform(d.ln_f - pt.ln_x).1 * self.root_weight(k);
                 let mut row = [0.0; 6];
                 for (c, &i) in free.iter().enumerate() {
@@ -508,7 +532,7 @@ impl Operator for FitProblem {
     type Output = DVector<f64>;
 
     fn apply(&self, u: &DVector<f64>) -> Result<DVector<f64>, Error> {
-        Ok(self.residuals(&self.to_params(u)))
+        Ok(self.residuals_and_parts(&self.to_params(u)).0)
     }
 }
 
@@ -617,6 +641,48 @@ mod tests {
         assert!(!fp.at_bound(n, 1.6));
     }
 
+    /// Largest difference between the solver's residuals (the model four points at a time)
+    /// and the reference's, in units of the last place of ln f.
+    const SOLVER_RESIDUAL_ULPS: f64 = 8.0;
+
+    #[test]
+    fn the_solver_residuals_are_the_reference_ones_to_a_few_ulps() {
+        // Every channel, in the plane (sp and ps -inf there) and out of it; the last
+        // four-point run is a partial one.
+        let spec = ModelSpec::default();
+        let mut points = problem().points.to_vec();
+        for (k, ts) in (-80..=80).step_by(3).enumerate() {
+            for (phi, ti) in [(0.0, 10.0), (45.0, 35.0), (90.0, 70.0)] {
+                let channel = Channel::ALL[k % 5];
+                let terms = PointTerms::new(Geometry::from_degrees(ti, ts as f64, phi));
+                points.push(EvalPoint {
+                    terms,
+                    channel,
+                    ln_x: -1.0 + 0.01 * k as f64,
+                });
+            }
+        }
+        points.pop();
+        assert_ne!(points.len() % 4, 0);
+        let fp = FitProblem::new(spec, points, ParamSpace::default());
+        for x in [
+            [0.04, 3.0, 0.2, 3.0, 1.5, 0.1],
+            [0.0, 1.0, 0.1, 2.0, 1.8, 0.0],
+            [0.06, 0.0, 0.1, 2.0, 1.8, 0.0],
+        ] {
+            let p = Params::from_array(x);
+            let (solver, parts) = fp.residuals_and_parts(&p);
+            let reference = fp.residuals(&p);
+            for (k, (a, b)) in solver.iter().zip(reference.iter()).enumerate() {
+                let ulp = parts[k].ln_f.abs().max(f64::MIN_POSITIVE) * f64::EPSILON;
+                assert!(
+                    a == b || (a - b).abs() <= SOLVER_RESIDUAL_ULPS * ulp,
+                    "{x:?}, point {k}: {a} against {b}"
+                );
+            }
+        }
+    }
+
     #[test]
     fn the_kept_parts_serve_only_the_u_they_were_formed_at() {
         let fp = problem();
@@ -624,7 +690,7 @@ mod tests {
         let u2 = fp.to_internal(&Params::from_array([0.06, 1.0, 0.1, 2.0, 1.8, 0.0]));
         let view = Remembering::new(&fp);
         let r = view.apply(&u1).unwrap();
-        assert_eq!(bits(&r), bits(&fp.residuals(&fp.to_params(&u1))));
+        assert_eq!(bits(&r), bits(&fp.apply(&u1).unwrap()));
         assert_eq!(
             bits(&view.jacobian(&u1).unwrap()),
             bits(&fp.jacobian_internal(&u1))

@@ -1,5 +1,6 @@
-//! Four points at a time for the CPU twin's scale solve (`wide::f64x4`): e^x and ln x as lane
-//! polynomials instead of libm's scalar calls, and `ln_f_weight` without its branch. The
+//! Four points at a time for the CPU twin's scale solve and the refinement's model
+//! (`wide::f64x4`): e^x and ln x as lane polynomials instead of libm's scalar calls, and
+//! `ln_f_weight` and the shares of f without their branches. The
 //! functions agree with `f64::exp` and `f64::ln` to a few units in the last place
 //! (`EXP_ULPS`, `LN_ULPS` in the tests), so the twin's sums change only in their rounding
 //! and order (four partial sums).
@@ -189,6 +190,34 @@ pub fn ln_f_weight(s: f64x4, t: f64x4) -> (f64x4, f64x4) {
     )
 }
 
+/// ln(1 + x) of lanes that are all finite and >= 0 (else `f64::ln_1p` lane by lane): ln y
+/// of the rounded y = 1 + x, corrected by the rounding's share, (x - (y - 1)) / y.
+#[inline(always)]
+pub fn ln_1p(x: f64x4) -> f64x4 {
+    let ok = x.cmp_ge(f64x4::ZERO) & x.cmp_le(f64x4::splat(f64::MAX));
+    if ok.move_mask() != 0b1111 {
+        return each_lane(x, f64::ln_1p);
+    }
+    let y = f64x4::ONE + x;
+    ln_normal(y) + (x - (y - f64x4::ONE)) / y
+}
+
+/// ln f = ln(e^s + e^t) and the shares [e^s / f, e^t / f] of the specular and diffuse terms,
+/// in four lanes, from one e^-|s - t| (not clamped: a term at -inf has share 0). A lane
+/// where s - t is NaN (both terms -inf, or a NaN) is wrong here: the caller forms it alone.
+#[inline(always)]
+pub fn ln_f_shares(s: f64x4, t: f64x4) -> (f64x4, [f64x4; 2]) {
+    let e = exp(-(s - t).abs());
+    let one_e = f64x4::ONE + e;
+    let inv = f64x4::ONE / one_e;
+    let s_larger = s.cmp_ge(t);
+    let (large, small) = (inv, e * inv);
+    (
+        s_larger.blend(s, t) + ln_normal(one_e),
+        [s_larger.blend(large, small), s_larger.blend(small, large)],
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -197,6 +226,8 @@ mod tests {
     const EXP_ULPS: f64 = 2.0;
     /// Largest error of the lane ln x against `f64::ln`, in units of the last place of ln x.
     const LN_ULPS: f64 = 3.0;
+    /// Largest error of the lane ln(1 + x) against `f64::ln_1p`, in units of its last place.
+    const LN_1P_ULPS: f64 = 4.0;
 
     fn ulps(got: f64, want: f64) -> f64 {
         if got == want {
@@ -270,6 +301,50 @@ mod tests {
                 ulps(w.to_array()[0], want_w) <= EXP_ULPS + 1.0,
                 "w({s}, {t}): {w:?} against {want_w}"
             );
+        }
+    }
+
+    #[test]
+    fn ln_1p_agrees_with_libm_from_tiny_to_huge_arguments() {
+        for k in 0..=200_000 {
+            // 1e-20 .. 1e20: the correction matters below 1e-3, ln y alone above.
+            let x = 10f64.powf(-20.0 + 40.0 * f64::from(k) / 200_000.0);
+            let u = ulps(each(x, ln_1p), x.ln_1p());
+            assert!(u <= LN_1P_ULPS, "ln_1p({x}): {u} ulp");
+        }
+        assert_eq!(each(0.0, ln_1p), 0.0);
+        for x in [f64::INFINITY, -0.5, f64::NAN] {
+            let (got, want) = (each(x, ln_1p), x.ln_1p());
+            assert!(got == want || (got.is_nan() && want.is_nan()), "ln_1p({x})");
+        }
+    }
+
+    #[test]
+    fn the_lane_shares_are_the_scalar_ones() {
+        let cases = [
+            (0.3, -1.2),
+            (-2.0, 5.0),
+            (4.0, 4.0),
+            (1.0, f64::NEG_INFINITY),
+            (f64::NEG_INFINITY, -3.0),
+            (-100.0, 100.0),
+            (-800.0, 0.0),
+        ];
+        for (s, t) in cases {
+            let (lf, w) = ln_f_shares(f64x4::splat(s), f64x4::splat(t));
+            let (want_lf, want_w) = crate::model::brdf::ln_f_and_shares(s, t);
+            let lf = lf.to_array()[0];
+            assert!(
+                ulps(lf, want_lf) <= LN_ULPS + EXP_ULPS,
+                "ln f({s}, {t}): {lf} against {want_lf}"
+            );
+            for (w, want) in w.iter().zip(want_w) {
+                let w = w.to_array()[0];
+                assert!(
+                    ulps(w, want) <= EXP_ULPS + 1.0,
+                    "shares({s}, {t}): {w} against {want}"
+                );
+            }
         }
     }
 
