@@ -27,7 +27,7 @@ pub use super::q::log_sum_exp;
 use super::q::log_sum_exp_and_ratio;
 use super::q::{
     IncidenceQ, ScatterQ, channel_needs, eps_minus_one, ln_fresnel_channel, ln_q_channel_at,
-    ln_q_channel_with,
+    ln_q_factors_with, ln_q_of_factors,
 };
 use crate::search::lanes;
 use wide::f64x4;
@@ -208,7 +208,7 @@ impl ModelAt {
 
     /// ln f at one point with the parts it is formed from (the Jacobian needs them).
     pub fn parts(&mut self, channel: Channel, pt: &PointTerms) -> LnFParts {
-        let ln_index = self.ln_index(channel, pt);
+        let (ln_index, ln_q) = self.ln_index(channel, pt);
         let (ln_d, ln_1p_u) = ln_d_point_and_ln_1p_u(self.dc, self.q, pt.tan2_th, pt.ln_1p_tan2);
         let ln_c_d = ln_diffuse_scale(self.spec.convention, channel);
         let (ln_f, shares) =
@@ -222,11 +222,13 @@ impl ModelAt {
             u_per_tan2: self.dc[1],
             ln_f,
             shares,
+            ln_q,
         }
     }
 
-    /// `ln_index_term` at one point, from the incidence's and scattering angle's parts.
-    fn ln_index(&mut self, channel: Channel, pt: &PointTerms) -> f64 {
+    /// `ln_index_term` at one point, from the incidence's and scattering angle's parts, and
+    /// Eq. 27's ln Q factors it is formed from (NaN where not formed, and for other models).
+    fn ln_index(&mut self, channel: Channel, pt: &PointTerms) -> (f64, [f64; 4]) {
         let inc = self.incidence(pt);
         match self.spec.kind {
             ModelKind::Rr => {
@@ -234,10 +236,14 @@ impl ModelAt {
                 let sc = self.scatter.get(channel, pt.cos_ts, || {
                     ScatterQ::new(em1, pt.cos_ts, channel_needs(channel))
                 });
-                let ln_q = ln_q_channel_with(channel, &inc, &sc, pt);
-                rr_index_term(self.spec, channel, ln_q, pt)
+                let q = ln_q_factors_with(channel, &inc, &sc, pt);
+                let ln_q = ln_q_of_factors(channel, q);
+                (rr_index_term(self.spec, channel, ln_q, pt), q)
             }
-            _ => ln_index_term_at(self.spec, channel, &inc, pt),
+            _ => (
+                ln_index_term_at(self.spec, channel, &inc, pt),
+                [f64::NAN; 4],
+            ),
         }
     }
 
@@ -246,10 +252,12 @@ impl ModelAt {
     /// units in the last place (the refinement's model; `ln_f` stays the reference).
     pub fn parts_run(&mut self, points: &[EvalPoint], out: &mut Vec<LnFParts>) {
         for four in points.chunks(lanes::WIDTH) {
-            let ln_index: [f64; lanes::WIDTH] = std::array::from_fn(|k| {
-                four.get(k)
-                    .map_or(0.0, |pt| self.ln_index(pt.channel, &pt.terms))
+            let index: [(f64, [f64; 4]); lanes::WIDTH] = std::array::from_fn(|k| {
+                four.get(k).map_or((0.0, [f64::NAN; 4]), |pt| {
+                    self.ln_index(pt.channel, &pt.terms)
+                })
             });
+            let ln_index = index.map(|x| x.0);
             let at = |f: &dyn Fn(&EvalPoint) -> f64| {
                 f64x4::from(std::array::from_fn(|k| four.get(k).map_or(0.0, f)))
             };
@@ -285,6 +293,7 @@ impl ModelAt {
                     u_per_tan2: c1,
                     ln_f: ln_f[k],
                     shares: [ws[k], wd[k]],
+                    ln_q: index[k].1,
                 });
             }
         }
@@ -315,6 +324,9 @@ pub struct LnFParts {
     pub ln_f: f64,
     /// The specular and diffuse terms' shares of f: d ln f / d ln rho_s and / d ln rho_d.
     pub shares: [f64; 2],
+    /// Eq. 27's ln Q factors [ss, sp, ps, pp] of the channel (NaN where not formed, and for
+    /// the other models): the unpolarized sum's derivative weighs the four by them.
+    pub ln_q: [f64; 4],
 }
 
 /// ln f from its parts: ln rho_s + ln D + ln_index_term and the diffuse term

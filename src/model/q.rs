@@ -213,7 +213,22 @@ pub fn ln_q_channel_with(
     sc: &ScatterQ,
     pt: &PointTerms,
 ) -> f64 {
-    let q = ln_q_some_with(inc, sc, pt, channel_needs(channel));
+    ln_q_of_factors(channel, ln_q_factors_with(channel, inc, sc, pt))
+}
+
+/// The ln Q factors [ss, sp, ps, pp] a channel's Q is formed from (the others NaN), from the
+/// incidence's and the scattering angle's parts.
+pub fn ln_q_factors_with(
+    channel: Channel,
+    inc: &IncidenceQ,
+    sc: &ScatterQ,
+    pt: &PointTerms,
+) -> [f64; 4] {
+    ln_q_some_with(inc, sc, pt, channel_needs(channel))
+}
+
+/// ln Q of one channel from its factors (`ln_q_factors_with`).
+pub fn ln_q_of_factors(channel: Channel, q: [f64; 4]) -> f64 {
     match channel {
         Channel::Ss => q[0],
         Channel::Sp => q[1],

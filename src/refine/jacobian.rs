@@ -39,7 +39,7 @@ use crate::model::angle_cache::AngleCache;
 use crate::model::brdf::{LnFParts, ModelAt};
 use crate::model::complex::{C64, c_abs2, c_add, c_add_re, c_mul, c_scale, c_sqrt};
 use crate::model::params::{KAPPA, N, Q, RHO_D, RHO_S, S};
-use crate::model::q::{channel_needs, fresnel, q_all};
+use crate::model::q::{channel_needs, fresnel};
 use crate::model::{Channel, ModelKind, ModelSpec, Params, PointTerms};
 
 /// ln f at one point with its derivatives.
@@ -134,6 +134,7 @@ impl DerivativesAt {
             u_per_tan2,
             ln_f,
             shares: [w_spec, w_diffuse],
+            ln_q,
         } = parts;
         let mut out = LnFDerivatives {
             ln_f,
@@ -176,7 +177,7 @@ impl DerivativesAt {
                         let sc = self.scatter.get(channel, pt.cos_ts, || {
                             ScatterH::new(&inc, pt.cos_ts, channel_needs(channel))
                         });
-                        q_log_derivative(channel, em1, pt, &inc, &sc)
+                        q_log_derivative(channel, ln_q, pt, &inc, &sc)
                     }
                     ModelKind::Classic => {
                         fresnel_log_derivative(channel, em1, pt.cos_td, pt.cos_2td)
@@ -265,9 +266,10 @@ impl Dd {
     }
 
     fn inv(self) -> Self {
+        let (v, inv_abs2) = c_inv(self.v);
         Self {
-            v: c_inv(self.v),
-            dd: -self.dd / c_abs2(self.v),
+            v,
+            dd: -self.dd * inv_abs2,
         }
     }
 
@@ -383,7 +385,7 @@ fn when(needed: bool, f: impl FnOnce() -> Dd) -> Dd {
 
 fn q_log_derivative(
     channel: Channel,
-    em1: C64,
+    ln_q: [f64; 4],
     pt: &PointTerms,
     inc: &IncidenceH,
     sc: &ScatterH,
@@ -398,7 +400,11 @@ fn q_log_derivative(
         Channel::Sp => one(1),
         Channel::Ps => one(2),
         Channel::Pp => one(3),
-        Channel::Unpolarized => q_all(em1, pt),
+        Channel::Unpolarized => {
+            // The four weights relative to the largest (`select` takes their shares).
+            let m = ln_q.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            ln_q.map(|l| (l - m).exp())
+        }
     };
     let (eps, h_e, a_i, a1_i) = (inc.eps, inc.h_e, inc.a_i, inc.a1_i);
     let (a_s, a1_s) = (sc.a_s, sc.a1_s);
@@ -508,13 +514,19 @@ fn c_sub(a: C64, b: C64) -> C64 {
     C64::new(a.re - b.re, a.im - b.im)
 }
 
-/// 1 / z, scaled so that |z| near the overflow or underflow limits stays exact.
-fn c_inv(z: C64) -> C64 {
+/// 1 / z and 1 / |z|^2, from one division where |z|^2 is safe to form (|z| between 1e-150
+/// and 1e150, as in `model::complex::c_ln_abs2`), else scaled so that |z| near the overflow
+/// or underflow limits stays exact.
+fn c_inv(z: C64) -> (C64, f64) {
     let m = z.re.abs().max(z.im.abs());
+    if m > 1e-150 && m < 1e150 {
+        let inv_abs2 = 1.0 / (z.re * z.re + z.im * z.im);
+        return (C64::new(z.re * inv_abs2, -z.im * inv_abs2), inv_abs2);
+    }
     if m == 0.0 {
-        return C64::new(f64::INFINITY, 0.0);
+        return (C64::new(f64::INFINITY, 0.0), f64::INFINITY);
     }
     let (re, im) = (z.re / m, z.im / m);
     let d = m * (re * re + im * im);
-    C64::new(re / d, -im / d)
+    (C64::new(re / d, -im / d), 1.0 / (m * d))
 }
