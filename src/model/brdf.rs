@@ -29,6 +29,7 @@ use super::q::{
     IncidenceQ, ScatterQ, channel_needs, eps_minus_one, ln_fresnel_channel, ln_q_channel_at,
     ln_q_factors_with, ln_q_of_factors,
 };
+use super::q_lanes;
 use crate::search::lanes;
 use wide::f64x4;
 
@@ -247,16 +248,47 @@ impl ModelAt {
         }
     }
 
+    /// `ln_index` at four points of Eq. 27, their Q factors in lanes (`q_lanes`); None for
+    /// another model, a shorter run, or factors out of the lanes' range.
+    fn ln_index_lanes(&mut self, four: &[EvalPoint]) -> Option<[(f64, [f64; 4]); lanes::WIDTH]> {
+        if self.spec.kind != ModelKind::Rr || four.len() < lanes::WIDTH {
+            return None;
+        }
+        let inc: [IncidenceQ; lanes::WIDTH] =
+            std::array::from_fn(|k| self.incidence(&four[k].terms));
+        let need = four.iter().fold([false; 4], |acc, pt| {
+            let n = channel_needs(pt.channel);
+            std::array::from_fn(|f| acc[f] || n[f])
+        });
+        let factors = q_lanes::ln_q_factors(
+            self.em1,
+            std::array::from_fn(|k| &inc[k]),
+            std::array::from_fn(|k| &four[k].terms),
+            need,
+        )?
+        .map(|f| f.to_array());
+        Some(std::array::from_fn(|k| {
+            let (channel, pt) = (four[k].channel, &four[k].terms);
+            let own = channel_needs(channel);
+            let q = std::array::from_fn(|f| if own[f] { factors[f][k] } else { f64::NAN });
+            let ln_q = ln_q_of_factors(channel, q);
+            (rr_index_term(self.spec, channel, ln_q, pt), q)
+        }))
+    }
+
     /// `parts` at a run of points, four at a time: the index term point by point as there,
     /// ln D, ln f and the shares in lanes (`search::lanes`), which agree with `parts` to a few
     /// units in the last place (the refinement's model; `ln_f` stays the reference).
     pub fn parts_run(&mut self, points: &[EvalPoint], out: &mut Vec<LnFParts>) {
         for four in points.chunks(lanes::WIDTH) {
-            let index: [(f64, [f64; 4]); lanes::WIDTH] = std::array::from_fn(|k| {
-                four.get(k).map_or((0.0, [f64::NAN; 4]), |pt| {
-                    self.ln_index(pt.channel, &pt.terms)
-                })
-            });
+            let index = match self.ln_index_lanes(four) {
+                Some(index) => index,
+                None => std::array::from_fn(|k| {
+                    four.get(k).map_or((0.0, [f64::NAN; 4]), |pt| {
+                        self.ln_index(pt.channel, &pt.terms)
+                    })
+                }),
+            };
             let ln_index = index.map(|x| x.0);
             let at = |f: &dyn Fn(&EvalPoint) -> f64| {
                 f64x4::from(std::array::from_fn(|k| four.get(k).map_or(0.0, f)))

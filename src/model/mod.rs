@@ -12,6 +12,7 @@ pub mod gpu;
 pub mod log_error;
 pub mod params;
 pub mod q;
+pub(crate) mod q_lanes;
 
 pub use brdf::{ModelKind, ModelSpec, ln_f};
 pub use channel::{Channel, Convention};

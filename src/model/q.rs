@@ -96,6 +96,18 @@ impl IncidenceQ {
     }
 }
 
+impl IncidenceQ {
+    /// A_i = sqrt(eps - sin^2 ti).
+    pub(crate) fn a_i(&self) -> C64 {
+        self.a_i
+    }
+
+    /// [ln |cos ti + A_i|^2, ln |eps cos ti + A_i|^2, ln |eps - 1|^2].
+    pub(crate) fn logs(&self) -> [f64; 3] {
+        [self.ln_ds_i, self.ln_dp_i, self.ln_e2]
+    }
+}
+
 /// f() where needed, NaN (not formed) otherwise.
 fn when(needed: bool, f: impl FnOnce() -> f64) -> f64 {
     if needed { f() } else { f64::NAN }

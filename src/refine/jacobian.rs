@@ -40,7 +40,10 @@ use crate::model::brdf::{LnFParts, ModelAt};
 use crate::model::complex::{C64, c_abs2, c_add, c_add_re, c_mul, c_scale, c_sqrt};
 use crate::model::params::{KAPPA, N, Q, RHO_D, RHO_S, S};
 use crate::model::q::{channel_needs, fresnel};
-use crate::model::{Channel, ModelKind, ModelSpec, Params, PointTerms};
+use crate::model::{Channel, EvalPoint, ModelKind, ModelSpec, Params, PointTerms};
+use crate::search::lanes::WIDTH;
+
+mod lanes;
 
 /// ln f at one point with its derivatives.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -114,6 +117,46 @@ impl DerivativesAt {
     pub fn at(&mut self, channel: Channel, pt: &PointTerms) -> LnFDerivatives {
         let parts = self.model.parts(channel, pt);
         self.at_parts(channel, pt, parts)
+    }
+
+    /// `at_parts` at a run of points with their parts (`ModelAt::parts_run` of the same
+    /// parameters), four at a time in lanes for Eq. 27 (`lanes`), the same to rounding.
+    pub fn at_parts_run(
+        &mut self,
+        points: &[EvalPoint],
+        parts: &[LnFParts],
+        out: &mut Vec<LnFDerivatives>,
+    ) {
+        for (four, parts) in points.chunks(WIDTH).zip(parts.chunks(WIDTH)) {
+            if let Some(d) = self.at_parts_lanes(four, parts) {
+                out.extend(d);
+                continue;
+            }
+            for (pt, x) in four.iter().zip(parts) {
+                out.push(self.at_parts(pt.channel, &pt.terms, *x));
+            }
+        }
+    }
+
+    /// `at_parts` at four points of Eq. 27 in lanes; None for another model, a shorter run,
+    /// or what `lanes` leaves to the points one by one.
+    fn at_parts_lanes(
+        &mut self,
+        four: &[EvalPoint],
+        parts: &[LnFParts],
+    ) -> Option<[LnFDerivatives; WIDTH]> {
+        if self.spec.kind != ModelKind::Rr || four.len() < WIDTH {
+            return None;
+        }
+        let inc: [IncidenceH; WIDTH] =
+            std::array::from_fn(|k| self.incidence_h(four[k].terms.cos_ti));
+        lanes::at_parts(
+            &self.p,
+            std::array::from_fn(|k| &inc[k]),
+            std::array::from_fn(|k| &four[k].terms),
+            std::array::from_fn(|k| four[k].channel),
+            std::array::from_fn(|k| &parts[k]),
+        )
     }
 
     /// `at` from the model's parts at the point (`ModelAt::parts` of the same parameters),

@@ -283,21 +283,26 @@ impl FitProblem {
             .collect()
     }
 
-    /// The model's parts at every point (`ModelAt::parts_run`, four points at a time), in
-    /// parallel chunks as `map_points` takes them, so the values are the same either way.
-    fn parts_at(&self, p: &Params) -> Vec<LnFParts> {
-        let run = |chunk: &[EvalPoint]| {
-            let mut out = Vec::with_capacity(chunk.len());
-            ModelAt::new(self.spec, p).parts_run(chunk, &mut out);
-            out
-        };
+    /// f(first, chunk) over the points in chunks of `PARALLEL_POINTS`, in parallel when there
+    /// are several, concatenated: the chunks are the same either way, so are the values.
+    fn map_chunks<T: Send>(&self, f: impl Fn(usize, &[EvalPoint]) -> Vec<T> + Sync) -> Vec<T> {
         if self.points.len() < PARALLEL_POINTS {
-            return run(&self.points);
+            return f(0, &self.points);
         }
         self.points
             .par_chunks(PARALLEL_POINTS)
-            .flat_map_iter(run)
+            .enumerate()
+            .flat_map_iter(|(c, chunk)| f(c * PARALLEL_POINTS, chunk))
             .collect()
+    }
+
+    /// The model's parts at every point (`ModelAt::parts_run`, four points at a time).
+    fn parts_at(&self, p: &Params) -> Vec<LnFParts> {
+        self.map_chunks(|_, chunk| {
+            let mut out = Vec::with_capacity(chunk.len());
+            ModelAt::new(self.spec, p).parts_run(chunk, &mut out);
+            out
+        })
     }
 
     /// sqrt(w_k), the factor of point k's solver residual (1 without weights).
@@ -507,22 +512,28 @@ impl FitProblem {
             .zip(&coords)
             .map(|(&i, c)| c.chain(a[i]))
             .collect();
-        let rows = self.map_points(
-            || DerivativesAt::new(self.spec, &p),
-            |at, k, pt| {
-                let d = at.at_parts(pt.channel, &pt.terms, parts[k]);
-                let w = self.transform(d.ln_f - pt.ln_x).1 * self.root_weight(k);
-                let mut row = [0.0; 6];
-                for (c, &i) in free.iter().enumerate() {
-                    let dx = match coords[c] {
-                        Coord::SquaredLog { .. } => d.d_kappa2,
-                        _ => d.grad[i],
-                    };
-                    row[c] = w * dx * chain[c];
-                }
-                row
-            },
-        );
+        let rows = self.map_chunks(|first, chunk| {
+            let mut d = Vec::with_capacity(chunk.len());
+            let parts = &parts[first..first + chunk.len()];
+            DerivativesAt::new(self.spec, &p).at_parts_run(chunk, parts, &mut d);
+            d.iter()
+                .zip(chunk)
+                .enumerate()
+                .map(|(i, (d, pt))| {
+                    let k = first + i;
+                    let w = self.transform(d.ln_f - pt.ln_x).1 * self.root_weight(k);
+                    let mut row = [0.0; 6];
+                    for (c, &i) in free.iter().enumerate() {
+                        let dx = match coords[c] {
+                            Coord::SquaredLog { .. } => d.d_kappa2,
+                            _ => d.grad[i],
+                        };
+                        row[c] = w * dx * chain[c];
+                    }
+                    row
+                })
+                .collect()
+        });
         DMatrix::from_fn(self.points.len(), free.len(), |k, c| rows[k][c])
     }
 }
@@ -642,8 +653,9 @@ mod tests {
     }
 
     /// Largest difference between the solver's residuals (the model four points at a time)
-    /// and the reference's, in units of the last place of ln f.
-    const SOLVER_RESIDUAL_ULPS: f64 = 8.0;
+    /// and the reference's, absolute in ln f (relative in f): the lanes' ln Q factors are
+    /// within 2e-13 (`model::q_lanes`), ln D and the log-sum-exp a few units in the last place.
+    const SOLVER_LN_F_ABS: f64 = 4e-13;
 
     #[test]
     fn the_solver_residuals_are_the_reference_ones_to_a_few_ulps() {
@@ -671,12 +683,11 @@ mod tests {
             [0.06, 0.0, 0.1, 2.0, 1.8, 0.0],
         ] {
             let p = Params::from_array(x);
-            let (solver, parts) = fp.residuals_and_parts(&p);
+            let solver = fp.residuals_and_parts(&p).0;
             let reference = fp.residuals(&p);
             for (k, (a, b)) in solver.iter().zip(reference.iter()).enumerate() {
-                let ulp = parts[k].ln_f.abs().max(f64::MIN_POSITIVE) * f64::EPSILON;
                 assert!(
-                    a == b || (a - b).abs() <= SOLVER_RESIDUAL_ULPS * ulp,
+                    a == b || (a - b).abs() <= SOLVER_LN_F_ABS,
                     "{x:?}, point {k}: {a} against {b}"
                 );
             }

@@ -140,7 +140,7 @@ pub fn exp(x: f64x4) -> f64x4 {
 /// (truncation below 3e-17). (`wide`'s own ln carries ln 2 to f32's precision: 1.6e-13 off in
 /// ln 1.5.)
 #[inline(always)]
-fn ln_normal(x: f64x4) -> f64x4 {
+pub fn ln_normal(x: f64x4) -> f64x4 {
     let b = bits(x);
     let biased = from_bits((b >> 52) | bits(f64x4::splat(TWO_52)));
     let e = biased - f64x4::splat(TWO_52 + 1023.0);
