@@ -110,6 +110,15 @@ pub fn run(mut a: BenchArgs) -> anyhow::Result<()> {
             "cpu  f64 direct model (no tables, no scale solve), {threads} threads: {r:.3e} model evaluations/s"
         );
     }
+    // The refinement's model (a residual and its Jacobian row per point), the solver's four
+    // points at a time against the reference's one at a time, at the same candidates.
+    let refinement = (!a.gpu_only).then(|| refinement_rates(&problem, &warm.plan));
+    if let Some((solver, reference)) = refinement {
+        println!(
+            "cpu  f64 refinement model (residual and Jacobian row), {threads} threads: {solver:.3e} points/s four at a time, {reference:.3e} points/s one at a time (ratio {:.2})",
+            solver / reference
+        );
+    }
     if let Some(path) = &a.json {
         let doc = json!({
             "scene": scene.label(),
@@ -122,6 +131,9 @@ pub fn run(mut a: BenchArgs) -> anyhow::Result<()> {
                     "build_note": build_note, "evals_per_s": cpu_rate,
                     "model_evals_per_s": cpu_rate.map(|r| r * MODEL_EVALS_PER_SOLVE)},
             "cpu_direct": {"threads": threads, "model_evals_per_s": direct_rate},
+            "cpu_refinement": {"threads": threads,
+                               "points_per_s": refinement.map(|r| r.0),
+                               "reference_points_per_s": refinement.map(|r| r.1)},
             "ratio": ratio,
         });
         write_atomic(path, serde_json::to_string_pretty(&doc)?.as_bytes())?;
@@ -147,4 +159,48 @@ fn direct_rate(problem: &SearchProblem, plan: &crate::search::SearchPlan) -> f64
         .reduce(|| f64::INFINITY, f64::min);
     std::hint::black_box(best);
     n as f64 * problem.points.len() as f64 / t.elapsed().as_secs_f64()
+}
+
+/// Candidates of the refinement model's measurement.
+const REFINEMENT_CANDIDATES: u64 = 1 << 10;
+
+/// Points per second of the refinement's model, each a residual and a Jacobian row: as the
+/// solver forms them (`FitProblem`'s residuals, then the Jacobian from the parts they kept), and
+/// as the reference does (`DerivativesAt::at`, one point at a time), over the plan's first
+/// candidates.
+fn refinement_rates(problem: &SearchProblem, plan: &crate::search::SearchPlan) -> (f64, f64) {
+    use crate::refine::{DerivativesAt, FitProblem};
+    use argmin::core::{Jacobian, Operator};
+    use rayon::prelude::*;
+    let n = REFINEMENT_CANDIDATES.min(plan.candidates());
+    let fp = FitProblem::new(problem.spec, problem.points.clone(), problem.space.clone());
+    let rate = |t: std::time::Instant| n as f64 * fp.points.len() as f64 / t.elapsed().as_secs_f64();
+    let t = std::time::Instant::now();
+    let solver = (0..n)
+        .into_par_iter()
+        .map(|c| {
+            let view = crate::refine::problem::Remembering::new(&fp);
+            let u = fp.to_internal(&fp.clamp(&plan.candidate(c).params));
+            let r = view.apply(&u).map_or(0.0, |r| r.sum());
+            r + view.jacobian(&u).map_or(0.0, |j| j.sum())
+        })
+        .sum::<f64>();
+    let solver_rate = rate(t);
+    let t = std::time::Instant::now();
+    let reference = (0..n)
+        .into_par_iter()
+        .map(|c| {
+            let p = fp.clamp(&plan.candidate(c).params);
+            let mut at = DerivativesAt::new(fp.spec, &p);
+            fp.points
+                .iter()
+                .map(|pt| {
+                    let d = at.at(pt.channel, &pt.terms);
+                    d.ln_f + d.grad.iter().sum::<f64>()
+                })
+                .sum::<f64>()
+        })
+        .sum::<f64>();
+    std::hint::black_box((solver, reference));
+    (solver_rate, rate(t))
 }
