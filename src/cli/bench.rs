@@ -174,7 +174,8 @@ fn refinement_rates(problem: &SearchProblem, plan: &crate::search::SearchPlan) -
     use rayon::prelude::*;
     let n = REFINEMENT_CANDIDATES.min(plan.candidates());
     let fp = FitProblem::new(problem.spec, problem.points.clone(), problem.space.clone());
-    let rate = |t: std::time::Instant| n as f64 * fp.points.len() as f64 / t.elapsed().as_secs_f64();
+    let rate =
+        |t: std::time::Instant| n as f64 * fp.points.len() as f64 / t.elapsed().as_secs_f64();
     let t = std::time::Instant::now();
     let solver = (0..n)
         .into_par_iter()

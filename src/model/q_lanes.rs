@@ -95,10 +95,15 @@ impl C4 {
 /// for |z| between 1e-150 and 1e150).
 const ABS2_RANGE: (f64, f64) = (1e-300, 1e300);
 
+/// Whether every lane's squared modulus lies within `ABS2_RANGE` (false for NaN).
+pub(crate) fn abs2_in_range(x: f64x4) -> bool {
+    let ok = x.cmp_gt(f64x4::splat(ABS2_RANGE.0)) & x.cmp_lt(f64x4::splat(ABS2_RANGE.1));
+    ok.move_mask() == 0b1111
+}
+
 /// ln of squared moduli, or None when a lane is outside `ABS2_RANGE` (or NaN).
 fn ln_abs2(x: f64x4) -> Option<f64x4> {
-    let ok = x.cmp_gt(f64x4::splat(ABS2_RANGE.0)) & x.cmp_lt(f64x4::splat(ABS2_RANGE.1));
-    (ok.move_mask() == 0b1111).then(|| lanes::ln_normal(x))
+    abs2_in_range(x).then(|| lanes::ln_normal(x))
 }
 
 /// The points' fields the ln Q factors read.
@@ -261,6 +266,23 @@ mod tests {
             }
         }
         assert_eq!(checked, 4 * 4 * 4 * 5 * WIDTH * 4);
+    }
+
+    /// A squared modulus of 0, below or above the range, or NaN in any lane leaves the run
+    /// to `q`; within the range every lane is the ln.
+    #[test]
+    fn the_logs_of_squared_moduli_are_formed_only_within_their_range() {
+        for bad in [0.0, 1e-310, 1e301, f64::INFINITY, f64::NAN] {
+            assert!(
+                ln_abs2(f64x4::from([1.0, bad, 2.0, 3.0])).is_none(),
+                "{bad}"
+            );
+        }
+        let x = [1e-299, 0.5, 7.0, 1e299];
+        let got = ln_abs2(f64x4::from(x)).expect("in range").to_array();
+        for (g, x) in got.iter().zip(x) {
+            assert!(close(*g, x.ln()), "ln {x}: {g}");
+        }
     }
 
     #[test]

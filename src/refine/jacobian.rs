@@ -5,9 +5,10 @@
 //! ln f = logsumexp(A, B) with A = ln rho_s + ln D(s, q) + ln_index(n, kappa) and
 //! B = ln(c_d rho_d / pi), so d ln f = w_A dA + w_B dB with the softmax weights
 //! w_A = e^(A - ln f), w_B = e^(B - ln f) (each in [0, 1], formed without overflow).
-//! The rho terms are taken as w_A / rho_s = e^(ln D + ln_index - ln f) and
-//! w_B / rho_d = e^(ln(c_d / pi) - ln f), which stay finite at rho_s = 0 or rho_d = 0 (they are
-//! then the one-sided derivatives at the bound, which is what a bounded solver needs).
+//! The rho terms are w_A / rho_s and w_B / rho_d, from the shares ln f was formed with
+//! (`LnFParts::shares`); at rho_s = 0 or rho_d = 0 they are e^(ln D + ln_index - ln f) and
+//! e^(ln(c_d / pi) - ln f), which stay finite there (the one-sided derivatives at the bound,
+//! which is what a bounded solver needs).
 //!
 //! ln D = ln(q - 1) - ln(2 pi s^2) + 2 ln(1 + tan^2 th) - q ln(1 + u), u = tan^2 th / (2 s^2):
 //!   d ln D / ds = (2 / s) (q u / (1 + u) - 1),   d ln D / dq = 1 / (q - 1) - ln(1 + u).
@@ -28,6 +29,9 @@
 //! d ln f / dw = (d ln f / d kappa) / (2 kappa) = -2 w_A (Re h + n Im h / kappa), and
 //! Im h / kappa = 2 n Im h / Im eps is carried exactly, without dividing by kappa, as the
 //! divided difference of h across the real axis (`Dd`), which is Re h'(eps) at kappa = 0.
+//!
+//! The solver takes Eq. 27's derivatives four points at a time (`DerivativesAt::at_parts_run`,
+//! `lanes`), the same to rounding; `at` and `at_parts` are the reference, one point at a time.
 //!
 //! Zeros: a factor that vanishes (Q = 0 in-plane for sp/ps, rho_s = 0, eps = 1) switches its term
 //! off (w_A = 0) and every derivative through that term is 0; nothing here returns NaN or inf

@@ -12,12 +12,9 @@ use super::{Dd, IncidenceH, LnFDerivatives};
 use crate::model::brdf::LnFParts;
 use crate::model::params::{KAPPA, N, Q, RHO_D, RHO_S, S};
 use crate::model::q::channel_needs;
-use crate::model::q_lanes::C4;
+use crate::model::q_lanes::{C4, abs2_in_range};
 use crate::model::{Channel, Params, PointTerms};
 use crate::search::lanes::{self, WIDTH};
-
-/// Squared moduli in this range are inverted directly (`super::c_inv`'s fast path).
-const ABS2_RANGE: (f64, f64) = (1e-300, 1e300);
 
 /// `Dd` in four lanes.
 #[derive(Clone, Copy, Debug)]
@@ -73,11 +70,11 @@ impl Dd4 {
         }
     }
 
-    /// 1 / self, None where a lane's squared modulus is outside `ABS2_RANGE`.
+    /// 1 / self, None where a lane's squared modulus is outside the directly inverted range
+    /// (`super::c_inv`'s fast path).
     fn inv(self) -> Option<Self> {
         let a2 = self.v.abs2();
-        let ok = a2.cmp_gt(f64x4::splat(ABS2_RANGE.0)) & a2.cmp_lt(f64x4::splat(ABS2_RANGE.1));
-        if ok.move_mask() != 0b1111 {
+        if !abs2_in_range(a2) {
             return None;
         }
         let inv = f64x4::ONE / a2;
