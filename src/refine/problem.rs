@@ -265,22 +265,14 @@ impl FitProblem {
         init: impl Fn() -> S + Sync,
         f: impl Fn(&mut S, usize, &EvalPoint) -> T + Sync,
     ) -> Vec<T> {
-        let run = |first: usize, chunk: &[EvalPoint]| {
+        self.map_chunks(|first, chunk| {
             let mut state = init();
             chunk
                 .iter()
                 .enumerate()
                 .map(|(i, pt)| f(&mut state, first + i, pt))
-                .collect::<Vec<T>>()
-        };
-        if self.points.len() < PARALLEL_POINTS {
-            return run(0, &self.points);
-        }
-        self.points
-            .par_chunks(PARALLEL_POINTS)
-            .enumerate()
-            .flat_map_iter(|(c, chunk)| run(c * PARALLEL_POINTS, chunk))
-            .collect()
+                .collect()
+        })
     }
 
     /// f(first, chunk) over the points in chunks of `PARALLEL_POINTS`, in parallel when there
