@@ -326,7 +326,8 @@ mod tests {
     const LANE_JACOBIAN_REL: f64 = 1e-11;
 
     /// Runs of one channel and of mixed channels, in and out of the plane, at parameters with
-    /// both terms, without the diffuse term, without the specular one and at kappa = 0.
+    /// both terms, without the diffuse term, without the specular one, at kappa = 0 and where f
+    /// underflows.
     #[test]
     fn the_lane_derivatives_are_the_point_by_point_ones() {
         let spec = ModelSpec::default();
@@ -349,6 +350,8 @@ mod tests {
             [0.0, 900.0, 0.01, 10.0, 60.0, 90.0],
             [0.3, 0.0, 0.3, 1.5, 1.2, 0.0],
             [0.01, 0.5, 0.6, 1.1, 1.0, 1e-7],
+            // f below 1e-308 with rho_d = 0: d ln f / d rho_d overflows, and is zeroed.
+            [0.0, 1e-300, 0.01, 10.0, 1.6, 0.05],
         ] {
             let p = Params::from_array(x);
             let mut parts = Vec::new();
