@@ -145,6 +145,19 @@ pub fn ln_normal(x: f64x4) -> f64x4 {
     let biased = from_bits((b >> 52) | bits(f64x4::splat(TWO_52)));
     let e = biased - f64x4::splat(TWO_52 + 1023.0);
     let m = from_bits((b & u64x4::splat(MANTISSA_MASK)) | bits(f64x4::ONE));
+    ln_reduced(m, e)
+}
+
+/// `ln_normal` of lanes within [1, 2] (1 + e^-|s - t| in ln f), without the exponent's
+/// extraction: there it is 0 and the mantissa is x itself, so the values are the same.
+#[inline(always)]
+fn ln_one_to_two(x: f64x4) -> f64x4 {
+    ln_reduced(x, f64x4::ZERO)
+}
+
+/// ln(2^e m) for m in [1, 2]: `ln_normal`'s series after the exponent's extraction.
+#[inline(always)]
+fn ln_reduced(m: f64x4, e: f64x4) -> f64x4 {
     let big = m.cmp_ge(f64x4::splat(std::f64::consts::SQRT_2));
     let m = big.blend(m * f64x4::splat(0.5), m);
     let e = big.blend(e + f64x4::ONE, e);
@@ -185,7 +198,7 @@ pub fn ln_f_weight(s: f64x4, t: f64x4) -> (f64x4, f64x4) {
     let inv = f64x4::ONE / one_e;
     let s_larger = s.cmp_ge(t);
     (
-        s_larger.blend(s, t) + ln_normal(one_e),
+        s_larger.blend(s, t) + ln_one_to_two(one_e),
         s_larger.blend(inv, e * inv),
     )
 }
@@ -213,7 +226,7 @@ pub fn ln_f_shares(s: f64x4, t: f64x4) -> (f64x4, [f64x4; 2]) {
     let s_larger = s.cmp_ge(t);
     let (large, small) = (inv, e * inv);
     (
-        s_larger.blend(s, t) + ln_normal(one_e),
+        s_larger.blend(s, t) + ln_one_to_two(one_e),
         [s_larger.blend(large, small), s_larger.blend(small, large)],
     )
 }
@@ -278,6 +291,17 @@ mod tests {
             ulps(each(tiny, ln_normal), tiny.ln()) <= LN_ULPS,
             "the least normal"
         );
+    }
+
+    #[test]
+    fn the_log_on_one_to_two_is_the_general_one_to_the_bit() {
+        for k in 0..=100_000 {
+            let x = 1.0 + f64::from(k) / 100_000.0;
+            let (got, want) = (each(x, ln_one_to_two), each(x, ln_normal));
+            assert_eq!(got.to_bits(), want.to_bits(), "ln {x}");
+        }
+        let below_two = 2.0 - f64::EPSILON;
+        assert_eq!(each(below_two, ln_one_to_two), each(below_two, ln_normal));
     }
 
     #[test]
