@@ -3,7 +3,8 @@
 //! by delta, with standard errors, correlations, bound flags and the error-against-time trace.
 //!
 //! A fit's stages, each a function with typed input and output: the search ranks candidates
-//! (on a coarse subset of a large scene, `Split`), every start gets a short probe and the most
+//! (on a thinning of a large scene's points, `Split`), every start gets a short probe (on a
+//! coarse subset of a large scene) and the most
 //! promising continue to convergence (`probes`), the best ends are polished towards the least
 //! delta (`polish`), and the answer is assembled with its uncertainty and trace (`Trace`). Their
 //! rules are a [`Strategy`].
@@ -380,12 +381,12 @@ pub fn fit_points_weighted(
     let (search_points, split) = Split::of(points, weights);
     let problem = SearchProblem::new(spec, search_points, space.clone());
     let found = search::run(backend, &problem, &opts.search_for(channels.len()))?;
+    let thinned = split.search_thinned();
     let (fp, coarse) = split.problems(spec, space, problem.points);
-    let starts = Starts::of(&found, &fp, coarse.is_some());
+    let starts = Starts::of(&found, &fp, thinned);
     let problems = Problems::new(fp, coarse, starts.best, s);
     let search_s = t0.elapsed().as_secs_f64();
-    let coarse = problems.coarse.is_some();
-    let mut trace = Trace::of_search(&found.trace, coarse, search_s, starts.best);
+    let mut trace = Trace::of_search(&found.trace, thinned, search_s, starts.best);
     let lm_start = t0.elapsed().as_secs_f64();
     let mut outcomes = probes::probe(&problems, &starts.top, &opts.lm, s);
     let probes_end = t0.elapsed().as_secs_f64();
@@ -434,36 +435,51 @@ fn distinct_channels(points: &[EvalPoint]) -> Vec<Channel> {
     channels
 }
 
-/// What a fit keeps of its points beside those the search ranks on (a large scene's coarse
-/// subset, `search::subset`): everything after the probes, and every delta reported, uses all
-/// the points.
+/// What a fit keeps of its points beside those the search ranks on: a large scene's coarse
+/// subset for the probes, and the thinning of it the search ranks on (`search::subset`);
+/// everything after the probes, and every delta reported, uses all the points.
 struct Split {
-    /// All the points, where the search ranks on a subset.
+    /// All the points, where the probes run on a subset.
     all_points: Option<Vec<EvalPoint>>,
+    /// The probes' points, where the search ranks on a thinning of them.
+    probe_points: Option<Vec<EvalPoint>>,
     weights: Option<Arc<[f64]>>,
-    /// The weights of the search's points.
-    search_weights: Option<Arc<[f64]>>,
+    /// The weights of the probes' points.
+    probe_weights: Option<Arc<[f64]>>,
 }
 
 impl Split {
     /// The search's points, and the rest.
     fn of(points: Vec<EvalPoint>, weights: Option<Vec<f64>>) -> (Vec<EvalPoint>, Self) {
         let coarse = search::subset::coarse_subset(&points);
-        let search_weights: Option<Arc<[f64]>> = match (&coarse, &weights) {
+        let probe_weights: Option<Arc<[f64]>> = match (&coarse, &weights) {
             (Some(ix), Some(w)) => Some(ix.iter().map(|&i| w[i]).collect()),
             _ => weights.as_deref().map(Arc::from),
         };
         let weights: Option<Arc<[f64]>> = weights.map(Arc::from);
-        let (search_points, all_points) = match coarse {
+        let (probe_points, all_points) = match coarse {
             Some(ix) => (ix.iter().map(|&i| points[i]).collect(), Some(points)),
             None => (points, None),
         };
+        let (search_points, probe_points) = match search::subset::search_subset(&probe_points) {
+            Some(ix) => (
+                ix.iter().map(|&i| probe_points[i]).collect(),
+                Some(probe_points),
+            ),
+            None => (probe_points, None),
+        };
         let split = Self {
             all_points,
+            probe_points,
             weights,
-            search_weights,
+            probe_weights,
         };
         (search_points, split)
+    }
+
+    /// True when the search ranked on fewer points than the fit has.
+    fn search_thinned(&self) -> bool {
+        self.all_points.is_some() || self.probe_points.is_some()
     }
 
     /// The problem of all points and the coarse one the probes run on (None: the same), from
@@ -474,16 +490,17 @@ impl Split {
         space: &ParamSpace,
         search_points: Vec<EvalPoint>,
     ) -> (FitProblem, Option<FitProblem>) {
+        let probe_points = self.probe_points.unwrap_or(search_points);
         let (mut fp, mut coarse) = match self.all_points {
             Some(all) => (
                 FitProblem::new(spec, all, space.clone()),
-                Some(FitProblem::new(spec, search_points, space.clone())),
+                Some(FitProblem::new(spec, probe_points, space.clone())),
             ),
-            None => (FitProblem::new(spec, search_points, space.clone()), None),
+            None => (FitProblem::new(spec, probe_points, space.clone()), None),
         };
         fp.weights = self.weights;
         if let Some(c) = coarse.as_mut() {
-            c.weights = self.search_weights;
+            c.weights = self.probe_weights;
         }
         (fp, coarse)
     }
@@ -498,9 +515,9 @@ struct Starts {
 }
 
 impl Starts {
-    fn of(found: &SearchOutput, fp: &FitProblem, coarse: bool) -> Self {
+    fn of(found: &SearchOutput, fp: &FitProblem, thinned: bool) -> Self {
         let mut top = found.top.clone();
-        let rescored = coarse || fp.weights.is_some();
+        let rescored = thinned || fp.weights.is_some();
         if rescored {
             top.par_iter_mut()
                 .for_each(|c| c.log_error = fp.delta(&c.params));

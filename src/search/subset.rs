@@ -1,10 +1,12 @@
-//! The coarse subset of a scene's points on which the search ranks candidates and the
-//! Levenberg-Marquardt probes rank starts: every point near the specular direction (where a
-//! narrow lobe lives, so a lobe narrower than the sampling is never dropped) and every
-//! `COARSE_STRIDE`-th of the others (where the model varies slowly with the angles). On a
-//! large scene both parts are thinned further, evenly, so that the subset holds at most
-//! `COARSE_MAX_POINTS`: the search's and the probes' cost stays bounded however many points the
-//! scene has. Continuations, the polish and every reported delta use all the points.
+//! The coarse subset of a scene's points on which the Levenberg-Marquardt probes rank starts:
+//! every point near the specular direction (where a narrow lobe lives, so a lobe narrower than
+//! the sampling is never dropped) and every `COARSE_STRIDE`-th of the others (where the model
+//! varies slowly with the angles). On a large scene both parts are thinned further, evenly, so
+//! that the subset holds at most `COARSE_MAX_POINTS`: the probes' cost stays bounded however
+//! many points the scene has. The search ranks its candidates on the same kind of thinning of
+//! the coarse subset, to at most `SEARCH_POINTS_PER_CHANNEL` a channel: it scores every
+//! candidate, the probes only the top K. Continuations, the polish and every reported delta
+//! use all the points.
 
 use crate::model::EvalPoint;
 
@@ -28,14 +30,43 @@ pub fn coarse_subset(points: &[EvalPoint]) -> Option<Vec<usize>> {
     let (lobe, away): (Vec<usize>, Vec<usize>) =
         (0..points.len()).partition(|&k| points[k].terms.tan2_th <= COARSE_LOBE_TAN2);
     let away: Vec<usize> = away.into_iter().step_by(COARSE_STRIDE).collect();
-    let keep = if lobe.len() + away.len() <= COARSE_MAX_POINTS {
-        merge(lobe, away)
-    } else {
-        let lobe_budget = lobe.len().min(COARSE_MAX_POINTS / 2);
-        let away_budget = COARSE_MAX_POINTS - lobe_budget;
-        merge(thin(lobe, lobe_budget), thin(away, away_budget))
-    };
+    let keep = bounded(lobe, away, COARSE_MAX_POINTS);
     (keep.len() < points.len()).then_some(keep)
+}
+
+/// The indices of the points the search ranks its candidates on, in the points' order: of each
+/// channel's points in the coarse subset `points`, at most `SEARCH_POINTS_PER_CHANNEL`, thinned
+/// evenly (half for the specular neighbourhood where it has that many); `None` when no channel
+/// has more points than that.
+pub fn search_subset(points: &[EvalPoint]) -> Option<Vec<usize>> {
+    let mut channels: Vec<_> = points.iter().map(|p| p.channel).collect();
+    channels.sort();
+    channels.dedup();
+    let mut keep: Vec<usize> = channels
+        .into_iter()
+        .flat_map(|c| {
+            let (lobe, away): (Vec<usize>, Vec<usize>) = (0..points.len())
+                .filter(|&k| points[k].channel == c)
+                .partition(|&k| points[k].terms.tan2_th <= COARSE_LOBE_TAN2);
+            bounded(lobe, away, SEARCH_POINTS_PER_CHANNEL)
+        })
+        .collect();
+    keep.sort_unstable();
+    (keep.len() < points.len()).then_some(keep)
+}
+
+/// The most points the search ranks on, for each channel of a fit.
+pub const SEARCH_POINTS_PER_CHANNEL: usize = 256;
+
+/// Both index lists whole when they hold at most `max` together, otherwise each thinned
+/// evenly, the lobe to at most half of `max`; ascending.
+fn bounded(lobe: Vec<usize>, away: Vec<usize>, max: usize) -> Vec<usize> {
+    if lobe.len() + away.len() <= max {
+        return merge(lobe, away);
+    }
+    let lobe_budget = lobe.len().min(max / 2);
+    let away_budget = max - lobe_budget;
+    merge(thin(lobe, lobe_budget), thin(away, away_budget))
 }
 
 /// At most `budget` of `ix`, evenly spaced (every ceil(len / budget)-th).
@@ -94,6 +125,56 @@ mod tests {
         assert_eq!(keep.iter().filter(|&&k| in_lobe(&pts[k])).count(), lobe);
         assert_eq!(keep.len(), lobe + away.div_ceil(COARSE_STRIDE));
         assert!(keep.windows(2).all(|w| w[0] < w[1]));
+    }
+
+    #[test]
+    fn the_search_ranks_on_a_thinning_bounded_per_channel() {
+        let one: Vec<EvalPoint> = [20.0, 60.0].iter().flat_map(|&t| scene(t, 900)).collect();
+        let coarse: Vec<EvalPoint> = coarse_subset(&one)
+            .expect("a subset")
+            .iter()
+            .map(|&k| one[k])
+            .collect();
+        assert!(coarse.len() > SEARCH_POINTS_PER_CHANNEL, "{}", coarse.len());
+        let keep = search_subset(&coarse).expect("a thinning");
+        assert!(keep.len() <= SEARCH_POINTS_PER_CHANNEL, "{}", keep.len());
+        assert!(keep.windows(2).all(|w| w[0] < w[1]));
+        // The lobe keeps at least half of its budget, half of the bound.
+        let lobe = keep.iter().filter(|&&k| in_lobe(&coarse[k])).count();
+        let half = SEARCH_POINTS_PER_CHANNEL / 2;
+        assert!(coarse.iter().filter(|p| in_lobe(p)).count() > half);
+        assert!(lobe > half / 2 && lobe <= half, "{lobe}");
+        // The same points in two channels: twice the bound, the same thinning in each.
+        let two: Vec<EvalPoint> = coarse
+            .iter()
+            .flat_map(|p| {
+                [
+                    *p,
+                    EvalPoint {
+                        channel: Channel::Ss,
+                        ..*p
+                    },
+                ]
+            })
+            .collect();
+        let keep2 = search_subset(&two).expect("a thinning");
+        assert!(
+            keep2.len() <= 2 * SEARCH_POINTS_PER_CHANNEL,
+            "{}",
+            keep2.len()
+        );
+        assert!(keep2.len() > SEARCH_POINTS_PER_CHANNEL, "{}", keep2.len());
+        let ss = keep2
+            .iter()
+            .filter(|&&k| two[k].channel == Channel::Ss)
+            .count();
+        assert!(
+            ss.abs_diff(keep2.len() - ss) <= 1,
+            "{ss} of {}",
+            keep2.len()
+        );
+        // No thinning at or under the bound.
+        assert_eq!(search_subset(&coarse[..SEARCH_POINTS_PER_CHANNEL]), None);
     }
 
     #[test]
