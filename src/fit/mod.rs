@@ -378,7 +378,8 @@ pub fn fit_points_weighted(
     let t0 = Instant::now();
     let s = &opts.strategy;
     let channels = distinct_channels(&points);
-    let (search_points, split) = Split::of(points, weights);
+    let per_channel = s.search_points_per_channel(channels.len());
+    let (search_points, split) = Split::of(points, weights, per_channel);
     let problem = SearchProblem::new(spec, search_points, space.clone());
     let found = search::run(backend, &problem, &opts.search_for(channels.len()))?;
     let thinned = split.search_thinned();
@@ -449,8 +450,13 @@ struct Split {
 }
 
 impl Split {
-    /// The search's points, and the rest.
-    fn of(points: Vec<EvalPoint>, weights: Option<Vec<f64>>) -> (Vec<EvalPoint>, Self) {
+    /// The search's points (at most `per_channel` of each channel of the coarse subset), and
+    /// the rest.
+    fn of(
+        points: Vec<EvalPoint>,
+        weights: Option<Vec<f64>>,
+        per_channel: usize,
+    ) -> (Vec<EvalPoint>, Self) {
         let coarse = search::subset::coarse_subset(&points);
         let probe_weights: Option<Arc<[f64]>> = match (&coarse, &weights) {
             (Some(ix), Some(w)) => Some(ix.iter().map(|&i| w[i]).collect()),
@@ -461,13 +467,14 @@ impl Split {
             Some(ix) => (ix.iter().map(|&i| points[i]).collect(), Some(points)),
             None => (points, None),
         };
-        let (search_points, probe_points) = match search::subset::search_subset(&probe_points) {
-            Some(ix) => (
-                ix.iter().map(|&i| probe_points[i]).collect(),
-                Some(probe_points),
-            ),
-            None => (probe_points, None),
-        };
+        let (search_points, probe_points) =
+            match search::subset::search_subset(&probe_points, per_channel) {
+                Some(ix) => (
+                    ix.iter().map(|&i| probe_points[i]).collect(),
+                    Some(probe_points),
+                ),
+                None => (probe_points, None),
+            };
         let split = Self {
             all_points,
             probe_points,

@@ -50,6 +50,10 @@ pub struct Strategy {
     /// Joint fits (several channels) search this many times `FitOptions::candidates`: one
     /// parameter set for channels that pull the index apart leaves more basins to find.
     pub joint_search_factor: u64,
+    /// The search ranks on at most this many points of each channel of the probes' coarse
+    /// subset, evenly thinned (`search::subset::search_subset`); joint fits on
+    /// `joint_search_factor` times as many.
+    pub search_points: usize,
 }
 
 impl Default for Strategy {
@@ -73,6 +77,7 @@ impl Default for Strategy {
             polish_subset_points: 65_536,
             basin_tolerance: 1.01,
             joint_search_factor: 2,
+            search_points: 256,
         }
     }
 }
@@ -83,8 +88,32 @@ impl Strategy {
         n_points < self.small_scene_points
     }
 
+    /// How many points of each channel the search of a fit over `n_channels` ranks on.
+    pub fn search_points_per_channel(&self, n_channels: usize) -> usize {
+        if n_channels > 1 {
+            self.search_points
+                .saturating_mul(self.joint_search_factor as usize)
+        } else {
+            self.search_points
+        }
+    }
+
     /// Whether a fit of `n_points` is a large scene.
     pub fn is_large(&self, n_points: usize) -> bool {
         n_points > self.large_scene_points
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_joint_fit_ranks_on_as_many_more_points_a_channel_as_it_searches_candidates() {
+        let s = Strategy::default();
+        assert_eq!(s.search_points_per_channel(1), s.search_points);
+        let joint = s.search_points * s.joint_search_factor as usize;
+        assert_eq!(s.search_points_per_channel(2), joint);
+        assert_eq!(s.search_points_per_channel(5), joint);
     }
 }

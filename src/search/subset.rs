@@ -4,7 +4,7 @@
 //! varies slowly with the angles). On a large scene both parts are thinned further, evenly, so
 //! that the subset holds at most `COARSE_MAX_POINTS`: the probes' cost stays bounded however
 //! many points the scene has. The search ranks its candidates on the same kind of thinning of
-//! the coarse subset, to at most `SEARCH_POINTS_PER_CHANNEL` a channel: it scores every
+//! the coarse subset, to a bound per channel (`fit::Strategy::search_points`): it scores every
 //! candidate, the probes only the top K. Continuations, the polish and every reported delta
 //! use all the points.
 
@@ -35,10 +35,10 @@ pub fn coarse_subset(points: &[EvalPoint]) -> Option<Vec<usize>> {
 }
 
 /// The indices of the points the search ranks its candidates on, in the points' order: of each
-/// channel's points in the coarse subset `points`, at most `SEARCH_POINTS_PER_CHANNEL`, thinned
-/// evenly (half for the specular neighbourhood where it has that many); `None` when no channel
-/// has more points than that.
-pub fn search_subset(points: &[EvalPoint]) -> Option<Vec<usize>> {
+/// channel's points in the coarse subset `points`, at most `per_channel`, thinned evenly (half
+/// for the specular neighbourhood where it has that many); `None` when no channel has more
+/// points than that.
+pub fn search_subset(points: &[EvalPoint], per_channel: usize) -> Option<Vec<usize>> {
     let mut channels: Vec<_> = points.iter().map(|p| p.channel).collect();
     channels.sort();
     channels.dedup();
@@ -48,15 +48,12 @@ pub fn search_subset(points: &[EvalPoint]) -> Option<Vec<usize>> {
             let (lobe, away): (Vec<usize>, Vec<usize>) = (0..points.len())
                 .filter(|&k| points[k].channel == c)
                 .partition(|&k| points[k].terms.tan2_th <= COARSE_LOBE_TAN2);
-            bounded(lobe, away, SEARCH_POINTS_PER_CHANNEL)
+            bounded(lobe, away, per_channel)
         })
         .collect();
     keep.sort_unstable();
     (keep.len() < points.len()).then_some(keep)
 }
-
-/// The most points the search ranks on, for each channel of a fit.
-pub const SEARCH_POINTS_PER_CHANNEL: usize = 256;
 
 /// Both index lists whole when they hold at most `max` together, otherwise each thinned
 /// evenly, the lobe to at most half of `max`; ascending.
@@ -129,19 +126,20 @@ mod tests {
 
     #[test]
     fn the_search_ranks_on_a_thinning_bounded_per_channel() {
+        let bound = crate::fit::Strategy::default().search_points;
         let one: Vec<EvalPoint> = [20.0, 60.0].iter().flat_map(|&t| scene(t, 900)).collect();
         let coarse: Vec<EvalPoint> = coarse_subset(&one)
             .expect("a subset")
             .iter()
             .map(|&k| one[k])
             .collect();
-        assert!(coarse.len() > SEARCH_POINTS_PER_CHANNEL, "{}", coarse.len());
-        let keep = search_subset(&coarse).expect("a thinning");
-        assert!(keep.len() <= SEARCH_POINTS_PER_CHANNEL, "{}", keep.len());
+        assert!(coarse.len() > bound, "{}", coarse.len());
+        let keep = search_subset(&coarse, bound).expect("a thinning");
+        assert!(keep.len() <= bound, "{}", keep.len());
         assert!(keep.windows(2).all(|w| w[0] < w[1]));
         // The lobe keeps at least half of its budget, half of the bound.
         let lobe = keep.iter().filter(|&&k| in_lobe(&coarse[k])).count();
-        let half = SEARCH_POINTS_PER_CHANNEL / 2;
+        let half = bound / 2;
         assert!(coarse.iter().filter(|p| in_lobe(p)).count() > half);
         assert!(lobe > half / 2 && lobe <= half, "{lobe}");
         // The same points in two channels: twice the bound, the same thinning in each.
@@ -157,13 +155,9 @@ mod tests {
                 ]
             })
             .collect();
-        let keep2 = search_subset(&two).expect("a thinning");
-        assert!(
-            keep2.len() <= 2 * SEARCH_POINTS_PER_CHANNEL,
-            "{}",
-            keep2.len()
-        );
-        assert!(keep2.len() > SEARCH_POINTS_PER_CHANNEL, "{}", keep2.len());
+        let keep2 = search_subset(&two, bound).expect("a thinning");
+        assert!(keep2.len() <= 2 * bound, "{}", keep2.len());
+        assert!(keep2.len() > bound, "{}", keep2.len());
         let ss = keep2
             .iter()
             .filter(|&&k| two[k].channel == Channel::Ss)
@@ -174,7 +168,7 @@ mod tests {
             keep2.len()
         );
         // No thinning at or under the bound.
-        assert_eq!(search_subset(&coarse[..SEARCH_POINTS_PER_CHANNEL]), None);
+        assert_eq!(search_subset(&coarse[..bound], bound), None);
     }
 
     #[test]
