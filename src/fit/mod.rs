@@ -24,7 +24,8 @@ use crate::data::{IncidenceRange, Scene};
 use crate::gpu::GpuError;
 use crate::model::params::RHO_D;
 use crate::model::{
-    Channel, EvalPoint, ModelKind, ModelSpec, PARAM_NAMES, ParamSpace, Params, log_error,
+    Channel, EvalPoint, ModelKind, ModelSpec, PARAM_NAMES, ParamSpace, Params, distinct_channels,
+    log_error,
 };
 use crate::refine::{self, FitProblem, LmConfig, LmOutcome, StopReason};
 use crate::search::{self, Backend, SearchOptions, SearchOutput, SearchProblem, TopCandidate};
@@ -426,14 +427,6 @@ pub fn fit_points_weighted(
         phases: [lm_start, probes_end, continuations_end, polish_end],
     };
     Ok(ends.assemble(fp, space, opts, trace, t0))
-}
-
-/// The distinct channels of the points, in channel order.
-fn distinct_channels(points: &[EvalPoint]) -> Vec<Channel> {
-    let mut channels: Vec<Channel> = points.iter().map(|p| p.channel).collect();
-    channels.sort();
-    channels.dedup();
-    channels
 }
 
 /// What a fit keeps of its points beside those the search ranks on: a large scene's coarse

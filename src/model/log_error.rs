@@ -16,6 +16,14 @@ pub struct EvalPoint {
     pub ln_x: f64,
 }
 
+/// The distinct channels of the points, in channel order.
+pub fn distinct_channels(points: &[EvalPoint]) -> Vec<Channel> {
+    let mut channels: Vec<Channel> = points.iter().map(|p| p.channel).collect();
+    channels.sort();
+    channels.dedup();
+    channels
+}
+
 /// delta = (1/N) sum |ln x_k - ln f_k|; +inf when the model is not finite and positive at
 /// some point, or when there are no points.
 pub fn log_error(spec: ModelSpec, p: &Params, points: &[EvalPoint]) -> f64 {

@@ -17,5 +17,5 @@ pub(crate) mod q_lanes;
 pub use brdf::{ModelKind, ModelSpec, ln_f};
 pub use channel::{Channel, Convention};
 pub use geometry::{Geometry, PointTerms};
-pub use log_error::{EvalPoint, log_error};
+pub use log_error::{EvalPoint, distinct_channels, log_error};
 pub use params::{PARAM_NAMES, ParamSpace, Params};

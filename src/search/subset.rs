@@ -8,7 +8,7 @@
 //! candidate, the probes only the top K. Continuations, the polish and every reported delta
 //! use all the points.
 
-use crate::model::EvalPoint;
+use crate::model::{EvalPoint, distinct_channels};
 
 /// Scenes with fewer points than this are searched on all of them.
 pub const COARSE_MIN_POINTS: usize = 96;
@@ -28,7 +28,7 @@ pub fn coarse_subset(points: &[EvalPoint]) -> Option<Vec<usize>> {
         return None;
     }
     let (lobe, away): (Vec<usize>, Vec<usize>) =
-        (0..points.len()).partition(|&k| points[k].terms.tan2_th <= COARSE_LOBE_TAN2);
+        (0..points.len()).partition(|&k| in_lobe(&points[k]));
     let away: Vec<usize> = away.into_iter().step_by(COARSE_STRIDE).collect();
     let keep = bounded(lobe, away, COARSE_MAX_POINTS);
     (keep.len() < points.len()).then_some(keep)
@@ -39,20 +39,22 @@ pub fn coarse_subset(points: &[EvalPoint]) -> Option<Vec<usize>> {
 /// for the specular neighbourhood where it has that many); `None` when no channel has more
 /// points than that.
 pub fn search_subset(points: &[EvalPoint], per_channel: usize) -> Option<Vec<usize>> {
-    let mut channels: Vec<_> = points.iter().map(|p| p.channel).collect();
-    channels.sort();
-    channels.dedup();
-    let mut keep: Vec<usize> = channels
+    let mut keep: Vec<usize> = distinct_channels(points)
         .into_iter()
         .flat_map(|c| {
             let (lobe, away): (Vec<usize>, Vec<usize>) = (0..points.len())
                 .filter(|&k| points[k].channel == c)
-                .partition(|&k| points[k].terms.tan2_th <= COARSE_LOBE_TAN2);
+                .partition(|&k| in_lobe(&points[k]));
             bounded(lobe, away, per_channel)
         })
         .collect();
     keep.sort_unstable();
     (keep.len() < points.len()).then_some(keep)
+}
+
+/// Whether a point lies in the specular neighbourhood (`COARSE_LOBE_TAN2`).
+fn in_lobe(p: &EvalPoint) -> bool {
+    p.terms.tan2_th <= COARSE_LOBE_TAN2
 }
 
 /// Both index lists whole when they hold at most `max` together, otherwise each thinned
@@ -107,10 +109,6 @@ mod tests {
                 }
             })
             .collect()
-    }
-
-    fn in_lobe(p: &EvalPoint) -> bool {
-        p.terms.tan2_th <= COARSE_LOBE_TAN2
     }
 
     #[test]
